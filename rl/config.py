@@ -1,0 +1,129 @@
+"""The training configuration: one frozen dataclass, every field documented, unknown keys rejected.
+
+`task` and `task_params` are passed through to the environment (`rl.task.TaskConfig(**task)` and
+`env.default_params().replace(**task_params)`), so scenario keys are checked by the task itself.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything that defines a MAPPO run, apart from the seed of the checkpoint being resumed."""
+
+    preset: str = "custom"
+    """Name of the curriculum preset this config came from (for records and checkpoints)."""
+    network: str = "transformer"
+    """Network family: 'transformer' (TransfMAPPO) or 'rnn' (MAPPO-RNN, MLP + GRU)."""
+    embed_dim: int = 64
+    """Transformer token embedding size (also its recurrent hidden size)."""
+    n_heads: int = 8
+    """Transformer attention heads per block."""
+    n_blocks: int = 2
+    """Transformer blocks."""
+    ff_dim: int = 128
+    """Transformer feed-forward width."""
+    rnn_hidden_dim: int = 128
+    """GRU hidden size of MAPPO-RNN."""
+    rnn_mlp_features: tuple = (128,)
+    """Widths of the MLP before the GRU in MAPPO-RNN."""
+
+    task: Mapping[str, Any] = field(default_factory=dict)
+    """Keyword arguments of `rl.task.TaskConfig` (static scenario: counts, horizon, tracker, ...)."""
+    task_params: Mapping[str, Any] = field(default_factory=dict)
+    """Overrides of fields of the task's default `TaskParams` (traced values, e.g. target speed)."""
+
+    num_envs: int = 2048
+    """Environments stepped in parallel (vmapped); agents stay on an inner axis of each."""
+    num_steps: int = 128
+    """Rollout length per update, in env steps."""
+    total_steps: int = 200_000_000
+    """Training length in env steps (one env step = all agents of one env acting once)."""
+    update_epochs: int = 4
+    """PPO epochs over each rollout."""
+    num_minibatches: int = 4
+    """Minibatches per epoch, split over whole (env, agent) sequences."""
+    gamma: float = 0.99
+    """Discount factor."""
+    gae_lambda: float = 0.95
+    """GAE lambda."""
+    clip_eps: float = 0.2
+    """PPO ratio clip."""
+    value_clip_eps: float = 0.2
+    """Clip of the value change in the clipped value loss (in scaled-return units)."""
+    ent_coef: float = 0.01
+    """Entropy bonus coefficient of the actor loss."""
+    actor_lr: float = 5e-4
+    """Adam learning rate of the actor (start value when annealed)."""
+    critic_lr: float = 5e-4
+    """Adam learning rate of the critic (start value when annealed)."""
+    max_grad_norm: float = 0.5
+    """Global-norm gradient clip, per network."""
+    anneal_lr: bool = True
+    """Anneal both learning rates linearly to zero over `total_steps`."""
+    reward_scale: float = 0.1
+    """Rewards are multiplied by this before GAE and the value loss (returns near unit scale)."""
+
+    log_every: int = 10
+    """Updates per jitted chunk; one progress line is printed per chunk."""
+    checkpoint_every_s: float = 120.0
+    """Seconds of wall time between checkpoints (one is always written at the end)."""
+    checkpoint_env_state: bool = True
+    """Store the environments' state in checkpoints, so a resumed run is identical to an
+    uninterrupted one. Off: envs are reset on resume (smaller files, not bit-exact)."""
+
+    @property
+    def n_agents(self) -> int:
+        """Agents per environment (from `task`)."""
+        return int(self.task.get("n_agents", 1))
+
+    @property
+    def batch_size(self) -> int:
+        """(env, agent) sequences per rollout."""
+        return self.num_envs * self.n_agents
+
+    @property
+    def steps_per_update(self) -> int:
+        """Env steps per update."""
+        return self.num_envs * self.num_steps
+
+    @property
+    def num_updates(self) -> int:
+        """Updates in the whole run (at least one)."""
+        return max(1, self.total_steps // self.steps_per_update)
+
+    def __post_init__(self):
+        object.__setattr__(self, "rnn_mlp_features", tuple(self.rnn_mlp_features))
+        object.__setattr__(self, "task", dict(self.task))
+        object.__setattr__(self, "task_params", dict(self.task_params))
+        if self.batch_size % self.num_minibatches:
+            raise ValueError(f"num_envs * n_agents = {self.batch_size} is not divisible by "
+                             f"num_minibatches = {self.num_minibatches}")
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> "TrainConfig":
+        """Build from a mapping; unknown keys raise a ValueError naming them."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown TrainConfig keys: {unknown}")
+        return cls(**values)
+
+    def replace(self, **overrides) -> "TrainConfig":
+        """A copy with `overrides`; unknown keys raise a ValueError naming them."""
+        return type(self).from_dict({**self.to_dict(), **overrides})
+
+    def to_dict(self) -> dict:
+        """Plain-JSON view of every field."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> "TrainConfig":
+        return cls.from_dict(json.loads(text))

@@ -1,0 +1,138 @@
+"""The MAPPO core: initialisation, one update (rollout, GAE, PPO epochs over minibatches of whole
+(env, agent) sequences, separate actor and critic optimisers), and whole runs as `lax.scan`.
+
+`MAPPO(config, env, env_params)` is network-agnostic: the family comes from `rl.networks`.
+`train(key)` is one pure function of the key, so `jax.jit(jax.vmap(algo.train))(keys)` trains
+several seeds at once; `run(state, n)` advances a `RunnerState` by n updates (checkpointed runs).
+"""
+from __future__ import annotations
+
+from functools import partial
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+from flax.training.train_state import TrainState
+
+from rl import ppo_loss
+from rl.config import TrainConfig
+from rl.gae import gae
+from rl.networks import hidden_dim, make_networks
+from rl.rollout import EnvCarry, flat_obs, replay, rollout
+
+
+@struct.dataclass
+class RunnerState:
+    """Everything a run carries from one update to the next (and what a checkpoint stores)."""
+
+    actor: TrainState
+    critic: TrainState
+    env: EnvCarry
+    key: jax.Array
+    update: jax.Array  # int32, updates done so far
+
+
+def make_optimizer(config: TrainConfig, lr: float):
+    """Global-norm clip then Adam, with the learning rate annealed linearly to 0 if configured."""
+    if config.anneal_lr:
+        n = config.num_updates * config.update_epochs * config.num_minibatches
+        lr = optax.linear_schedule(lr, 0.0, n)
+    return optax.chain(optax.clip_by_global_norm(config.max_grad_norm), optax.adam(lr, eps=1e-5))
+
+
+class MAPPO:
+    """PPO with a centralised critic for one (config, env, env_params)."""
+
+    def __init__(self, config: TrainConfig, env: Any, env_params: Any):
+        self.config = config
+        self.env = env
+        self.env_params = env_params
+        self.actor, self.critic = make_networks(config)
+        self.hidden_dim = hidden_dim(config)
+
+    def reset_envs(self, key) -> EnvCarry:
+        """Fresh episodes in every env, zero hidden states."""
+        c = self.config
+        obs, env_state = jax.vmap(self.env.reset, in_axes=(0, None))(
+            jax.random.split(key, c.num_envs), self.env_params)
+        h = jnp.zeros((c.batch_size, self.hidden_dim))
+        return EnvCarry(env_state, obs, jnp.ones((c.batch_size,), bool), h, h,
+                        jnp.zeros((c.num_envs,)))
+
+    def init(self, key) -> RunnerState:
+        c = self.config
+        k_env, k_actor, k_critic, k_run = jax.random.split(key, 4)
+        carry = self.reset_envs(k_env)
+        obs = flat_obs(carry.obs)
+        actor_params = self.actor.init(k_actor, carry.actor_h, obs.tokens, obs.token_mask,
+                                       obs.action_mask, carry.reset)
+        critic_params = self.critic.init(k_critic, carry.critic_h, obs.world_tokens, carry.reset)
+        actor = TrainState.create(apply_fn=self.actor.apply, params=actor_params,
+                                  tx=make_optimizer(c, c.actor_lr))
+        critic = TrainState.create(apply_fn=self.critic.apply, params=critic_params,
+                                   tx=make_optimizer(c, c.critic_lr))
+        return RunnerState(actor, critic, carry, k_run, jnp.zeros((), jnp.int32))
+
+    def update(self, state: RunnerState):
+        """One PPO update. Returns (state, metrics: dict of scalars)."""
+        c = self.config
+        key, k_roll, k_epochs = jax.random.split(state.key, 3)
+        actor_h0, critic_h0 = state.env.actor_h, state.env.critic_h
+        carry, tr, last_value, roll_metrics = rollout(
+            self.env, self.env_params, partial(self.actor.apply, state.actor.params),
+            partial(self.critic.apply, state.critic.params), state.env, k_roll, c.num_steps)
+        adv, targets = gae(tr.reward * c.reward_scale, tr.value, tr.done, last_value,
+                           c.gamma, c.gae_lambda)
+
+        def actor_loss(params, tr_mb, h0, adv_mb):
+            obs = tr_mb.obs
+            logits = replay(partial(self.actor.apply, params), h0,
+                            (obs.tokens, obs.token_mask, obs.action_mask), tr_mb.reset)
+            logp = ppo_loss.log_prob(logits, tr_mb.action)
+            pg = ppo_loss.policy_loss(logp, tr_mb.logp, ppo_loss.normalise(adv_mb), c.clip_eps)
+            ent = ppo_loss.entropy(logits).mean()
+            kl = (tr_mb.logp - logp).mean()
+            return pg - c.ent_coef * ent, {"policy_loss": pg, "entropy": ent, "approx_kl": kl}
+
+        def critic_loss(params, tr_mb, h0, targets_mb):
+            values = replay(partial(self.critic.apply, params), h0, (tr_mb.obs.world_tokens,),
+                            tr_mb.reset)
+            loss = ppo_loss.value_loss(values, tr_mb.value, targets_mb, c.value_clip_eps)
+            return loss, {"value_loss": loss}
+
+        def minibatch(nets, idx):
+            actor, critic = nets
+            take = lambda x: x[:, idx]  # noqa: E731  sequences are columns of [T, B]
+            tr_mb = jax.tree.map(take, tr)
+            a_grad, a_info = jax.grad(actor_loss, has_aux=True)(
+                actor.params, tr_mb, actor_h0[idx], take(adv))
+            c_grad, c_info = jax.grad(critic_loss, has_aux=True)(
+                critic.params, tr_mb, critic_h0[idx], take(targets))
+            return (actor.apply_gradients(grads=a_grad),
+                    critic.apply_gradients(grads=c_grad)), {**a_info, **c_info}
+
+        def epoch(nets, k):
+            perm = jax.random.permutation(k, c.batch_size)
+            return jax.lax.scan(minibatch, nets, perm.reshape(c.num_minibatches, -1))
+
+        (actor, critic), losses = jax.lax.scan(
+            epoch, (state.actor, state.critic), jax.random.split(k_epochs, c.update_epochs))
+        episodes = roll_metrics["episodes"].sum()
+        metrics = {
+            **jax.tree.map(jnp.mean, losses),
+            "return": roll_metrics["return_sum"].sum() / jnp.maximum(episodes, 1),
+            "episodes": episodes,
+            "tracking_error": roll_metrics["tracking_error"].mean(),
+            "collision_rate": roll_metrics["collision"].mean(),
+        }
+        return RunnerState(actor, critic, carry, key, state.update + 1), metrics
+
+    def run(self, state: RunnerState, n_updates: int):
+        """`n_updates` updates as one scan. Returns (state, metrics stacked over updates)."""
+        return jax.lax.scan(lambda s, _: self.update(s), state, None, length=n_updates)
+
+    def train(self, key):
+        """The whole run from `key`: (final state, per-update metrics). Jit and vmap freely."""
+        return self.run(self.init(key), self.config.num_updates)
