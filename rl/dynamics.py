@@ -47,6 +47,10 @@ class Dynamics(Protocol):
     it can be vmapped without recompiling.
     """
 
+    def default_params(self) -> Any:
+        """The world's parameter pytree for `init`/`step` (what `UTracking.default_params` uses)."""
+        ...
+
     def init(self, key: jax.Array, pos: jax.Array, heading: jax.Array, speed: jax.Array,
              params: Any) -> Any:
         """World state for vehicles placed at `pos` [V,3] with `heading` [V], cruising at `speed` [V]."""

@@ -1,0 +1,153 @@
+"""The JaxLrauv heading models: load and validate the coefficients file, expose it as a pytree.
+
+The file (written by `python -m surrogate_fit`, schema in issue 3) holds a speed law
+v = c*prop + d and, per (step length, propeller speed), a linear heading model
+dpsi = a*rudder + b. Here it becomes `HeadingParams`, a pytree of jnp arrays, so the surrogate can be
+vmapped over different model sets without recompiling.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from typing import Any
+
+import jax.numpy as jnp
+from flax import struct
+
+DEFAULT_PATH = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                            "models", "heading_models.json")
+
+_MODEL_FIELDS = {"coef": "number", "intercept": "number", "mae": "number", "r2": "number",
+                 "n": "integer"}
+_SOURCE_FIELDS = {"model_sha256": "string", "physics_dt": "number", "command": "string"}
+
+
+def _fail(path: str, expected: str, got: Any) -> None:
+    raise ValueError(f"heading models: {path}: expected {expected}, got {type(got).__name__} {got!r:.60}")
+
+
+def _check(value: Any, kind: str, path: str) -> None:
+    ok = {
+        "number": isinstance(value, (int, float)) and not isinstance(value, bool)
+        and math.isfinite(value),
+        "integer": isinstance(value, int) and not isinstance(value, bool),
+        "string": isinstance(value, str),
+        "object": isinstance(value, dict),
+    }[kind]
+    if not ok:
+        _fail(path, "a finite number" if kind == "number" else f"a{'n' if kind[0] in 'aeiou' else ''} {kind}", value)
+
+
+def _get(obj: dict, key: str, kind: str, path: str) -> Any:
+    if key not in obj:
+        raise ValueError(f"heading models: missing key {path}.{key} (expected {kind})")
+    _check(obj[key], kind, f"{path}.{key}")
+    return obj[key]
+
+
+def _suffix_number(key: str, prefix: str, path: str) -> float:
+    """'dt_30' -> 30.0; the number in a table key, which is what the lookup interpolates over."""
+    try:
+        if not key.startswith(prefix):
+            raise ValueError
+        return float(key[len(prefix):])
+    except ValueError:
+        raise ValueError(f"heading models: {path}.{key}: expected a key like '{prefix}30'") from None
+
+
+def validate(obj: Any) -> dict:
+    """Return `obj` if it follows the schema, else raise ValueError naming the key path."""
+    _check(obj, "object", "<root>")
+    speed = _get(obj, "speed", "object", "<root>")
+    _get(speed, "coef", "number", "speed")
+    _get(speed, "intercept", "number", "speed")
+    if speed["coef"] <= 0:
+        _fail("speed.coef", "a positive number (speed must grow with prop)", speed["coef"])
+    heading = _get(obj, "heading", "object", "<root>")
+    if not heading:
+        _fail("heading", "at least one 'dt_<seconds>' table", heading)
+    for dt_key, table in heading.items():
+        _suffix_number(dt_key, "dt_", "heading")
+        _check(table, "object", f"heading.{dt_key}")
+        if not table:
+            _fail(f"heading.{dt_key}", "at least one 'prop_<rad/s>' model", table)
+        for prop_key, model in table.items():
+            _suffix_number(prop_key, "prop_", f"heading.{dt_key}")
+            path = f"heading.{dt_key}.{prop_key}"
+            _check(model, "object", path)
+            for field, kind in _MODEL_FIELDS.items():
+                _get(model, field, kind, path)
+    source = _get(obj, "source", "object", "<root>")
+    for field, kind in _SOURCE_FIELDS.items():
+        _get(source, field, kind, "source")
+    return obj
+
+
+def load(path: str | None = None) -> dict:
+    """Read and validate a coefficients file (default: models/heading_models.json)."""
+    path = path or DEFAULT_PATH
+    with open(path) as f:
+        try:
+            obj = json.load(f)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"heading models: {path} is not valid JSON: {e}") from None
+    return validate(obj)
+
+
+@struct.dataclass
+class HeadingTable:
+    """Linear heading models of one step length, sorted by propeller speed."""
+
+    props: jnp.ndarray  # [P] rad/s, ascending
+    coef: jnp.ndarray  # [P] rad of heading per rad of rudder
+    intercept: jnp.ndarray  # [P] rad
+
+
+@struct.dataclass
+class HeadingParams:
+    speed_coef: jnp.ndarray  # [] m/s per rad/s
+    speed_intercept: jnp.ndarray  # [] m/s
+    tables: dict  # 'dt_<seconds>' -> HeadingTable (keys are static structure)
+
+
+def dt_key(step_s: float) -> str:
+    return f"dt_{int(round(step_s))}"
+
+
+def to_params(models: dict) -> HeadingParams:
+    tables = {}
+    for key, table in models["heading"].items():
+        rows = sorted((_suffix_number(k, "prop_", key), m) for k, m in table.items())
+        tables[dt_key(_suffix_number(key, "dt_", "heading"))] = HeadingTable(
+            props=jnp.asarray([p for p, _ in rows], jnp.float32),
+            coef=jnp.asarray([m["coef"] for _, m in rows], jnp.float32),
+            intercept=jnp.asarray([m["intercept"] for _, m in rows], jnp.float32))
+    return HeadingParams(speed_coef=jnp.float32(models["speed"]["coef"]),
+                         speed_intercept=jnp.float32(models["speed"]["intercept"]), tables=tables)
+
+
+def table_for(params: HeadingParams, step_s: float) -> HeadingTable:
+    key = dt_key(step_s)
+    if key not in params.tables:
+        raise ValueError(f"heading models: no table {key!r} for step_s={step_s}; "
+                         f"have {sorted(params.tables)}")
+    return params.tables[key]
+
+
+def lookup(params: HeadingParams, prop: jnp.ndarray, step_s: float) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """(a, b) of dpsi = a*rudder + b at propeller speed `prop` (any shape), linear in prop between
+    fitted models and held constant beyond the table's ends."""
+    table = table_for(params, step_s)
+    return (jnp.interp(prop, table.props, table.coef),
+            jnp.interp(prop, table.props, table.intercept))
+
+
+def speed(params: HeadingParams, prop: jnp.ndarray) -> jnp.ndarray:
+    """Cruising speed (m/s) at propeller speed `prop`; never negative."""
+    return jnp.maximum(params.speed_coef * prop + params.speed_intercept, 0.0)
+
+
+def prop_for_speed(params: HeadingParams, v: jnp.ndarray) -> jnp.ndarray:
+    """The propeller speed whose cruising speed is `v` (inverse of the speed law)."""
+    return (v - params.speed_intercept) / params.speed_coef

@@ -1,0 +1,81 @@
+"""Builds the actor tokens, action mask and critic (world) tokens of `rl.spaces` from task arrays.
+
+Pure functions of arrays (no task state), so the layout is written once and can be tested alone.
+"""
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+
+from rl import spaces
+
+KM = 1e-3
+
+
+def others_index(n_agents: int) -> np.ndarray:
+    """[A, A-1]: agent i's view lists the other agents in index order, skipping itself."""
+    idx = np.arange(n_agents - 1)
+    return np.stack([np.where(idx < i, idx, idx + 1) for i in range(n_agents)]).reshape(n_agents, n_agents - 1)
+
+
+def action_mask(last_action):
+    """[A, N_ACTIONS]: from the last index i only i-1, i, i+1 are allowed."""
+    return jnp.abs(jnp.arange(spaces.N_ACTIONS)[None, :] - last_action[:, None]) <= 1
+
+
+def actor_tokens(own_pos, heading, last_action, comm_pos, comm_ok, est, est_ok, target_z):
+    """own_pos [A,3], heading [A], last_action [A], comm_pos [A,A,3] (position of k as received by
+    i), comm_ok [A,A], est [A,T,3], est_ok [A,T], target_z [T] -> tokens [A,E,D], mask [A,E]."""
+    n_agents, n_targets = est_ok.shape
+    d = spaces.TOKEN_DIM
+    eye = jnp.eye(spaces.N_TYPES)
+
+    self_tok = jnp.zeros((n_agents, 1, d))
+    self_tok = self_tok.at[:, 0, 3:6].set(eye[spaces.SELF])
+    self_tok = self_tok.at[:, 0, 6].set(1.0)
+    self_tok = self_tok.at[:, 0, 7].set(jnp.cos(heading))
+    self_tok = self_tok.at[:, 0, 8].set(jnp.sin(heading))
+    self_tok = self_tok.at[:, 0, 9:14].set(jnp.eye(spaces.N_ACTIONS)[last_action])
+    self_tok = self_tok.at[:, 0, 14].set(-own_pos[:, 2] * KM)
+
+    oth = others_index(n_agents)
+    rows = np.arange(n_agents)[:, None]
+    o_pos, o_ok = comm_pos[rows, oth], comm_ok[rows, oth]  # [A, A-1, 3], [A, A-1]
+    o_rel = jnp.where(o_ok[..., None], (o_pos - own_pos[:, None, :]) * KM, 0.0)
+    agent_tok = jnp.zeros((n_agents, n_agents - 1, d))
+    agent_tok = agent_tok.at[..., 0:3].set(o_rel)
+    agent_tok = agent_tok.at[..., 3:6].set(eye[spaces.AGENT])
+    agent_tok = agent_tok.at[..., 6].set(o_ok.astype(jnp.float32))
+    agent_tok = agent_tok.at[..., 14].set(jnp.where(o_ok, -o_pos[..., 2] * KM, 0.0))
+
+    t_rel = jnp.where(est_ok[..., None], (est - own_pos[:, None, :]) * KM, 0.0)
+    target_tok = jnp.zeros((n_agents, n_targets, d))
+    target_tok = target_tok.at[..., 0:3].set(t_rel)
+    target_tok = target_tok.at[..., 3:6].set(eye[spaces.TARGET])
+    target_tok = target_tok.at[..., 6].set(est_ok.astype(jnp.float32))
+    # The targets' depth is known to the agents even before there is a track.
+    target_tok = target_tok.at[..., 14].set(jnp.broadcast_to(-target_z * KM, (n_agents, n_targets)))
+
+    tokens = jnp.concatenate([self_tok, agent_tok, target_tok], axis=1).astype(jnp.float32)
+    mask = jnp.concatenate([jnp.ones((n_agents, 1), bool), o_ok, est_ok], axis=1)
+    return tokens, mask
+
+
+def world_tokens(pos, vel, heading, n_agents, system_error, time_left):
+    """True state of every entity (agents then targets) for the critic of each agent.
+    pos/vel [V,3], heading [V], system_error [T] m, time_left [] in [0, 1] -> [A, V, WORLD_TOKEN_DIM]."""
+    n = pos.shape[0]
+    eye = jnp.eye(spaces.N_TYPES)
+    base = jnp.zeros((n, spaces.WORLD_TOKEN_DIM))
+    base = base.at[:, 0:3].set(pos * KM)
+    base = base.at[:, 3:6].set(vel)
+    base = base.at[:, 6].set(jnp.cos(heading))
+    base = base.at[:, 7].set(jnp.sin(heading))
+    is_agent = jnp.arange(n) < n_agents
+    base = base.at[:, 8:11].set(jnp.where(is_agent[:, None], eye[spaces.AGENT], eye[spaces.TARGET]))
+    err = jnp.concatenate([jnp.zeros(n_agents), jnp.minimum(system_error / 100.0, 2.0)])
+    base = base.at[:, 11].set(err)
+    base = base.at[:, 12].set(time_left)
+    per_agent = jnp.broadcast_to(base, (n_agents,) + base.shape)
+    diag = jnp.arange(n_agents)
+    return per_agent.at[diag, diag, 8:11].set(eye[spaces.SELF]).astype(jnp.float32)

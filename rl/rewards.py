@@ -1,0 +1,32 @@
+"""UTracking rewards (SPEC §2), per agent, from per-target quantities.
+
+tracking: per target 1 if e < 10 m, exp(-2t/(1-t)) with t = (e-10)/40 for 10 <= e <= 50, 0 above.
+follow:   per target 1 if its nearest agent is within the follow radius.
+Both are averaged over targets (so in [0, 1]) and shared by the team; an agent that came closer than
+d_safe to any other agent at any time during the step gets -1 instead.
+"""
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+TRACKING, FOLLOW = 0, 1
+ERR_GOOD, ERR_BAD = 10.0, 50.0
+
+
+def tracking_score(err):
+    t = jnp.clip((err - ERR_GOOD) / (ERR_BAD - ERR_GOOD), 0.0, 1.0)
+    # t = 1 would divide by zero; the score there is exp(-inf) = 0 anyway.
+    mid = jnp.exp(-2.0 * t / jnp.maximum(1.0 - t, 1e-6))
+    return jnp.where(err < ERR_GOOD, 1.0, jnp.where(err <= ERR_BAD, mid, 0.0))
+
+
+def follow_score(nearest_distance, radius):
+    return (nearest_distance <= radius).astype(jnp.float32)
+
+
+def team_reward(kind, tracking_error, nearest_distance, follow_radius, min_dist_per_agent, d_safe):
+    """Reward [A] from tracking_error [T], nearest_distance [T], min_dist_per_agent [A]."""
+    per_target = jnp.where(kind == FOLLOW, follow_score(nearest_distance, follow_radius),
+                           tracking_score(tracking_error))
+    team = jnp.mean(per_target)
+    return jnp.where(min_dist_per_agent < d_safe, -1.0, team).astype(jnp.float32)

@@ -1,0 +1,89 @@
+"""JaxLrauv: the fitted linear heading models as a `rl.dynamics.Dynamics` (fast, no physics).
+
+Each task step a vehicle turns by dpsi = a*rudder + b (a, b from its propeller speed and the step
+length, `rl.heading_models`) and travels v*dt at the speed law's v, at constant depth.
+
+Motion within the step (`mode`):
+- 'arc' (default): the vehicle ends where a constant-yaw-rate turn would put it: along the chord at
+  the mid-step heading, of length v*dt*sinc(dpsi/2). The MJX vehicle turns continuously during the
+  step, so this is the closer match; turning first overstates the sideways offset by about
+  v*dt*dpsi/2 (6 m for a 0.4 rad turn over 30 m).
+- 'turn_then_move': the paper's JaxLrauv (turn by dpsi, then go straight v*dt).
+Agent-agent closest approach is taken along the straight start->end segments, with both agents
+moving at constant velocity over the step; for 'arc' the chord lies within v*dt*dpsi/8 (1.5 m at
+0.4 rad) of the arc.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from rl import heading_models as hm
+from rl.dynamics import Kinematics, StepTrace
+
+
+@struct.dataclass
+class SurrogateState:
+    pos: jax.Array  # [V, 3]
+    heading: jax.Array  # [V]
+    speed: jax.Array  # [V] m/s
+
+
+def _wrap(angle: jax.Array) -> jax.Array:
+    return jnp.arctan2(jnp.sin(angle), jnp.cos(angle))
+
+
+def segment_closest_approach(p0: jax.Array, p1: jax.Array) -> jax.Array:
+    """[n, n] smallest distance between vehicles i, j moving at constant velocity from p0 [n,3] to
+    p1 [n,3] over the same interval (inf on the diagonal)."""
+    d0 = p0[:, None, :] - p0[None, :, :]
+    dd = (p1[:, None, :] - p1[None, :, :]) - d0
+    # d(s) = d0 + s*dd, s in [0, 1]: minimised at s* = -d0.dd / |dd|^2, clipped to the step.
+    s = jnp.clip(-jnp.sum(d0 * dd, -1) / jnp.maximum(jnp.sum(dd * dd, -1), 1e-12), 0.0, 1.0)
+    dist = jnp.linalg.norm(d0 + s[..., None] * dd, axis=-1)
+    return jnp.where(jnp.eye(p0.shape[0], dtype=bool), jnp.inf, dist)
+
+
+@dataclass(frozen=True)
+class SurrogateDynamics:
+    """`Dynamics` over the linear heading models. `params` is a `rl.heading_models.HeadingParams`."""
+
+    mode: str = "arc"  # 'arc' | 'turn_then_move'
+
+    def __post_init__(self):
+        if self.mode not in ("arc", "turn_then_move"):
+            raise ValueError(f"SurrogateDynamics.mode must be 'arc' or 'turn_then_move', got {self.mode!r}")
+
+    @staticmethod
+    def default_params(path: str | None = None) -> hm.HeadingParams:
+        return hm.to_params(hm.load(path))
+
+    def init(self, key, pos, heading, speed, params) -> SurrogateState:
+        del key, params
+        return SurrogateState(pos=jnp.asarray(pos, jnp.float32), heading=_wrap(heading),
+                              speed=jnp.asarray(speed, jnp.float32))
+
+    def kinematics(self, state: SurrogateState) -> Kinematics:
+        c, s = jnp.cos(state.heading), jnp.sin(state.heading)
+        vel = state.speed[:, None] * jnp.stack([c, s, jnp.zeros_like(c)], -1)
+        return Kinematics(pos=state.pos, heading=state.heading, vel=vel)
+
+    def step(self, key, state: SurrogateState, rudder, prop, step_s, n_agents, params):
+        del key
+        a, b = hm.lookup(params, prop, step_s)
+        dpsi = a * rudder + b
+        v = hm.speed(params, prop)
+        if self.mode == "arc":
+            # jnp.sinc is sin(pi x)/(pi x): chord/arc = sin(dpsi/2)/(dpsi/2).
+            course, length = state.heading + 0.5 * dpsi, v * step_s * jnp.sinc(dpsi / (2 * jnp.pi))
+        else:
+            course, length = state.heading + dpsi, v * step_s
+        move = length[:, None] * jnp.stack([jnp.cos(course), jnp.sin(course), jnp.zeros_like(course)], -1)
+        new = SurrogateState(pos=state.pos + move, heading=_wrap(state.heading + dpsi), speed=v)
+        pair = segment_closest_approach(state.pos[:n_agents], new.pos[:n_agents])
+        per_agent = jnp.min(pair, axis=1)
+        return new, StepTrace(end=self.kinematics(new), min_agent_distance=jnp.min(per_agent),
+                              min_agent_distance_per_agent=per_agent)

@@ -1,0 +1,243 @@
+"""UTracking: decentralised range-only tracking of targets by a team of LRAUVs (SPEC §2).
+
+Written once for every world: spawn, target motion, acoustics, trackers, observations, rewards
+and metrics live in `rl/`; the only world-specific call is `dynamics.init/kinematics/step`
+(`rl.surrogate.SurrogateDynamics`, or the MJX world). Pure JAX; one environment per call, agents on
+the leading axis; vmap over environments.
+
+Timing of a step: agents ping the targets at the step's start (ranges from the start positions),
+every vehicle moves for `step_s`, and at the end the agents broadcast their position and ranges;
+each agent's trackers take its own and the received ranges and estimate the targets' positions at
+the step's end, which is what the observation and the metrics use.
+
+Auto-reset: on the last step of an episode (`done`) the returned state and observation are those of
+a fresh episode. The fresh start is cheap and computed every step (spawn of a few entities, world
+init, flags), then selected leaf by leaf; the trackers' big buffers (particles) are never copied or
+re-drawn: the reset only clears their "track exists" flags, and a filter without a track builds
+itself from its first range inside the normal update (whose ring proposal is computed every step
+anyway, for re-initialisation).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from rl import acoustics, heading_models, observations, rewards, spaces, targets
+from rl.dynamics import Dynamics
+from rl.spawn import spawn
+from rl.trackers import make_tracker
+
+REWARD_KINDS = {"tracking": rewards.TRACKING, "follow": rewards.FOLLOW}
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Static (shape-determining) settings; changing one recompiles."""
+
+    n_agents: int = 1
+    n_targets: int = 1
+    n_particles: int = 5000
+    tracker: str = "pf"  # 'pf' | 'ls'
+    step_s: float = 30.0
+    agent_prop: float = 30.0  # rad/s
+
+
+@struct.dataclass
+class TaskParams:
+    """Traced settings (vmappable, no recompilation). Build with `UTracking.default_params`."""
+
+    dyn: Any  # world-specific dynamics parameters
+    speed_coef: jax.Array  # speed law v = coef*prop + intercept, to pick the targets' prop
+    speed_intercept: jax.Array
+    horizon: jax.Array  # int32 steps per episode
+    target_speed: jax.Array  # fraction of the agents' speed
+    dirchange_min: jax.Array  # int32 steps between target direction changes
+    dirchange_max: jax.Array
+    target_rudder_min: jax.Array  # rad
+    target_rudder_max: jax.Array
+    reward_kind: jax.Array  # int32: rewards.TRACKING | rewards.FOLLOW
+    follow_radius: jax.Array  # m
+    d_safe: jax.Array  # m
+    lost_distance: jax.Array  # m: a target is lost when its tracking error is above this
+    range_sigma: jax.Array
+    range_loss: jax.Array
+    range_max: jax.Array
+    comm_loss: jax.Array
+    comm_max: jax.Array
+    spawn_min: jax.Array
+    spawn_max: jax.Array
+    depth_min: jax.Array
+    depth_max: jax.Array
+
+
+_DEFAULTS = dict(horizon=(256, jnp.int32), target_speed=(0.6, jnp.float32),
+                 dirchange_min=(5, jnp.int32), dirchange_max=(15, jnp.int32),
+                 target_rudder_min=(0.10, jnp.float32), target_rudder_max=(0.25, jnp.float32),
+                 reward_kind=(rewards.TRACKING, jnp.int32), follow_radius=(50.0, jnp.float32),
+                 d_safe=(10.0, jnp.float32), lost_distance=(50.0, jnp.float32),
+                 range_sigma=(10.0, jnp.float32), range_loss=(0.1, jnp.float32),
+                 range_max=(450.0, jnp.float32), comm_loss=(0.1, jnp.float32),
+                 comm_max=(1500.0, jnp.float32), spawn_min=(50.0, jnp.float32),
+                 spawn_max=(200.0, jnp.float32), depth_min=(5.0, jnp.float32),
+                 depth_max=(20.0, jnp.float32))
+
+
+@struct.dataclass
+class TaskState:
+    dyn: Any  # world state
+    tracker: Any  # tracker state (big)
+    countdown: jax.Array  # [T] int32 steps to the next target direction change
+    target_z: jax.Array  # [T] the targets' (known) height, -depth
+    est: jax.Array  # [A, T, 3] each agent's estimate of each target
+    est_ok: jax.Array  # [A, T] bool
+    comm_pos: jax.Array  # [A, A, 3] last received position of agent k at agent i
+    comm_ok: jax.Array  # [A, A] bool
+    last_action: jax.Array  # [A] int32
+    system_error: jax.Array  # [T] tracking error of the agent nearest each target
+    t: jax.Array  # int32 steps since the episode start
+
+
+class UTracking:
+    def __init__(self, config: TaskConfig, dynamics: Dynamics):
+        if config.n_agents < 1 or config.n_targets < 1:
+            raise ValueError("UTracking needs at least one agent and one target")
+        self.config = config
+        self.dynamics = dynamics
+        self.tracker = make_tracker(config.tracker, config.n_particles)
+
+    @property
+    def n_entities(self) -> int:
+        return self.config.n_agents + self.config.n_targets
+
+    def default_params(self, dyn_params: Any = None, models_path: str | None = None,
+                       **overrides) -> TaskParams:
+        """Paper defaults. `target_speed` may be a fraction or a preset name ('fast', ...);
+        `reward_kind` an int or 'tracking'/'follow'. The speed law comes from the coefficients file."""
+        if isinstance(overrides.get("target_speed"), str):
+            overrides["target_speed"] = targets.SPEED_PRESETS[overrides["target_speed"]]
+        if isinstance(overrides.get("reward_kind"), str):
+            overrides["reward_kind"] = REWARD_KINDS[overrides["reward_kind"]]
+        unknown = set(overrides) - set(_DEFAULTS)
+        if unknown:
+            raise ValueError(f"unknown TaskParams fields {sorted(unknown)}")
+        models = heading_models.load(models_path)
+        if dyn_params is None:
+            dyn_params = self.dynamics.default_params()
+        values = {k: jnp.asarray(overrides.get(k, v), dt) for k, (v, dt) in _DEFAULTS.items()}
+        return TaskParams(dyn=dyn_params, speed_coef=jnp.float32(models["speed"]["coef"]),
+                          speed_intercept=jnp.float32(models["speed"]["intercept"]), **values)
+
+    # -- helpers -----------------------------------------------------------------------------
+
+    def _props(self, params: TaskParams):
+        """Propeller speeds [A+T]: agents at agent_prop, targets at the speed law's inverse."""
+        cfg = self.config
+        v_agent = params.speed_coef * cfg.agent_prop + params.speed_intercept
+        target_prop = (params.target_speed * v_agent - params.speed_intercept) / params.speed_coef
+        return jnp.concatenate([jnp.full(cfg.n_agents, cfg.agent_prop, jnp.float32),
+                                jnp.full(cfg.n_targets, target_prop, jnp.float32)])
+
+    def _errors(self, pos, est, est_ok):
+        """Per-target metrics from true positions [V,3] and estimates: (all_pairs [A,T],
+        nearest_distance [T], tracking_error [T]). An agent without a track counts its own
+        position as its guess."""
+        n_agents = self.config.n_agents
+        all_pairs = acoustics.pairwise_distance(pos[:n_agents], pos[n_agents:])
+        err = jnp.where(est_ok, jnp.linalg.norm(est - pos[None, n_agents:], axis=-1), all_pairs)
+        nearest = jnp.argmin(all_pairs, axis=0)
+        cols = jnp.arange(self.config.n_targets)
+        return all_pairs, all_pairs[nearest, cols], err[nearest, cols]
+
+    def _fresh(self, key, params: TaskParams, tracker_state) -> TaskState:
+        cfg = self.config
+        k_spawn, k_dyn, k_count, k_comm = jax.random.split(key, 4)
+        pos, heading = spawn(k_spawn, cfg.n_agents, cfg.n_targets, params.spawn_min,
+                             params.spawn_max, params.depth_min, params.depth_max)
+        v = params.speed_coef * self._props(params) + params.speed_intercept
+        dyn = self.dynamics.init(k_dyn, pos, heading, v, params.dyn)
+        kin = self.dynamics.kinematics(dyn)
+        countdown = targets.draw_interval(k_count, (cfg.n_targets,), params.dirchange_min,
+                                          params.dirchange_max)
+        # The start positions are broadcast once before the first step (with link losses).
+        received = acoustics.links(k_comm, kin.pos[:cfg.n_agents], params.comm_loss, params.comm_max)
+        est = jnp.zeros((cfg.n_agents, cfg.n_targets, 3))
+        est_ok = jnp.zeros((cfg.n_agents, cfg.n_targets), bool)
+        _, _, system_error = self._errors(kin.pos, est, est_ok)
+        return TaskState(dyn=dyn, tracker=tracker_state, countdown=countdown,
+                         target_z=kin.pos[cfg.n_agents:, 2], est=est, est_ok=est_ok,
+                         comm_pos=jnp.where(received[..., None], kin.pos[None, :cfg.n_agents], 0.0),
+                         comm_ok=received, last_action=jnp.full(cfg.n_agents, 2, jnp.int32),
+                         system_error=system_error, t=jnp.int32(0))
+
+    def _observe(self, state: TaskState, params: TaskParams) -> spaces.Observation:
+        n_agents = self.config.n_agents
+        kin = self.dynamics.kinematics(state.dyn)
+        tokens, token_mask = observations.actor_tokens(
+            kin.pos[:n_agents], kin.heading[:n_agents], state.last_action, state.comm_pos,
+            state.comm_ok, state.est, state.est_ok, state.target_z)
+        time_left = 1.0 - state.t.astype(jnp.float32) / params.horizon.astype(jnp.float32)
+        world = observations.world_tokens(kin.pos, kin.vel, kin.heading, n_agents,
+                                          state.system_error, time_left)
+        return spaces.Observation(tokens=tokens, token_mask=token_mask,
+                                  action_mask=observations.action_mask(state.last_action),
+                                  world_tokens=world)
+
+    # -- API ---------------------------------------------------------------------------------
+
+    def reset(self, key, params: TaskParams):
+        cfg = self.config
+        state = self._fresh(key, params, self.tracker.init(cfg.n_agents, cfg.n_targets))
+        return self._observe(state, params), state
+
+    def step(self, key, state: TaskState, actions, params: TaskParams):
+        """actions [A] int32 (indices of spaces.RUDDER_ACTIONS; a disallowed one is moved to the
+        nearest allowed). Returns obs, state, reward [A], done [], info (per-step metrics)."""
+        cfg = self.config
+        n_agents = cfg.n_agents
+        k_tgt, k_rng, k_dyn, k_comm, k_trk, k_reset = jax.random.split(key, 6)
+        actions = jnp.clip(jnp.asarray(actions, jnp.int32), state.last_action - 1,
+                           state.last_action + 1)
+        actions = jnp.clip(actions, 0, spaces.N_ACTIONS - 1)
+        target_rudder, countdown = targets.rudder_step(
+            k_tgt, state.countdown, params.dirchange_min, params.dirchange_max,
+            params.target_rudder_min, params.target_rudder_max)
+        rudder = jnp.concatenate([jnp.asarray(spaces.RUDDER_ACTIONS, jnp.float32)[actions],
+                                  target_rudder])
+
+        start = self.dynamics.kinematics(state.dyn)
+        ranges, range_ok = acoustics.ranges(k_rng, start.pos[:n_agents], start.pos[n_agents:],
+                                            params.range_sigma, params.range_loss, params.range_max)
+        dyn, trace = self.dynamics.step(k_dyn, state.dyn, rudder, self._props(params), cfg.step_s,
+                                        n_agents, params.dyn)
+        end = trace.end
+        received = acoustics.links(k_comm, end.pos[:n_agents], params.comm_loss, params.comm_max)
+        # mask[i, j, k]: receiver i has sender k's range to target j.
+        mask = received[:, None, :] & range_ok.T[None, :, :]
+        tracker_state, est, est_ok = self.tracker.update(
+            k_trk, state.tracker, start.pos[:n_agents], ranges, mask, state.target_z, cfg.step_s)
+
+        all_pairs, nearest, error = self._errors(end.pos, est, est_ok)
+        follow = nearest <= params.follow_radius
+        reward = rewards.team_reward(params.reward_kind, error, nearest, params.follow_radius,
+                                     trace.min_agent_distance_per_agent, params.d_safe)
+        info = dict(tracking_error=error, nearest_distance=nearest, all_pairs_distance=all_pairs,
+                    min_agent_distance=trace.min_agent_distance,
+                    collision=trace.min_agent_distance < params.d_safe,
+                    lost=error > params.lost_distance, follow=follow)
+        t = state.t + 1
+        done = t >= params.horizon
+
+        stepped = TaskState(dyn=dyn, tracker=tracker_state, countdown=countdown,
+                            target_z=state.target_z, est=est, est_ok=est_ok,
+                            comm_pos=jnp.where(received[..., None], end.pos[None, :n_agents], 0.0),
+                            comm_ok=received, last_action=actions, system_error=error, t=t)
+        fresh = self._fresh(k_reset, params, self.tracker.reset(tracker_state, done))
+        # Select leaf by leaf; the tracker's buffers are passed through (only flags were reset).
+        new = jax.tree.map(lambda a, b: jnp.where(done, a, b),
+                           fresh.replace(tracker=None), stepped.replace(tracker=None))
+        new = new.replace(tracker=fresh.tracker)
+        return self._observe(new, params), new, reward, done, info

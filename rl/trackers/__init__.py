@@ -1,0 +1,22 @@
+"""Onboard trackers: every agent keeps one estimate per target, fed with its own and received ranges.
+
+A tracker is a small object with
+    init(n_agents, n_targets) -> state
+    reset(state, done) -> state        # forget every track where done; O(A*T) work (big buffers kept)
+    update(key, state, observer_pos, ranges, mask, target_z, step_s) -> (state, est [A,T,3], ok [A,T])
+where observer_pos [A,3] are the agents' ping positions, ranges [A,T] the (noisy) range from each
+sender agent to each target, mask [A,T,A] (receiver, target, sender) says which ranges a receiver
+has this step (its own if the ping arrived, others' if the ping arrived and the link held),
+target_z [T] the targets' known heights (-depth). `est` is the position estimate at the end of the
+step (the ranges are from its start), `ok` whether a track exists.
+"""
+from rl.trackers.least_squares import LeastSquaresTracker
+from rl.trackers.particle_filter import ParticleFilterTracker
+
+
+def make_tracker(name: str, n_particles: int):
+    if name == "pf":
+        return ParticleFilterTracker(n_particles=n_particles)
+    if name == "ls":
+        return LeastSquaresTracker()
+    raise ValueError(f"tracker must be 'pf' or 'ls', got {name!r}")

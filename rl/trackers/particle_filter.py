@@ -1,0 +1,151 @@
+"""Bootstrap particle filter for range-only tracking of one target by one agent, batched over
+(agent, target) with vmap.
+
+Per step (SPEC §2): the particles hold the belief at the ping time (the step's start); weight them
+with a Gaussian range likelihood (sigma 10 m) of every range the agent has; if the effective sample
+size falls under 1% (or there is no track yet) replace them by a ring around an observer at its
+measured range (speed prior N(0.6, 0.4) m/s, uniform heading), weighted by the other ranges;
+systematic resampling; then predict to the step's end (heading noise U(+-0.5) rad, speed noise
+U(+-0.05) m/s). The estimate is the particle mean. The target's depth is known.
+
+Written for throughput (the filter is most of an environment step):
+- per-particle randomness is a counter-based integer hash of (particle index, one 32-bit seed per
+  filter per step): no per-particle PRNG calls, nothing random stored, everything fuses;
+- the ring proposal is computed from the same hash each step, so first initialisation after a reset
+  and re-initialisation cost nothing extra and reset only clears a flag;
+- weights are exp of the summed log-likelihood without a max-subtraction pass: the terms are <= 0,
+  and a total underflow means every particle is > ~130 m off, which is a collapse (re-init) anyway;
+- systematic resampling without sorting or search: each particle's offspring boundary is
+  ceil(N*cumw - u), a histogram of those boundaries (scatter-add) and its cumsum give every slot's
+  parent in O(N); one gather moves the particles.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+SIGMA = 10.0
+ESS_FRACTION = 0.01
+SPEED_MEAN, SPEED_STD = 0.6, 0.4
+HEADING_NOISE, SPEED_NOISE = 0.5, 0.05
+
+
+@struct.dataclass
+class PFState:
+    x: jax.Array  # [..., N] m
+    y: jax.Array  # [..., N] m
+    heading: jax.Array  # [..., N] rad
+    speed: jax.Array  # [..., N] m/s
+    ready: jax.Array  # [...] bool: a track exists (particles are meaningful)
+
+
+def _hash(x: jax.Array) -> jax.Array:
+    """A 32-bit integer mixing function (xorshift-multiply); uint32 in, uint32 out."""
+    x = x ^ (x >> 16)
+    x = x * jnp.uint32(0x7FEB352D)
+    x = x ^ (x >> 15)
+    x = x * jnp.uint32(0x846CA68B)
+    return x ^ (x >> 16)
+
+
+def _unit(word: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Two uniforms on (0, 1) from the halves of a uint32 (16 bits each is plenty here)."""
+    scale = jnp.float32(1.0 / 65536.0)
+    hi = (word >> 16).astype(jnp.float32)
+    lo = (word & jnp.uint32(0xFFFF)).astype(jnp.float32)
+    return (hi + 0.5) * scale, (lo + 0.5) * scale
+
+
+def _log_likelihood(x, y, z, obs, r, mask):
+    """Sum over the agent's ranges of log N(r; |p - obs|, SIGMA), up to a constant. x, y [N]."""
+    d = jnp.sqrt((x[:, None] - obs[None, :, 0]) ** 2 + (y[:, None] - obs[None, :, 1]) ** 2
+                 + (z - obs[None, :, 2]) ** 2)
+    return -0.5 / SIGMA**2 * jnp.sum(jnp.where(mask[None, :], (d - r[None, :]) ** 2, 0.0), -1)
+
+
+def _systematic_parents(w: jax.Array, u: jax.Array) -> jax.Array:
+    """Parent index of each of the N slots under systematic resampling with offset u in (0, 1)."""
+    n = w.shape[0]
+    cum = jnp.cumsum(w)
+    cum = cum / cum[-1]
+    # Slot k (position (k+u)/N) belongs to the first particle j with cum_j > (k+u)/N; particle j
+    # covers the slots below boundary_j = ceil(N*cum_j - u).
+    boundary = jnp.clip(jnp.ceil(n * cum - u), 0, n).astype(jnp.int32)
+    hist = jnp.zeros(n + 1, jnp.int32).at[boundary].add(1)
+    return jnp.minimum(jnp.cumsum(hist)[:n], n - 1)
+
+
+def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_s):
+    """One filter (one agent, one target). p fields [N]; seed uint32 []; obs [M,3]; r, mask [M];
+    own: index of this agent's own range in the M ranges. Returns (PFState, estimate [3])."""
+    n = p.x.shape[0]
+    w0 = _hash(jnp.arange(n, dtype=jnp.uint32) ^ seed)
+    w1 = _hash(w0 ^ jnp.uint32(0x9E3779B9))
+    w2 = _hash(w1 ^ jnp.uint32(0x85EBCA6B))
+    any_meas = jnp.any(mask)
+
+    # Ring proposal around one observer: its own range when it has it, else the first received one.
+    m0 = jnp.where(mask[own], own, jnp.argmax(mask))
+    dz = target_z - obs[m0, 2]
+    r_h = jnp.sqrt(jnp.maximum(r[m0] ** 2 - dz**2, 1.0))
+    angle, heading = _unit(w1)
+    angle, heading = 2 * jnp.pi * angle, 2 * jnp.pi * heading
+    g1, g2 = _unit(w2)  # Box-Muller: two independent standard normals
+    rad = jnp.sqrt(-2.0 * jnp.log(g1))
+    radial, speed_n = rad * jnp.cos(2 * jnp.pi * g2), rad * jnp.sin(2 * jnp.pi * g2)
+    rho = r_h + SIGMA * radial
+    ring = PFState(x=obs[m0, 0] + rho * jnp.cos(angle), y=obs[m0, 1] + rho * jnp.sin(angle),
+                   heading=heading, speed=jnp.maximum(SPEED_MEAN + SPEED_STD * speed_n, 0.0),
+                   ready=p.ready)
+
+    # Weight the current particles; collapse (ESS < 1%) or no track yet -> use the ring instead.
+    w = jnp.exp(_log_likelihood(p.x, p.y, target_z, obs, r, mask))
+    sw, sw2 = jnp.sum(w), jnp.sum(w * w)
+    collapsed = (sw <= 1e-30) | (sw * sw < ESS_FRACTION * n * sw2)
+    use_ring = any_meas & (~p.ready | collapsed)
+    others = mask & (jnp.arange(mask.shape[0]) != m0)
+    w_ring = jnp.exp(_log_likelihood(ring.x, ring.y, target_z, obs, r, others))
+    prop = jax.tree.map(lambda a, b: jnp.where(use_ring, a, b), ring, p)
+    w = jnp.where(use_ring, w_ring, w)
+    # No range this step: keep the particles as they are (uniform weights resample to identity).
+    w = jnp.where(any_meas & (jnp.sum(w) > 1e-30), w, 1.0)
+
+    parent = _systematic_parents(w, u_resample)
+    x, y, hd, sp = (a[parent] for a in (prop.x, prop.y, prop.heading, prop.speed))
+
+    # Predict to the end of the step.
+    dh, ds = _unit(w0)
+    hd = hd + HEADING_NOISE * (2 * dh - 1)
+    sp = jnp.maximum(sp + SPEED_NOISE * (2 * ds - 1), 0.0)
+    x = x + sp * step_s * jnp.cos(hd)
+    y = y + sp * step_s * jnp.sin(hd)
+    ready = p.ready | any_meas
+    est = jnp.stack([jnp.mean(x), jnp.mean(y), target_z])
+    return PFState(x=x, y=y, heading=hd, speed=sp, ready=ready), est
+
+
+@dataclass(frozen=True)
+class ParticleFilterTracker:
+    n_particles: int = 5000
+
+    def init(self, n_agents: int, n_targets: int) -> PFState:
+        z = jnp.zeros((n_agents, n_targets, self.n_particles), jnp.float32)
+        return PFState(x=z, y=z, heading=z, speed=z,
+                       ready=jnp.zeros((n_agents, n_targets), bool))
+
+    def reset(self, state: PFState, done) -> PFState:
+        return state.replace(ready=state.ready & ~done)
+
+    def update(self, key, state: PFState, observer_pos, ranges, mask, target_z, step_s):
+        n_agents, n_targets = state.ready.shape
+        k_seed, k_u = jax.random.split(key)
+        seed = jax.random.bits(k_seed, (n_agents, n_targets), jnp.uint32)
+        u = jax.random.uniform(k_u, (n_agents, n_targets), minval=1e-6, maxval=1.0 - 1e-6)
+        per_target = jax.vmap(filter_step, in_axes=(0, 0, 0, None, 1, 0, None, 0, None))
+        per_agent = jax.vmap(per_target, in_axes=(0, 0, 0, None, None, 0, 0, None, None))
+        new, est = per_agent(state, seed, u, observer_pos, ranges, mask, jnp.arange(n_agents),
+                             target_z, step_s)
+        return new, est, new.ready
