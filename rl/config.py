@@ -17,6 +17,8 @@ class TrainConfig:
 
     preset: str = "custom"
     """Name of the curriculum preset this config came from (for records and checkpoints)."""
+    seed: int = 0
+    """Seed of the initial parameters, environments and all sampling."""
     network: str = "transformer"
     """Network family: 'transformer' (TransfMAPPO) or 'rnn' (MAPPO-RNN, MLP + GRU)."""
     embed_dim: int = 64

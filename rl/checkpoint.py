@@ -1,0 +1,144 @@
+"""Checkpoints: the whole `RunnerState` (actor and critic parameters and optimiser states, RNG,
+update count, and optionally the environments) plus the `TrainConfig`, in one msgpack file.
+
+File layout (flax msgpack): {"format": FORMAT, "version": VERSION, "config": <TrainConfig JSON>,
+"update": int, "has_env": bool, "sha256": hex digest of "state", "state": <flax.serialization
+bytes of {"actor", "critic", "key", "update"[, "env"]}>}. Writes go to a temporary file in the
+same folder, are fsynced, then `os.replace`d over the target, so a reader never sees half a file.
+Every failure to read raises `CheckpointError` naming the file and the problem.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+
+import jax
+import numpy as np
+from flax import serialization, traverse_util
+
+from rl.config import TrainConfig
+
+FORMAT = "lrauv-mappo-checkpoint"
+VERSION = 1
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint is missing, corrupt, or does not match what it is being loaded into."""
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """A checkpoint as read from disk: its config, update count and raw state dict."""
+
+    path: str
+    config: TrainConfig
+    update: int
+    has_env: bool
+    meta: dict
+    state: dict
+
+
+def _payload(state, include_env: bool) -> dict:
+    parts = {"actor": state.actor, "critic": state.critic, "key": state.key, "update": state.update}
+    if include_env:
+        parts["env"] = state.env
+    return serialization.to_state_dict(jax.device_get(parts))
+
+
+def save(path: str, state, config: TrainConfig, meta: dict | None = None) -> None:
+    """Write `state` (a single-seed `rl.mappo.RunnerState`), `config` and a small JSON-able `meta`
+    dict (e.g. accumulated wall time) to `path` atomically."""
+    state_bytes = serialization.msgpack_serialize(_payload(state, config.checkpoint_env_state))
+    record = {"format": FORMAT, "version": VERSION, "config": config.to_json(),
+              "meta": json.dumps(meta or {}),
+              "update": int(state.update), "has_env": bool(config.checkpoint_env_state),
+              "sha256": hashlib.sha256(state_bytes).hexdigest(), "state": state_bytes}
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".ckpt-", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(serialization.msgpack_serialize(record))
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def load(path: str) -> Checkpoint:
+    """Read and verify a checkpoint file."""
+    if not os.path.isfile(path):
+        raise CheckpointError(f"checkpoint not found: {path}")
+    with open(path, "rb") as f:
+        raw = f.read()
+    try:
+        record = serialization.msgpack_restore(raw)
+    except Exception as e:  # msgpack raises several unrelated types on garbage
+        raise CheckpointError(f"corrupt checkpoint {path}: not a readable msgpack file ({e})") from e
+    if not isinstance(record, dict) or record.get("format") != FORMAT:
+        raise CheckpointError(f"corrupt checkpoint {path}: not a {FORMAT} file")
+    if record.get("version") != VERSION:
+        raise CheckpointError(f"checkpoint {path} has format version {record.get('version')}, "
+                              f"this code reads version {VERSION}")
+    state_bytes = record.get("state")
+    if not isinstance(state_bytes, bytes) or hashlib.sha256(state_bytes).hexdigest() != record.get("sha256"):
+        raise CheckpointError(f"corrupt checkpoint {path}: state checksum mismatch")
+    try:
+        config = TrainConfig.from_json(record["config"])
+    except (ValueError, TypeError) as e:
+        raise CheckpointError(f"checkpoint {path}: its config does not load: {e}") from e
+    state = serialization.msgpack_restore(state_bytes)
+    return Checkpoint(path, config, int(record["update"]), bool(record["has_env"]),
+                      json.loads(record.get("meta", "{}")), state)
+
+
+def config_differences(a: TrainConfig, b: TrainConfig, ignore=()) -> list[str]:
+    """Names of the fields where `a` and `b` differ (compared through JSON), except `ignore`."""
+    da, db = (json.loads(c.to_json()) for c in (a, b))
+    return sorted(k for k in da if k not in ignore and da[k] != db.get(k))
+
+
+def _check_like(path: str, what: str, template, loaded) -> None:
+    """Raise naming the first keys / shapes where `loaded` does not fit `template`."""
+    t = traverse_util.flatten_dict(serialization.to_state_dict(template), sep="/")
+    got = traverse_util.flatten_dict(loaded, sep="/") if isinstance(loaded, dict) else {}
+    missing, extra = sorted(set(t) - set(got)), sorted(set(got) - set(t))
+    if missing or extra:
+        raise CheckpointError(f"checkpoint {path}: {what} does not match this config: "
+                              f"missing {missing[:5]}, unexpected {extra[:5]}")
+    bad = [f"{k}: {np.shape(got[k])} != {np.shape(v)}" for k, v in t.items()
+           if np.shape(got[k]) != np.shape(v)]
+    if bad:
+        raise CheckpointError(f"checkpoint {path}: {what} has mismatched shapes: {bad[:5]}")
+
+
+def restore_part(ckpt: Checkpoint, name: str, template):
+    """The part `name` ('actor', 'critic', 'env', ...) of the checkpoint, shaped like `template`."""
+    if name not in ckpt.state:
+        raise CheckpointError(f"checkpoint {ckpt.path} holds no {name!r}")
+    _check_like(ckpt.path, name, template, ckpt.state[name])
+    return serialization.from_state_dict(template, ckpt.state[name])
+
+
+def restore_params(ckpt: Checkpoint, name: str, template_params):
+    """Only the parameters of network `name` ('actor' or 'critic'), shaped like `template_params`."""
+    part = ckpt.state.get(name)
+    if not isinstance(part, dict) or "params" not in part:
+        raise CheckpointError(f"checkpoint {ckpt.path} holds no {name} parameters")
+    _check_like(ckpt.path, f"{name} parameters", template_params, part["params"])
+    return serialization.from_state_dict(template_params, part["params"])
+
+
+def restore(ckpt: Checkpoint, template):
+    """A full `RunnerState` from `ckpt`; `template` (from `MAPPO.init`) gives the structure and,
+    when the checkpoint holds no env state, the fresh environments."""
+    parts = {name: restore_part(ckpt, name, getattr(template, name))
+             for name in ("actor", "critic", "key", "update")}
+    env = restore_part(ckpt, "env", template.env) if ckpt.has_env else template.env
+    return template.replace(env=env, **parts)

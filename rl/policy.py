@@ -1,0 +1,65 @@
+"""The trained actor as a plain function for evaluation.
+
+    policy = Policy.load("policies/1v1slow.ckpt")
+    hidden = policy.initial_hidden(n_agents)            # at every episode start
+    action, hidden = policy.act(obs, hidden)            # argmax
+    action, hidden = policy.act(obs, hidden, key)       # sampled
+
+`obs` is an `rl.spaces.Observation` with agents on axis -3 of the tokens ([..., A, E, TOKEN_DIM];
+any leading batch axes, any number of agents and targets for TransfMAPPO); the action mask inside
+it is applied. `hidden` is [..., A, H]. Only the actor is used; `world_tokens` are ignored.
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from rl import checkpoint
+from rl.config import TrainConfig
+from rl.networks import hidden_dim, make_networks
+from rl.spaces import Observation
+
+
+class Policy:
+    """A loaded actor: `act(obs, hidden, key=None) -> (action int32 [..., A], hidden [..., A, H])`."""
+
+    def __init__(self, config: TrainConfig, params):
+        self.config = config
+        self.params = params
+        self.actor, _ = make_networks(config)
+        self.hidden_dim = hidden_dim(config)
+        self._act = jax.jit(self._act_impl)
+
+    @classmethod
+    def load(cls, path: str) -> "Policy":
+        """The actor of the checkpoint at `path` (raises `CheckpointError` if unusable)."""
+        ckpt = checkpoint.load(path)
+        params = ckpt.state.get("actor", {}).get("params")
+        if params is None:
+            raise checkpoint.CheckpointError(f"checkpoint {path} holds no actor parameters")
+        return cls(ckpt.config, jax.tree.map(jnp.asarray, params))
+
+    def initial_hidden(self, n_agents: int, batch_shape: tuple = ()) -> jax.Array:
+        """The hidden state of every agent at the start of an episode."""
+        return jnp.zeros((*batch_shape, n_agents, self.hidden_dim))
+
+    def logits(self, obs: Observation, hidden):
+        """(masked logits [..., A, N_ACTIONS], next hidden [..., A, H])."""
+        lead = obs.tokens.shape[:-2]
+        flat = lambda x, keep: x.reshape((-1,) + x.shape[len(x.shape) - keep:])  # noqa: E731
+        h, logits = self.actor.apply(
+            self.params, flat(hidden, 1), flat(obs.tokens, 2), flat(obs.token_mask, 1),
+            flat(obs.action_mask, 1), jnp.zeros((flat(hidden, 1).shape[0],), bool))
+        return logits.reshape(lead + logits.shape[-1:]), h.reshape(lead + h.shape[-1:])
+
+    def _act_impl(self, obs, hidden, key):
+        logits, hidden = self.logits(obs, hidden)
+        if key is None:
+            action = jnp.argmax(logits, axis=-1)
+        else:
+            action = jax.random.categorical(key, logits)
+        return action.astype(jnp.int32), hidden
+
+    def act(self, obs: Observation, hidden, key=None):
+        """Greedy (`key` None) or sampled actions for every agent, and the next hidden state."""
+        return self._act(obs, hidden, key)

@@ -1,0 +1,65 @@
+"""Curriculum presets (SPEC §3) and the environment each config builds.
+
+Stages: '1v1' (tracking, erratic fast 0.6x target, horizon 128) and '1v1slow' (0.3x target);
+horizon extensions '1v1_h256', '1v1_h512', '1v1_h1024'; n-vs-n follow '2v2'..'5v5'; n-vs-1 very
+fast (0.8x) tracking '2v1', '3v1'. `PARENT[name]` is the stage whose checkpoint a stage is meant to
+start from (`python -m rl.train --preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack
+--reset-critic`); `RESET_CRITIC` lists the stages where the paper resets the critic.
+Defaults are sized for one H100; `CPU_OVERRIDES` shrinks a run to a laptop.
+"""
+from __future__ import annotations
+
+from rl.config import TrainConfig
+
+# Everything the stages share (GPU-sized).
+BASE = dict(network="transformer", num_envs=2048, num_steps=128, update_epochs=4,
+            num_minibatches=4, actor_lr=5e-4, critic_lr=5e-4, ent_coef=0.01, total_steps=100_000_000)
+
+# Target speed as a fraction of the agents' speed (SPEC §2).
+SLOW, FAST, VERY_FAST = 0.3, 0.6, 0.8
+
+
+def _task(n_agents, n_targets, reward, speed, horizon=128):
+    return dict(n_agents=n_agents, n_targets=n_targets, reward=reward, horizon=horizon,
+                target_speed=speed)
+
+
+PRESETS: dict[str, dict] = {
+    "1v1": dict(task=_task(1, 1, "tracking", FAST)),
+    "1v1slow": dict(task=_task(1, 1, "tracking", SLOW), total_steps=30_000_000),
+    **{f"1v1_h{h}": dict(task=_task(1, 1, "tracking", FAST, h), num_envs=max(512, 2048 * 128 // h))
+       for h in (256, 512, 1024)},
+    **{f"{n}v{n}": dict(task=_task(n, n, "follow", FAST, 1024), num_envs=1024 // n * 2)
+       for n in range(2, 6)},
+    **{f"{n}v1": dict(task=_task(n, 1, "tracking", VERY_FAST, 1024), num_envs=1024)
+       for n in (2, 3)},
+}
+
+PARENT = {"1v1": None, "1v1slow": None, "1v1_h256": "1v1", "1v1_h512": "1v1_h256",
+          "1v1_h1024": "1v1_h512", "2v2": "1v1_h1024", "3v3": "2v2", "4v4": "3v3", "5v5": "4v4",
+          "2v1": "1v1_h1024", "3v1": "2v1"}
+RESET_CRITIC = ("2v2", "2v1")
+
+CPU_OVERRIDES = dict(num_envs=16, num_steps=64, num_minibatches=2, log_every=2)
+
+
+def get_preset(name: str, cpu: bool = False, **overrides) -> TrainConfig:
+    """The TrainConfig of stage `name`, optionally CPU-sized, with `overrides` on top."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; known: {sorted(PRESETS)}")
+    values = {**BASE, **PRESETS[name], "preset": name, **(CPU_OVERRIDES if cpu else {}), **overrides}
+    return TrainConfig.from_dict(values)
+
+
+def _tuples(value):
+    return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
+
+
+def make_env(config: TrainConfig):
+    """(env, env_params) of `config`: the UTracking task on the fitted surrogate."""
+    from rl.surrogate import SurrogateDynamics
+    from rl.task import TaskConfig, UTracking
+
+    env = UTracking(TaskConfig(**{k: _tuples(v) for k, v in config.task.items()}),
+                    dynamics=SurrogateDynamics())
+    return env, env.default_params().replace(**config.task_params)

@@ -1,0 +1,163 @@
+"""Training CLI: `python -m rl.train --preset NAME [options]`.
+
+    python -m rl.train --preset 1v1slow --out runs/1v1slow --minutes 9
+    python -m rl.train --preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack --reset-critic
+    python -m rl.train --preset 1v1slow --cpu --steps 200000          # laptop-sized
+
+A run lives in its --out folder: `checkpoint.msgpack` is written every `checkpoint_every_s` and at
+the end (also when the --minutes budget runs out); running the same command again resumes from it
+exactly, so a long run can be split across time-limited jobs. Each invocation appends one JSON line
+(preset, seed, steps, wall time, device, final metrics, whether the run is complete) to --results.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+import jax
+import numpy as np
+
+from rl import checkpoint
+from rl.config import TrainConfig
+from rl.mappo import MAPPO
+from rl.presets import get_preset, make_env
+
+CHECKPOINT = "checkpoint.msgpack"
+# Fields that may change between a run and its resumption without changing its result.
+RESUMABLE_CHANGES = ("log_every", "checkpoint_every_s")
+# Fields that must agree between an --init checkpoint and the new stage (weights must fit).
+NETWORK_FIELDS = ("network", "embed_dim", "n_heads", "n_blocks", "ff_dim", "rnn_hidden_dim",
+                  "rnn_mlp_features")
+
+
+def device_name() -> str:
+    d = jax.devices()[0]
+    return f"{d.platform}:{getattr(d, 'device_kind', '')}"
+
+
+def initial_state(algo: MAPPO, config: TrainConfig, ckpt_path: str, init: str | None,
+                  reset_critic: bool):
+    """(state, meta): resumed from `ckpt_path` if it exists, else fresh (optionally with weights
+    from the `init` checkpoint of another stage)."""
+    fresh = jax.jit(algo.init)(jax.random.PRNGKey(config.seed))
+    if os.path.exists(ckpt_path):
+        ckpt = checkpoint.load(ckpt_path)
+        diff = checkpoint.config_differences(ckpt.config, config, ignore=RESUMABLE_CHANGES)
+        if diff:
+            raise checkpoint.CheckpointError(
+                f"checkpoint {ckpt_path} was written with a different config (fields {diff}); "
+                f"use another --out or the same options")
+        return checkpoint.restore(ckpt, fresh), ckpt.meta
+    if init:
+        ckpt = checkpoint.load(init)
+        diff = [k for k in checkpoint.config_differences(ckpt.config, config) if k in NETWORK_FIELDS]
+        if diff:
+            raise checkpoint.CheckpointError(f"--init {init}: network differs in {diff}")
+        actor = fresh.actor.replace(params=checkpoint.restore_params(ckpt, "actor", fresh.actor.params))
+        critic = fresh.critic
+        if not reset_critic:
+            critic = critic.replace(params=checkpoint.restore_params(ckpt, "critic", critic.params))
+        return fresh.replace(actor=actor, critic=critic), {"init": init, "reset_critic": reset_critic}
+    return fresh, {}
+
+
+def progress_line(update, n_updates, env_steps, rate, m) -> str:
+    return (f"update {update}/{n_updates}  env-steps {env_steps:.3e}  {rate:,.0f} steps/s  "
+            f"return {m['return']:.2f}  tracking-error {m['tracking_error']:.1f} m  "
+            f"collision {m['collision_rate']:.4f}  entropy {m['entropy']:.3f}  "
+            f"value-loss {m['value_loss']:.4f}")
+
+
+def train(config: TrainConfig, out: str, minutes: float | None = None, init: str | None = None,
+          reset_critic: bool = False, results: str | None = None, env=None, env_params=None,
+          quiet: bool = False):
+    """Run (or resume) the training in folder `out`. Returns (state, last metrics).
+
+    `env`/`env_params` default to the task of `config` (`rl.presets.make_env`)."""
+    start = time.time()
+    if env is None:
+        env, env_params = make_env(config)
+    algo = MAPPO(config, env, env_params)
+    ckpt_path = os.path.join(out, CHECKPOINT)
+    state, meta = initial_state(algo, config, ckpt_path, init, reset_critic)
+    run = jax.jit(algo.run, static_argnums=1, donate_argnums=0)
+    say = (lambda s: None) if quiet else (lambda s: print(s, flush=True))
+    say(f"{config.preset}: {config.num_updates} updates of {config.steps_per_update} env steps, "
+        f"{config.network}, {config.num_envs} envs, on {device_name()}; starting at update "
+        f"{int(state.update)}")
+    metrics, last_save, chunk_s = {}, time.time(), 0.0
+    budget = None if minutes is None else start + 60.0 * minutes
+    while int(state.update) < config.num_updates:
+        if budget is not None and time.time() + 1.5 * chunk_s > budget:
+            break
+        n = min(config.log_every, config.num_updates - int(state.update))
+        t0 = time.time()
+        state, stacked = run(state, n)
+        stacked = jax.device_get(stacked)
+        chunk_s = time.time() - t0
+        metrics = {k: float(np.mean(v)) for k, v in stacked.items()}
+        update = int(state.update)
+        say(progress_line(update, config.num_updates, update * config.steps_per_update,
+                          n * config.steps_per_update / chunk_s, metrics))
+        if time.time() - last_save > config.checkpoint_every_s:
+            checkpoint.save(ckpt_path, state, config, meta)
+            last_save = time.time()
+    wall = time.time() - start
+    meta = {**meta, "wall_s": meta.get("wall_s", 0.0) + wall}
+    checkpoint.save(ckpt_path, state, config, meta)
+    update = int(state.update)
+    record = {"preset": config.preset, "seed": config.seed, "network": config.network,
+              "steps": update * config.steps_per_update, "updates": update,
+              "complete": update >= config.num_updates, "wall_s": round(wall, 2),
+              "total_wall_s": round(meta["wall_s"], 2), "device": device_name(),
+              "out": out, "metrics": metrics}
+    if results:
+        os.makedirs(os.path.dirname(os.path.abspath(results)), exist_ok=True)
+        with open(results, "a") as f:
+            f.write(json.dumps(record) + "\n")
+    say(json.dumps(record))
+    return state, metrics
+
+
+def parse_set(items) -> dict:
+    """--set key=JSON pairs as a dict (strings may be given bare)."""
+    values = {}
+    for item in items:
+        key, _, raw = item.partition("=")
+        try:
+            values[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            values[key] = raw
+    return values
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m rl.train", description=__doc__.split("\n")[0])
+    p.add_argument("--preset", required=True, help="curriculum stage (rl.presets.PRESETS)")
+    p.add_argument("--steps", type=int, help="total env steps (TrainConfig.total_steps)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="run folder (default runs/<preset>_s<seed>)")
+    p.add_argument("--init", help="start from this checkpoint's weights (another stage)")
+    p.add_argument("--reset-critic", action="store_true", help="with --init: fresh critic")
+    p.add_argument("--minutes", type=float, help="stop (with a checkpoint) after this wall time")
+    p.add_argument("--network", choices=("transformer", "rnn"))
+    p.add_argument("--num-envs", type=int)
+    p.add_argument("--cpu", action="store_true", help="CPU-sized run (rl.presets.CPU_OVERRIDES)")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="any other TrainConfig field, value as JSON")
+    p.add_argument("--results", default="runs/results.jsonl", help="results file (JSON lines)")
+    args = p.parse_args(argv)
+    overrides = {"seed": args.seed, **parse_set(args.set)}
+    for key, value in (("total_steps", args.steps), ("network", args.network),
+                       ("num_envs", args.num_envs)):
+        if value is not None:
+            overrides[key] = value
+    config = get_preset(args.preset, cpu=args.cpu, **overrides)
+    out = args.out or os.path.join("runs", f"{args.preset}_s{args.seed}")
+    train(config, out, args.minutes, args.init, args.reset_critic, args.results)
+
+
+if __name__ == "__main__":
+    main()
