@@ -40,7 +40,7 @@ class TaskConfig:
 
     n_agents: int = 1
     n_targets: int = 1
-    n_particles: int = 5000
+    n_particles: int = 2000  # as accurate as 5000 (tests/test_trackers.py::test_particle_count)
     tracker: str = "pf"  # 'pf' | 'ls'
     step_s: float = 30.0
     agent_prop: float = 30.0  # rad/s

@@ -66,58 +66,78 @@ def _log_likelihood(x, y, z, obs, r, mask):
     return -0.5 / SIGMA**2 * jnp.sum(jnp.where(mask[None, :], (d - r[None, :]) ** 2, 0.0), -1)
 
 
+def _prefix_sum(w: jax.Array, block: int = 64) -> jax.Array:
+    """Inclusive cumulative sum of w [N] as two small triangular matmuls (within blocks of 64, then
+    across blocks). XLA's cumsum (reduce-window) recomputes a fused producer (here the likelihood)
+    per window element; a matmul reads its input once and runs on tensor cores."""
+    n = w.shape[0]
+    nb = -(-n // block)
+    blocks = jnp.pad(w, (0, nb * block - n)).reshape(nb, block)
+    hi = jax.lax.Precision.HIGHEST
+    inner = jnp.matmul(blocks, jnp.triu(jnp.ones((block, block), w.dtype)), precision=hi)
+    offset = jnp.matmul(inner[:, -1], jnp.triu(jnp.ones((nb, nb), w.dtype), 1), precision=hi)
+    return (inner + offset[:, None]).reshape(-1)[:n]
+
+
 def _systematic_parents(w: jax.Array, u: jax.Array) -> jax.Array:
     """Parent index of each of the N slots under systematic resampling with offset u in (0, 1)."""
     n = w.shape[0]
-    cum = jnp.cumsum(w)
+    cum = _prefix_sum(w)
     cum = cum / cum[-1]
     # Slot k (position (k+u)/N) belongs to the first particle j with cum_j > (k+u)/N; particle j
-    # covers the slots below boundary_j = ceil(N*cum_j - u).
+    # covers the slots below boundary_j = ceil(N*cum_j - u), so parent(k) = #{j: boundary_j <= k}.
     boundary = jnp.clip(jnp.ceil(n * cum - u), 0, n).astype(jnp.int32)
-    hist = jnp.zeros(n + 1, jnp.int32).at[boundary].add(1)
-    return jnp.minimum(jnp.cumsum(hist)[:n], n - 1)
+    hist = jnp.zeros(n + 1, jnp.float32).at[boundary].add(1.0)
+    return jnp.minimum(_prefix_sum(hist)[:n].astype(jnp.int32), n - 1)
+
+
+def _ring(index, seed, center, r_h):
+    """Ring particles [N] at horizontal range r_h (+ N(0, SIGMA)) around center [3], uniform bearing
+    and heading, speed ~ N(SPEED_MEAN, SPEED_STD) >= 0, each a pure function of its index: so the
+    resampled ring particles are recomputed at their parents instead of being stored and gathered."""
+    w1 = _hash(_hash(index ^ seed) ^ jnp.uint32(0x9E3779B9))
+    w2 = _hash(w1 ^ jnp.uint32(0x85EBCA6B))
+    bearing, heading = _unit(w1)
+    g1, g2 = _unit(w2)  # Box-Muller: two independent standard normals
+    rad = jnp.sqrt(-2.0 * jnp.log(g1))
+    radial, speed_n = rad * jnp.cos(2 * jnp.pi * g2), rad * jnp.sin(2 * jnp.pi * g2)
+    rho = r_h + SIGMA * radial
+    return (center[0] + rho * jnp.cos(2 * jnp.pi * bearing), center[1] + rho * jnp.sin(2 * jnp.pi * bearing),
+            2 * jnp.pi * heading, jnp.maximum(SPEED_MEAN + SPEED_STD * speed_n, 0.0))
 
 
 def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_s):
     """One filter (one agent, one target). p fields [N]; seed uint32 []; obs [M,3]; r, mask [M];
     own: index of this agent's own range in the M ranges. Returns (PFState, estimate [3])."""
     n = p.x.shape[0]
-    w0 = _hash(jnp.arange(n, dtype=jnp.uint32) ^ seed)
-    w1 = _hash(w0 ^ jnp.uint32(0x9E3779B9))
-    w2 = _hash(w1 ^ jnp.uint32(0x85EBCA6B))
+    index = jnp.arange(n, dtype=jnp.uint32)
     any_meas = jnp.any(mask)
 
     # Ring proposal around one observer: its own range when it has it, else the first received one.
     m0 = jnp.where(mask[own], own, jnp.argmax(mask))
     dz = target_z - obs[m0, 2]
     r_h = jnp.sqrt(jnp.maximum(r[m0] ** 2 - dz**2, 1.0))
-    angle, heading = _unit(w1)
-    angle, heading = 2 * jnp.pi * angle, 2 * jnp.pi * heading
-    g1, g2 = _unit(w2)  # Box-Muller: two independent standard normals
-    rad = jnp.sqrt(-2.0 * jnp.log(g1))
-    radial, speed_n = rad * jnp.cos(2 * jnp.pi * g2), rad * jnp.sin(2 * jnp.pi * g2)
-    rho = r_h + SIGMA * radial
-    ring = PFState(x=obs[m0, 0] + rho * jnp.cos(angle), y=obs[m0, 1] + rho * jnp.sin(angle),
-                   heading=heading, speed=jnp.maximum(SPEED_MEAN + SPEED_STD * speed_n, 0.0),
-                   ready=p.ready)
+    ring_x, ring_y, _, _ = _ring(index, seed, obs[m0], r_h)
 
-    # Weight the current particles; collapse (ESS < 1%) or no track yet -> use the ring instead.
+    # Weight the current particles; collapse (ESS < 1%) or no track yet -> use the ring instead,
+    # weighted by the other ranges.
     w = jnp.exp(_log_likelihood(p.x, p.y, target_z, obs, r, mask))
     sw, sw2 = jnp.sum(w), jnp.sum(w * w)
     collapsed = (sw <= 1e-30) | (sw * sw < ESS_FRACTION * n * sw2)
     use_ring = any_meas & (~p.ready | collapsed)
     others = mask & (jnp.arange(mask.shape[0]) != m0)
-    w_ring = jnp.exp(_log_likelihood(ring.x, ring.y, target_z, obs, r, others))
-    prop = jax.tree.map(lambda a, b: jnp.where(use_ring, a, b), ring, p)
+    w_ring = jnp.exp(_log_likelihood(ring_x, ring_y, target_z, obs, r, others))
     w = jnp.where(use_ring, w_ring, w)
     # No range this step: keep the particles as they are (uniform weights resample to identity).
     w = jnp.where(any_meas & (jnp.sum(w) > 1e-30), w, 1.0)
 
     parent = _systematic_parents(w, u_resample)
-    x, y, hd, sp = (a[parent] for a in (prop.x, prop.y, prop.heading, prop.speed))
+    ring = _ring(parent.astype(jnp.uint32), seed, obs[m0], r_h)
+    x, y, hd, sp = (jnp.where(use_ring, a, b[parent])
+                    for a, b in zip(ring, (p.x, p.y, p.heading, p.speed)))
 
     # Predict to the end of the step.
-    dh, ds = _unit(w0)
+    dh, ds = _unit(_hash(index ^ seed))
     hd = hd + HEADING_NOISE * (2 * dh - 1)
     sp = jnp.maximum(sp + SPEED_NOISE * (2 * ds - 1), 0.0)
     x = x + sp * step_s * jnp.cos(hd)
