@@ -1,0 +1,55 @@
+"""Spawn constraints and the target motion model."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from rl import targets
+from rl.spawn import spawn
+from rl.surrogate import SurrogateDynamics
+from rl.task import TaskConfig, UTracking
+
+
+@pytest.mark.parametrize("n", [1, 3, 5])
+def test_spawn_constraints(n):
+    keys = jax.random.split(jax.random.PRNGKey(n), 500)
+    pos, heading = jax.jit(jax.vmap(lambda k: spawn(k, n, n, 50.0, 200.0, 5.0, 20.0)))(keys)
+    pos, heading = np.asarray(pos), np.asarray(heading)
+    d = np.linalg.norm(pos[:, :, None] - pos[:, None], axis=-1)
+    off = ~np.eye(2 * n, dtype=bool)
+    assert d[:, off].min() >= 50.0 and d[:, off].max() <= 200.0
+    assert np.all(pos[:, :n, 2] == 0.0)  # agents at the surface
+    depth = -pos[:, n:, 2]
+    assert depth.min() >= 5.0 and depth.max() <= 20.0 and depth.std() > 3.0
+    assert heading.min() >= -np.pi and heading.max() <= np.pi and heading.std() > 1.5
+
+
+def test_direction_changes():
+    countdown = jnp.full(4, 3, jnp.int32)
+    key = jax.random.PRNGKey(0)
+    rudders, gaps, last = [], [], np.full(4, -1)
+    for t in range(2000):
+        key, k = jax.random.split(key)
+        rudder, countdown = targets.rudder_step(k, countdown, 5, 15, 0.10, 0.25)
+        rudder = np.asarray(rudder)
+        for j in np.nonzero(rudder)[0]:
+            if last[j] >= 0:
+                gaps.append(t - last[j])
+            last[j] = t
+        rudders.append(rudder)
+    rudders = np.concatenate(rudders)
+    turns = rudders[rudders != 0]
+    assert np.abs(turns).min() >= 0.10 and np.abs(turns).max() <= 0.25
+    assert abs(np.mean(turns > 0) - 0.5) < 0.08
+    assert min(gaps) == 5 and max(gaps) == 15 and abs(np.mean(gaps) - 10) < 0.5
+
+
+@pytest.mark.parametrize("preset", ["slow", "moderate", "fast", "very_fast"])
+def test_target_speed_fraction(preset):
+    env = UTracking(TaskConfig(n_agents=1, n_targets=2, n_particles=16), SurrogateDynamics())
+    params = env.default_params(target_speed=preset)
+    _, state = env.reset(jax.random.PRNGKey(0), params)
+    _, state, *_ = env.step(jax.random.PRNGKey(1), state, jnp.array([2]), params)
+    vel = np.asarray(env.dynamics.kinematics(state.dyn).vel)
+    speed = np.linalg.norm(vel, axis=-1)
+    np.testing.assert_allclose(speed[1:] / speed[0], targets.SPEED_PRESETS[preset], rtol=1e-5)
