@@ -104,10 +104,13 @@ def config_differences(a: TrainConfig, b: TrainConfig, ignore=()) -> list[str]:
     return sorted(k for k in da if k not in ignore and da[k] != db.get(k))
 
 
+def _flat(tree) -> dict:
+    return traverse_util.flatten_dict(tree, sep="/") if isinstance(tree, dict) else {"": tree}
+
+
 def _check_like(path: str, what: str, template, loaded) -> None:
     """Raise naming the first keys / shapes where `loaded` does not fit `template`."""
-    t = traverse_util.flatten_dict(serialization.to_state_dict(template), sep="/")
-    got = traverse_util.flatten_dict(loaded, sep="/") if isinstance(loaded, dict) else {}
+    t, got = _flat(serialization.to_state_dict(template)), _flat(loaded)
     missing, extra = sorted(set(t) - set(got)), sorted(set(got) - set(t))
     if missing or extra:
         raise CheckpointError(f"checkpoint {path}: {what} does not match this config: "
@@ -136,9 +139,10 @@ def restore_params(ckpt: Checkpoint, name: str, template_params):
 
 
 def restore(ckpt: Checkpoint, template):
-    """A full `RunnerState` from `ckpt`; `template` (from `MAPPO.init`) gives the structure and,
-    when the checkpoint holds no env state, the fresh environments."""
+    """A full `RunnerState` from `ckpt`; `template` (`MAPPO.init`'s output, or its
+    `jax.eval_shape` when the checkpoint holds the envs) gives the structure and, when the
+    checkpoint holds no env state, the fresh environments."""
     parts = {name: restore_part(ckpt, name, getattr(template, name))
              for name in ("actor", "critic", "key", "update")}
     env = restore_part(ckpt, "env", template.env) if ckpt.has_env else template.env
-    return template.replace(env=env, **parts)
+    return jax.device_put(template.replace(env=env, **parts))

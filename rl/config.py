@@ -1,7 +1,7 @@
 """The training configuration: one frozen dataclass, every field documented, unknown keys rejected.
 
 `task` and `task_params` are passed through to the environment (`rl.task.TaskConfig(**task)` and
-`env.default_params().replace(**task_params)`), so scenario keys are checked by the task itself.
+`env.default_params(**task_params)`), so scenario keys are checked by the task itself.
 """
 from __future__ import annotations
 
@@ -37,7 +37,8 @@ class TrainConfig:
     task: Mapping[str, Any] = field(default_factory=dict)
     """Keyword arguments of `rl.task.TaskConfig` (static scenario: counts, horizon, tracker, ...)."""
     task_params: Mapping[str, Any] = field(default_factory=dict)
-    """Overrides of fields of the task's default `TaskParams` (traced values, e.g. target speed)."""
+    """Keyword overrides of `UTracking.default_params` (traced values: horizon, target_speed,
+    reward_kind, ...)."""
 
     num_envs: int = 2048
     """Environments stepped in parallel (vmapped); agents stay on an inner axis of each."""

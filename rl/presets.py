@@ -1,6 +1,7 @@
 """Curriculum presets (SPEC §3) and the environment each config builds.
 
-Stages: '1v1' (tracking, erratic fast 0.6x target, horizon 128) and '1v1slow' (0.3x target);
+Stages (`task` -> `rl.task.TaskConfig`, `task_params` -> `UTracking.default_params`):
+'1v1' (tracking, erratic fast 0.6x target, horizon 128) and '1v1slow' (0.3x target);
 horizon extensions '1v1_h256', '1v1_h512', '1v1_h1024'; n-vs-n follow '2v2'..'5v5'; n-vs-1 very
 fast (0.8x) tracking '2v1', '3v1'. `PARENT[name]` is the stage whose checkpoint a stage is meant to
 start from (`python -m rl.train --preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack
@@ -19,20 +20,19 @@ BASE = dict(network="transformer", num_envs=2048, num_steps=128, update_epochs=4
 SLOW, FAST, VERY_FAST = 0.3, 0.6, 0.8
 
 
-def _task(n_agents, n_targets, reward, speed, horizon=128):
-    return dict(n_agents=n_agents, n_targets=n_targets, reward=reward, horizon=horizon,
-                target_speed=speed)
+def _stage(n_agents, n_targets, reward, speed, horizon=128, **train):
+    return dict(task=dict(n_agents=n_agents, n_targets=n_targets),
+                task_params=dict(reward_kind=reward, target_speed=speed, horizon=horizon), **train)
 
 
 PRESETS: dict[str, dict] = {
-    "1v1": dict(task=_task(1, 1, "tracking", FAST)),
-    "1v1slow": dict(task=_task(1, 1, "tracking", SLOW), total_steps=30_000_000),
-    **{f"1v1_h{h}": dict(task=_task(1, 1, "tracking", FAST, h), num_envs=max(512, 2048 * 128 // h))
+    "1v1": _stage(1, 1, "tracking", FAST),
+    "1v1slow": _stage(1, 1, "tracking", SLOW, total_steps=30_000_000),
+    **{f"1v1_h{h}": _stage(1, 1, "tracking", FAST, h, num_envs=max(512, 2048 * 128 // h))
        for h in (256, 512, 1024)},
-    **{f"{n}v{n}": dict(task=_task(n, n, "follow", FAST, 1024), num_envs=1024 // n * 2)
-       for n in range(2, 6)},
-    **{f"{n}v1": dict(task=_task(n, 1, "tracking", VERY_FAST, 1024), num_envs=1024)
-       for n in (2, 3)},
+    **{f"{n}v{n}": _stage(n, n, "follow", FAST, 1024, num_envs=envs)
+       for n, envs in ((2, 1024), (3, 640), (4, 512), (5, 384))},
+    **{f"{n}v1": _stage(n, 1, "tracking", VERY_FAST, 1024, num_envs=1024) for n in (2, 3)},
 }
 
 PARENT = {"1v1": None, "1v1slow": None, "1v1_h256": "1v1", "1v1_h512": "1v1_h256",
@@ -62,4 +62,4 @@ def make_env(config: TrainConfig):
 
     env = UTracking(TaskConfig(**{k: _tuples(v) for k, v in config.task.items()}),
                     dynamics=SurrogateDynamics())
-    return env, env.default_params().replace(**config.task_params)
+    return env, env.default_params(**config.task_params)

@@ -40,8 +40,8 @@ def device_name() -> str:
 def initial_state(algo: MAPPO, config: TrainConfig, ckpt_path: str, init: str | None,
                   reset_critic: bool):
     """(state, meta): resumed from `ckpt_path` if it exists, else fresh (optionally with weights
-    from the `init` checkpoint of another stage)."""
-    fresh = jax.jit(algo.init)(jax.random.PRNGKey(config.seed))
+    from the `init` checkpoint of another stage). Checks run before anything is compiled."""
+    key = jax.random.PRNGKey(config.seed)
     if os.path.exists(ckpt_path):
         ckpt = checkpoint.load(ckpt_path)
         diff = checkpoint.config_differences(ckpt.config, config, ignore=RESUMABLE_CHANGES)
@@ -49,18 +49,20 @@ def initial_state(algo: MAPPO, config: TrainConfig, ckpt_path: str, init: str | 
             raise checkpoint.CheckpointError(
                 f"checkpoint {ckpt_path} was written with a different config (fields {diff}); "
                 f"use another --out or the same options")
-        return checkpoint.restore(ckpt, fresh), ckpt.meta
+        template = jax.eval_shape(algo.init, key) if ckpt.has_env else jax.jit(algo.init)(key)
+        return checkpoint.restore(ckpt, template), ckpt.meta
     if init:
         ckpt = checkpoint.load(init)
         diff = [k for k in checkpoint.config_differences(ckpt.config, config) if k in NETWORK_FIELDS]
         if diff:
             raise checkpoint.CheckpointError(f"--init {init}: network differs in {diff}")
+        fresh = jax.jit(algo.init)(key)
         actor = fresh.actor.replace(params=checkpoint.restore_params(ckpt, "actor", fresh.actor.params))
         critic = fresh.critic
         if not reset_critic:
             critic = critic.replace(params=checkpoint.restore_params(ckpt, "critic", critic.params))
         return fresh.replace(actor=actor, critic=critic), {"init": init, "reset_critic": reset_critic}
-    return fresh, {}
+    return jax.jit(algo.init)(key), {}
 
 
 def progress_line(update, n_updates, env_steps, rate, m) -> str:

@@ -1,0 +1,131 @@
+"""Checkpoints: round trip, exact resume through `rl.train.train`, --init across stage sizes with a
+reset critic, and clear errors for missing, corrupt and mismatched files."""
+import json
+import os
+
+import jax
+import numpy as np
+import pytest
+
+from fake_env import FakeEnv
+from rl import checkpoint
+from rl.checkpoint import CheckpointError
+from rl.config import TrainConfig
+from rl.mappo import MAPPO
+from rl.policy import Policy
+from rl.train import CHECKPOINT, train
+
+SMALL = dict(embed_dim=16, n_heads=2, ff_dim=32, num_envs=4, num_steps=8, num_minibatches=2,
+             update_epochs=2, log_every=2, checkpoint_every_s=1e9)
+
+
+def config_for(n=2, **kw):
+    return TrainConfig(**{**SMALL, "task": {"n_agents": n}, "total_steps": 4 * 32, **kw})
+
+
+def env_for(n=2):
+    env = FakeEnv(n, n, horizon=6)
+    return env, env.default_params()
+
+
+def leaves_equal(a, b):
+    la, lb = jax.tree.leaves(a), jax.tree.leaves(b)
+    return len(la) == len(lb) and all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(la, lb))
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("full"))
+    config = config_for()
+    env, params = env_for()
+    state, _ = train(config, out, env=env, env_params=params, quiet=True,
+                     results=os.path.join(out, "results.jsonl"))
+    return config, out, state
+
+
+def test_round_trip(uninterrupted, tmp_path):
+    config, out, state = uninterrupted
+    ckpt = checkpoint.load(os.path.join(out, CHECKPOINT))
+    assert ckpt.config == config and ckpt.update == config.num_updates and ckpt.has_env
+    env, params = env_for()
+    template = jax.eval_shape(MAPPO(config, env, params).init, jax.random.PRNGKey(99))
+    restored = checkpoint.restore(ckpt, template)
+    assert leaves_equal(restored, state)
+    record = json.loads(open(os.path.join(out, "results.jsonl")).read().splitlines()[-1])
+    assert record["complete"] and record["steps"] == config.num_updates * config.steps_per_update
+    assert {"preset", "seed", "wall_s", "device", "metrics"} <= set(record)
+
+
+def test_exact_resume(uninterrupted, tmp_path):
+    config, _, full_state = uninterrupted
+    env, params = env_for()
+    algo = MAPPO(config, env, params)
+    state = jax.jit(algo.init)(jax.random.PRNGKey(config.seed))
+    state, _ = jax.jit(algo.run, static_argnums=1)(state, config.num_updates // 2)
+    checkpoint.save(os.path.join(tmp_path, CHECKPOINT), state, config)
+    resumed, _ = train(config, str(tmp_path), env=env, env_params=params, quiet=True)
+    assert int(resumed.update) == config.num_updates
+    assert leaves_equal(resumed.actor, full_state.actor)
+    assert leaves_equal(resumed.critic, full_state.critic)
+    assert leaves_equal(resumed.key, full_state.key)
+
+
+def test_init_from_other_stage_with_reset_critic(uninterrupted, tmp_path):
+    config, out, state = uninterrupted
+    ckpt_path = os.path.join(out, CHECKPOINT)
+    big = config_for(3, total_steps=32)
+    env, params = env_for(3)
+    new, _ = train(big, str(tmp_path), init=ckpt_path, reset_critic=True, env=env,
+                   env_params=params, quiet=True)
+    assert int(new.update) == 1
+    # the policy loaded from the 2-agent run acts in a 3-agent env
+    policy = Policy.load(ckpt_path)
+    obs, _ = env.reset(jax.random.PRNGKey(0), params)
+    action, hidden = policy.act(obs, policy.initial_hidden(3))
+    assert action.shape == (3,)
+
+
+def test_missing_checkpoint(tmp_path):
+    with pytest.raises(CheckpointError, match="not found"):
+        checkpoint.load(os.path.join(tmp_path, "nope.msgpack"))
+
+
+@pytest.mark.parametrize("damage", ["garbage", "truncate", "flip"])
+def test_corrupt_checkpoint(uninterrupted, tmp_path, damage):
+    raw = open(os.path.join(uninterrupted[1], CHECKPOINT), "rb").read()
+    if damage == "garbage":
+        raw = b"\x00not a checkpoint at all"
+    elif damage == "truncate":
+        raw = raw[: len(raw) // 2]
+    else:
+        raw = bytearray(raw)
+        raw[-100] ^= 0xFF
+        raw = bytes(raw)
+    path = os.path.join(tmp_path, "bad.msgpack")
+    open(path, "wb").write(raw)
+    with pytest.raises(CheckpointError, match="corrupt"):
+        checkpoint.load(path)
+
+
+def test_resume_with_other_config_is_refused(uninterrupted, tmp_path):
+    _, out, _ = uninterrupted
+    env, params = env_for()
+    with pytest.raises(CheckpointError, match="num_envs"):
+        train(config_for(num_envs=8), out, env=env, env_params=params, quiet=True)
+
+
+def test_init_with_other_network_is_refused(uninterrupted, tmp_path):
+    _, out, _ = uninterrupted
+    env, params = env_for()
+    with pytest.raises(CheckpointError, match="network"):
+        train(config_for(network="rnn"), str(tmp_path), init=os.path.join(out, CHECKPOINT),
+              env=env, env_params=params, quiet=True)
+
+
+def test_restore_into_other_shapes_is_refused(uninterrupted):
+    ckpt = checkpoint.load(os.path.join(uninterrupted[1], CHECKPOINT))
+    env, params = env_for()
+    template = jax.eval_shape(MAPPO(config_for(embed_dim=8, n_heads=2), env, params).init,
+                              jax.random.PRNGKey(0))
+    with pytest.raises(CheckpointError, match="shapes"):
+        checkpoint.restore(ckpt, template)
