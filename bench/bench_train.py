@@ -1,0 +1,81 @@
+"""Training throughput: env steps/s of whole MAPPO updates (rollout + GAE + PPO epochs), for both
+network families at 1v1 and 5v5, compile time reported apart.
+
+    python bench/bench_train.py --out bench_train.json [--networks transformer,rnn]
+        [--presets 1v1,5v5] [--num-envs 1024,4096] [--updates 5] [--repeats 3] [--set KEY=JSON ...]
+
+Each case builds the preset's config (overridden by --num-envs and --set), compiles `MAPPO.run`
+for `--updates` updates ahead of time (timed apart), runs it once to warm up and then `--repeats`
+times; env steps/s = repeats * updates * num_envs * num_steps / time. Writes a JSON list of
+records (with the device name) to --out and prints a markdown table.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import jax  # noqa: E402
+
+from rl.mappo import MAPPO  # noqa: E402
+from rl.presets import get_preset, make_env  # noqa: E402
+from rl.train import device_name, parse_set  # noqa: E402
+
+
+def bench_case(network: str, preset: str, num_envs: int, updates: int, repeats: int, extra: dict):
+    config = get_preset(preset, network=network, num_envs=num_envs, **extra)
+    env, env_params = make_env(config)
+    algo = MAPPO(config, env, env_params)
+    state = jax.block_until_ready(jax.jit(algo.init)(jax.random.PRNGKey(0)))
+    t0 = time.perf_counter()
+    run = jax.jit(algo.run, static_argnums=1, donate_argnums=0).lower(state, updates).compile()
+    compile_s = time.perf_counter() - t0
+    state, metrics = jax.block_until_ready(run(state))
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        state, metrics = run(state)
+    jax.block_until_ready(metrics)
+    elapsed = time.perf_counter() - t0
+    steps = repeats * updates * config.steps_per_update
+    return {"network": network, "preset": preset, "num_envs": num_envs,
+            "num_steps": config.num_steps, "n_agents": config.n_agents,
+            "n_particles": env.config.n_particles, "tracker": env.config.tracker,
+            "updates_per_call": updates, "compile_s": round(compile_s, 2),
+            "seconds": round(elapsed, 3), "env_steps_per_s": steps / elapsed,
+            "agent_steps_per_s": steps * config.n_agents / elapsed, "device": device_name()}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--out", required=True)
+    p.add_argument("--networks", default="transformer,rnn")
+    p.add_argument("--presets", default="1v1,5v5")
+    p.add_argument("--num-envs", default="1024,4096")
+    p.add_argument("--updates", type=int, default=5)
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="TrainConfig overrides for every case, value as JSON")
+    args = p.parse_args(argv)
+    extra = parse_set(args.set)
+    records = []
+    for network in args.networks.split(","):
+        for preset in args.presets.split(","):
+            for num_envs in map(int, args.num_envs.split(",")):
+                r = bench_case(network, preset, num_envs, args.updates, args.repeats, extra)
+                print(json.dumps(r), flush=True)
+                records.append(r)
+                with open(args.out, "w") as f:
+                    json.dump(records, f, indent=1)
+    print(f"\n| network | scenario | envs | env steps/s | compile s |  ({records[0]['device']})")
+    print("| --- | --- | --- | --- | --- |")
+    for r in records:
+        print(f"| {r['network']} | {r['preset']} | {r['num_envs']} | {r['env_steps_per_s']:,.0f} "
+              f"| {r['compile_s']:.1f} |")
+
+
+if __name__ == "__main__":
+    main()
