@@ -21,7 +21,9 @@ import numpy as np
 
 from rl import checkpoint
 from rl.config import TrainConfig
+from rl.evaluate import evaluate, policy_act
 from rl.mappo import MAPPO
+from rl.policy import Policy
 from rl.presets import get_preset, make_env
 
 CHECKPOINT = "checkpoint.msgpack"
@@ -72,12 +74,21 @@ def progress_line(update, n_updates, env_steps, rate, m) -> str:
             f"value-loss {m['value_loss']:.4f}")
 
 
+def greedy_eval(config: TrainConfig, state, env, env_params, n_envs: int) -> dict:
+    """The argmax policy of `state` over one episode (the task's horizon) of `n_envs` envs."""
+    policy = Policy(config, state.actor.params)
+    horizon = int(env_params.horizon)
+    key = jax.random.PRNGKey(config.seed + 1_000_003)
+    return evaluate(env, env_params, policy_act(policy), n_envs, horizon, key, policy.hidden_dim)
+
+
 def train(config: TrainConfig, out: str, minutes: float | None = None, init: str | None = None,
           reset_critic: bool = False, results: str | None = None, env=None, env_params=None,
-          quiet: bool = False):
-    """Run (or resume) the training in folder `out`. Returns (state, last metrics).
+          quiet: bool = False, eval_envs: int = 0):
+    """Run (or resume) the training in folder `out`. Returns (state, last training metrics).
 
-    `env`/`env_params` default to the task of `config` (`rl.presets.make_env`)."""
+    `env`/`env_params` default to the task of `config` (`rl.presets.make_env`). With `eval_envs`,
+    a finished run's greedy policy is evaluated over one episode of that many envs (in the record)."""
     start = time.time()
     if env is None:
         env, env_params = make_env(config)
@@ -110,11 +121,13 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
     meta = {**meta, "wall_s": meta.get("wall_s", 0.0) + wall}
     checkpoint.save(ckpt_path, state, config, meta)
     update = int(state.update)
+    complete = update >= config.num_updates
+    evaluation = greedy_eval(config, state, env, env_params, eval_envs) if complete and eval_envs else {}
     record = {"preset": config.preset, "seed": config.seed, "network": config.network,
               "steps": update * config.steps_per_update, "updates": update,
-              "complete": update >= config.num_updates, "wall_s": round(wall, 2),
+              "complete": complete, "wall_s": round(wall, 2),
               "total_wall_s": round(meta["wall_s"], 2), "device": device_name(),
-              "out": out, "metrics": metrics}
+              "out": out, "metrics": metrics, "greedy_eval": evaluation}
     if results:
         os.makedirs(os.path.dirname(os.path.abspath(results)), exist_ok=True)
         with open(results, "a") as f:
@@ -150,6 +163,8 @@ def main(argv=None):
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                    help="any other TrainConfig field, value as JSON")
     p.add_argument("--results", default="runs/results.jsonl", help="results file (JSON lines)")
+    p.add_argument("--eval-envs", type=int, default=256,
+                   help="when the run completes, evaluate the greedy policy on this many envs")
     args = p.parse_args(argv)
     overrides = {"seed": args.seed, **parse_set(args.set)}
     for key, value in (("total_steps", args.steps), ("network", args.network),
@@ -158,7 +173,8 @@ def main(argv=None):
             overrides[key] = value
     config = get_preset(args.preset, cpu=args.cpu, **overrides)
     out = args.out or os.path.join("runs", f"{args.preset}_s{args.seed}")
-    train(config, out, args.minutes, args.init, args.reset_critic, args.results)
+    train(config, out, args.minutes, args.init, args.reset_critic, args.results,
+          eval_envs=args.eval_envs)
 
 
 if __name__ == "__main__":

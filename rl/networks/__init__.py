@@ -8,8 +8,15 @@ from __future__ import annotations
 from rl.networks.layers import Actor, Critic
 from rl.networks.rnn import GRUBody
 from rl.networks.transformer import TransformerBody
+from rl.spaces import TOKEN_DIM, WORLD_TOKEN_DIM
 
 NETWORKS = ("transformer", "rnn")
+
+# Positions arrive in km (rl.spaces); the networks see them in units of 100 m, so that the
+# distances that matter (10-500 m) are of order 1 like the other features.
+POSITION_SCALE = 10.0
+ACTOR_INPUT_SCALE = tuple(POSITION_SCALE if i in (0, 1, 2, 14) else 1.0 for i in range(TOKEN_DIM))
+WORLD_INPUT_SCALE = tuple(POSITION_SCALE if i in (0, 1, 2) else 1.0 for i in range(WORLD_TOKEN_DIM))
 
 
 def make_body(config):
@@ -23,7 +30,8 @@ def make_body(config):
 
 def make_networks(config):
     """(actor, critic) for `config`; the hidden size of both is `hidden_dim(config)`."""
-    return Actor(make_body(config)), Critic(make_body(config))
+    return (Actor(make_body(config), ACTOR_INPUT_SCALE),
+            Critic(make_body(config), WORLD_INPUT_SCALE))
 
 
 def hidden_dim(config) -> int:

@@ -55,24 +55,30 @@ def reset_hidden(hidden, reset):
 
 
 class Actor(nn.Module):
-    """Shared-weight policy: one row per (env, agent). Returns (hidden, masked logits [B, N_ACTIONS])."""
+    """Shared-weight policy: one row per (env, agent). Returns (hidden, masked logits [B, N_ACTIONS]).
+    `input_scale` [TOKEN_DIM] multiplies the token features first."""
 
     body: nn.Module
+    input_scale: tuple
 
     @nn.compact
     def __call__(self, hidden, tokens, token_mask, action_mask, reset):
+        tokens = tokens * jnp.asarray(self.input_scale, tokens.dtype)
         hidden, features = self.body(reset_hidden(hidden, reset), tokens, token_mask)
         logits = nn.Dense(N_ACTIONS, kernel_init=nn.initializers.orthogonal(0.01))(features)
         return hidden, jnp.where(action_mask, logits, MASKED_LOGIT)
 
 
 class Critic(nn.Module):
-    """Centralised value function on the global-state tokens. Returns (hidden, value [B])."""
+    """Centralised value function on the global-state tokens. Returns (hidden, value [B]).
+    `input_scale` [WORLD_TOKEN_DIM] multiplies the token features first."""
 
     body: nn.Module
+    input_scale: tuple
 
     @nn.compact
     def __call__(self, hidden, world_tokens, reset):
+        world_tokens = world_tokens * jnp.asarray(self.input_scale, world_tokens.dtype)
         token_mask = jnp.ones(world_tokens.shape[:2], bool)
         hidden, features = self.body(reset_hidden(hidden, reset), world_tokens, token_mask)
         value = nn.Dense(1, kernel_init=nn.initializers.orthogonal(1.0))(features)
