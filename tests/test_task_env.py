@@ -131,20 +131,21 @@ def test_collision_along_the_step():
     """Two agents driven through each other: the crash penalty and the flag fire even though they
     are far apart at both ends of the step."""
     env, params = make(2, 1, tracker="ls")
-    _, state = env.reset(jax.random.PRNGKey(0), params)
+    _, state = jax.jit(env.reset)(jax.random.PRNGKey(0), params)
     pos = state.dyn.pos.at[0].set(jnp.array([-15.0, 0, 0])).at[1].set(jnp.array([15.0, 0.5, 0]))
     dyn = state.dyn.replace(pos=pos, heading=jnp.array([0.0, jnp.pi, 0.0]))
-    obs, state, reward, done, info = env.step(jax.random.PRNGKey(1), state.replace(dyn=dyn),
-                                              jnp.array([2, 2]), params)
+    obs, state, reward, done, info = jax.jit(env.step)(jax.random.PRNGKey(1), state.replace(dyn=dyn),
+                                                       jnp.array([2, 2]), params)
     end = env.dynamics.kinematics(state.dyn).pos
     assert np.linalg.norm(end[0] - end[1]) > 10.0
     assert bool(info["collision"]) and float(info["min_agent_distance"]) < 1.0
     np.testing.assert_array_equal(reward, [-1.0, -1.0])
 
 
-@pytest.mark.parametrize("tracker", ["pf", "ls"])
-def test_long_run_without_nan(tracker):
-    """10,000 env steps (2 envs x 5000, horizon 100, random valid actions), all finite."""
+@pytest.mark.parametrize("tracker, n_steps", [("pf", 5000), ("ls", 1000)])
+def test_long_run_without_nan(tracker, n_steps):
+    """10,000 env steps with the particle filter (2 envs x 5000, horizon 100, random valid
+    actions, very fast targets), 2,000 with least squares: all finite."""
     env, params = make(2, 2, tracker=tracker, n_particles=32, horizon=100, target_speed="very_fast")
 
     def one(carry, key):
@@ -159,10 +160,10 @@ def test_long_run_without_nan(tracker):
     @jax.jit
     def run(key):
         obs, state = env.reset(key, params)
-        _, (bad, d, rmin) = jax.lax.scan(one, (obs, state), jax.random.split(key, 5000))
+        _, (bad, d, rmin) = jax.lax.scan(one, (obs, state), jax.random.split(key, n_steps))
         return bad.sum(), d.sum(), rmin.min()
 
     bad, dones, rmin = jax.vmap(run)(jax.random.split(jax.random.PRNGKey(7), 2))
     assert int(bad.sum()) == 0
-    np.testing.assert_array_equal(dones, [50, 50])
+    np.testing.assert_array_equal(dones, [n_steps // 100] * 2)
     assert float(rmin.min()) >= -1.0

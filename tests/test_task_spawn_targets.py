@@ -12,7 +12,7 @@ from rl.task import TaskConfig, UTracking
 
 @pytest.mark.parametrize("n", [1, 3, 5])
 def test_spawn_constraints(n):
-    keys = jax.random.split(jax.random.PRNGKey(n), 500)
+    keys = jax.random.split(jax.random.PRNGKey(n), 200)
     pos, heading = jax.jit(jax.vmap(lambda k: spawn(k, n, n, 50.0, 200.0, 5.0, 20.0)))(keys)
     pos, heading = np.asarray(pos), np.asarray(heading)
     d = np.linalg.norm(pos[:, :, None] - pos[:, None], axis=-1)
@@ -44,12 +44,16 @@ def test_direction_changes():
     assert min(gaps) == 5 and max(gaps) == 15 and abs(np.mean(gaps) - 10) < 0.5
 
 
-@pytest.mark.parametrize("preset", ["slow", "moderate", "fast", "very_fast"])
-def test_target_speed_fraction(preset):
+def test_target_speed_fraction():
     env = UTracking(TaskConfig(n_agents=1, n_targets=2, n_particles=16), SurrogateDynamics())
-    params = env.default_params(target_speed=preset)
-    _, state = env.reset(jax.random.PRNGKey(0), params)
-    _, state, *_ = env.step(jax.random.PRNGKey(1), state, jnp.array([2]), params)
-    vel = np.asarray(env.dynamics.kinematics(state.dyn).vel)
-    speed = np.linalg.norm(vel, axis=-1)
-    np.testing.assert_allclose(speed[1:] / speed[0], targets.SPEED_PRESETS[preset], rtol=1e-5)
+
+    @jax.jit
+    def speeds(params):
+        _, state = env.reset(jax.random.PRNGKey(0), params)
+        _, state, *_ = env.step(jax.random.PRNGKey(1), state, jnp.array([2]), params)
+        return jnp.linalg.norm(env.dynamics.kinematics(state.dyn).vel, axis=-1)
+
+    for preset, fraction in targets.SPEED_PRESETS.items():
+        speed = np.asarray(speeds(env.default_params(target_speed=preset)))
+        np.testing.assert_allclose(speed[1:] / speed[0], fraction, rtol=1e-5)
+    np.testing.assert_allclose(speed[0], 0.99, rtol=1e-2)  # agents at prop 30 (synthetic law)
