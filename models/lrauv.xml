@@ -60,10 +60,11 @@
   <default>
     <geom contype="0" conaffinity="0" density="0"/>
     <!-- Fin servo: armature is the fin's rotational inertia about its hinge; kp and damping make a
-         critically damped servo with natural frequency 6 rad/s, which reaches a 9 degree command in
-         about 0.8 s like the Gazebo joint controller. -->
-    <joint armature="0.02" damping="0.24" limited="true" range="-0.2618 0.2618"/>
-    <position kp="0.72" ctrlrange="-0.2618 0.2618"/>
+         slightly over-damped servo (natural frequency 6.3 rad/s, damping ratio 1.19) that reaches a
+         9 degree command in about 0.8 s like the Gazebo joint controller, and does not overshoot by
+         more than 0.1% at the default physics step (so the disabled limit constraint is never needed). -->
+    <joint armature="0.02" damping="0.3" limited="true" range="-0.2618 0.2618"/>
+    <position kp="0.8" ctrlrange="-0.2618 0.2618"/>
   </default>
 
   <worldbody>
