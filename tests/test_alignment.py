@@ -147,18 +147,20 @@ def test_replay_of_permuted_minibatch_matches_rollout():
     config = TrainConfig(task={"n_agents": N_AGENTS}, num_envs=N_ENVS, num_steps=T,
                          num_minibatches=3, embed_dim=16, n_heads=2, ff_dim=32)
     algo = MAPPO(config, env, env.default_params())
-    state = algo.init(jax.random.PRNGKey(0))
-    state, _ = algo.update(state)  # start mid-episode, with non-zero hidden states
+    state = jax.jit(algo.init)(jax.random.PRNGKey(0))
     actor_fn = lambda *a: algo.actor.apply(state.actor.params, *a)  # noqa: E731
     critic_fn = lambda *a: algo.critic.apply(state.critic.params, *a)  # noqa: E731
-    carry, tr, _, _ = rollout(env, algo.env_params, actor_fn, critic_fn, state.env,
-                              jax.random.PRNGKey(1), T)
-    assert bool(tr.done.any()) and bool((~state.env.reset).any())
+    collect = jax.jit(lambda carry, key: rollout(env, algo.env_params, actor_fn, critic_fn, carry,
+                                                 key, T))
+    start, _, _, _ = collect(state.env, jax.random.PRNGKey(5))  # mid-episode, non-zero hidden
+    _, tr, _, _ = collect(start, jax.random.PRNGKey(1))
+    assert bool(tr.done.any()) and bool((~start.reset).any())
     idx = jax.random.permutation(jax.random.PRNGKey(2), N_ENVS * N_AGENTS)[:6]
     mb = jax.tree.map(lambda x: x[:, idx], tr)
-    logits = replay(actor_fn, state.env.actor_h[idx],
-                    (mb.obs.tokens, mb.obs.token_mask, mb.obs.action_mask), mb.reset)
-    values = replay(critic_fn, state.env.critic_h[idx], (mb.obs.world_tokens,), mb.reset)
+    logits = jax.jit(replay, static_argnums=0)(
+        actor_fn, start.actor_h[idx], (mb.obs.tokens, mb.obs.token_mask, mb.obs.action_mask), mb.reset)
+    values = jax.jit(replay, static_argnums=0)(critic_fn, start.critic_h[idx],
+                                               (mb.obs.world_tokens,), mb.reset)
     logp = jnp.take_along_axis(jax.nn.log_softmax(logits), mb.action[..., None], -1)[..., 0]
     np.testing.assert_allclose(np.asarray(logp), np.asarray(mb.logp), atol=2e-5)
     np.testing.assert_allclose(np.asarray(values), np.asarray(mb.value), atol=2e-5)

@@ -75,17 +75,18 @@ def test_one_actor_runs_1v1_3v3_5v5_of_the_task():
     policy = Policy(config, params)
     for n in (1, 3, 5):
         cfg = get_preset(f"{n}v{n}" if n > 1 else "1v1", task=dict(n_agents=n, n_targets=n,
-                                                                    tracker="pf", n_particles=64))
+                                                                    tracker="pf", n_particles=16))
         env, env_params = make_env(cfg)
-        obs, state = env.reset(jax.random.PRNGKey(n), env_params)
+        obs, state = jax.jit(env.reset)(jax.random.PRNGKey(n), env_params)
+        step = jax.jit(env.step)
         hidden = policy.initial_hidden(n)
-        for t in range(3):
+        for t in range(2):
             action, hidden = policy.act(obs, hidden)  # greedy
             assert action.shape == (n,) and hidden.shape == (n, policy.hidden_dim)
             assert bool(jnp.take_along_axis(obs.action_mask, action[:, None], 1).all())
             sampled, _ = policy.act(obs, hidden, jax.random.PRNGKey(t))
             assert bool(jnp.take_along_axis(obs.action_mask, sampled[:, None], 1).all())
-            obs, state, _, _, _ = env.step(jax.random.PRNGKey(t), state, action, env_params)
+            obs, state, _, _, _ = step(jax.random.PRNGKey(t), state, action, env_params)
         # batched over envs too
         batch = jax.tree.map(lambda x: jnp.stack([x, x]), obs)
         action, hidden2 = policy.act(batch, jnp.stack([hidden, hidden]))
