@@ -139,8 +139,18 @@ def lookup(params: HeadingParams, prop: jnp.ndarray, step_s: float) -> tuple[jnp
     """(a, b) of dpsi = a*rudder + b at propeller speed `prop` (any shape), linear in prop between
     fitted models and held constant beyond the table's ends."""
     table = table_for(params, step_s)
-    return (jnp.interp(prop, table.props, table.coef),
-            jnp.interp(prop, table.props, table.intercept))
+    return _interp(prop, table.props, table.coef), _interp(prop, table.props, table.intercept)
+
+
+def _interp(x, xp, fp):
+    """jnp.interp for a short table, by comparing against every entry: jnp.interp's binary search
+    is a while loop, a per-step cost on GPU for a table of ~15 entries."""
+    x = jnp.asarray(x, jnp.float32)
+    i = jnp.clip(jnp.sum(x[..., None] >= xp, -1) - 1, 0, max(xp.shape[0] - 2, 0))
+    j = jnp.minimum(i + 1, xp.shape[0] - 1)
+    span = jnp.where(xp[j] > xp[i], xp[j] - xp[i], 1.0)
+    t = jnp.clip((x - xp[i]) / span, 0.0, 1.0)
+    return fp[i] + t * (fp[j] - fp[i])
 
 
 def speed(params: HeadingParams, prop: jnp.ndarray) -> jnp.ndarray:

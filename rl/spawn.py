@@ -49,7 +49,7 @@ def spawn(key: jax.Array, n_agents: int, n_targets: int, min_dist, max_dist, dep
             return (pos.at[idx].set(cand[pick]), placed.at[idx].set(True)), None
 
         init = (jnp.zeros((n, 3)), jnp.zeros(n, bool))
-        (pos, _), _ = jax.lax.scan(place, init, (order, jax.random.split(k_place, n)), unroll=True)
+        (pos, _), _ = jax.lax.scan(place, init, (order, jax.random.split(k_place, n)))
         gaps = jnp.linalg.norm(pos[:, None] - pos[None], axis=-1) + jnp.where(jnp.eye(n), jnp.inf, 0.0)
         return pos, jnp.min(gaps)
 

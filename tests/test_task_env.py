@@ -142,9 +142,9 @@ def test_collision_along_the_step():
     np.testing.assert_array_equal(reward, [-1.0, -1.0])
 
 
-@pytest.mark.parametrize("tracker, n_steps", [("pf", 5000), ("ls", 1000)])
+@pytest.mark.parametrize("tracker, n_steps", [("pf", 2500), ("ls", 500)])
 def test_long_run_without_nan(tracker, n_steps):
-    """10,000 env steps with the particle filter (2 envs x 5000, horizon 100, random valid
+    """10,000 env steps with the particle filter (4 envs x 2500, horizon 100, random valid
     actions, very fast targets), 2,000 with least squares: all finite."""
     env, params = make(2, 2, tracker=tracker, n_particles=32, horizon=100, target_speed="very_fast")
 
@@ -163,7 +163,7 @@ def test_long_run_without_nan(tracker, n_steps):
         _, (bad, d, rmin) = jax.lax.scan(one, (obs, state), jax.random.split(key, n_steps))
         return bad.sum(), d.sum(), rmin.min()
 
-    bad, dones, rmin = jax.vmap(run)(jax.random.split(jax.random.PRNGKey(7), 2))
+    bad, dones, rmin = jax.vmap(run)(jax.random.split(jax.random.PRNGKey(7), 4))
     assert int(bad.sum()) == 0
-    np.testing.assert_array_equal(dones, [n_steps // 100] * 2)
+    np.testing.assert_array_equal(dones, [n_steps // 100] * 4)
     assert float(rmin.min()) >= -1.0
