@@ -75,3 +75,19 @@ def test_particle_count_2000_as_accurate_as_5000():
     e_ref = circling_errors("pf", 5000, **kw)[:, 20:].mean()
     e_2k = circling_errors("pf", 2000, **kw)[:, 20:].mean()
     assert abs(e_2k - e_ref) < 0.1 * e_ref, (e_2k, e_ref)
+
+
+def test_systematic_resampling_counts():
+    """Every particle gets floor or ceil of N*w offspring, in order; zero weight gets none."""
+    from rl.trackers.particle_filter import _systematic_parents
+    rng = np.random.default_rng(0)
+    for n in (8, 100, 2000):
+        w = rng.random(n) ** 4
+        w[rng.random(n) < 0.3] = 0.0
+        for u in (1e-6, 0.37, 1 - 1e-6):
+            parent = np.asarray(_systematic_parents(jnp.asarray(w, jnp.float32), jnp.float32(u)))
+            assert np.all(np.diff(parent) >= 0)
+            counts = np.bincount(parent, minlength=n)
+            expect = n * w / w.sum()
+            assert np.all(counts >= np.floor(expect - 1e-3)) and np.all(counts <= np.ceil(expect + 1e-3))
+            assert counts[w == 0].sum() == 0

@@ -16,8 +16,9 @@ Written for throughput (the filter is most of an environment step):
 - weights are exp of the summed log-likelihood without a max-subtraction pass: the terms are <= 0,
   and a total underflow means every particle is > ~130 m off, which is a collapse (re-init) anyway;
 - systematic resampling without sorting or search: each particle's offspring boundary is
-  ceil(N*cumw - u), a histogram of those boundaries (scatter-add) and its cumsum give every slot's
-  parent in O(N); one gather moves the particles.
+  ceil(N*cumw - u), a histogram of those boundaries (scatter-add) and its prefix sum give every
+  slot's parent in O(N); prefix sums are two small triangular matmuls, not XLA's cumsum; one gather
+  moves the particles, and ring particles are recomputed at their parents rather than gathered.
 """
 from __future__ import annotations
 
