@@ -67,8 +67,9 @@ def initial_state(algo: MAPPO, config: TrainConfig, ckpt_path: str, init: str | 
     return jax.jit(algo.init)(key), {}
 
 
-def progress_line(update, n_updates, env_steps, rate, m) -> str:
-    return (f"update {update}/{n_updates}  env-steps {env_steps:.3e}  {rate:,.0f} steps/s  "
+def progress_line(update, n_updates, env_steps, rate, m, first: bool) -> str:
+    return (f"update {update}/{n_updates}  env-steps {env_steps:.3e}  {rate:,.0f} steps/s"
+            f"{' (incl. compile)' if first else ''}  "
             f"return {m['return']:.2f}  tracking-error {m['tracking_error']:.1f} m  "
             f"collision {m['collision_rate']:.4f}  entropy {m['entropy']:.3f}  "
             f"value-loss {m['value_loss']:.4f}")
@@ -88,7 +89,7 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
     """Run (or resume) the training in folder `out`. Returns (state, last training metrics).
 
     `env`/`env_params` default to the task of `config` (`rl.presets.make_env`). With `eval_envs`,
-    a finished run's greedy policy is evaluated over one episode of that many envs (in the record)."""
+    the greedy policy is evaluated at the end over one episode of that many envs (in the record)."""
     start = time.time()
     if env is None:
         env, env_params = make_env(config)
@@ -110,10 +111,11 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
         state, stacked = run(state, n)
         stacked = jax.device_get(stacked)
         chunk_s = time.time() - t0
+        first = not metrics
         metrics = {k: float(np.mean(v)) for k, v in stacked.items()}
         update = int(state.update)
         say(progress_line(update, config.num_updates, update * config.steps_per_update,
-                          n * config.steps_per_update / chunk_s, metrics))
+                          n * config.steps_per_update / chunk_s, metrics, first))
         if time.time() - last_save > config.checkpoint_every_s:
             checkpoint.save(ckpt_path, state, config, meta)
             last_save = time.time()
@@ -122,7 +124,7 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
     checkpoint.save(ckpt_path, state, config, meta)
     update = int(state.update)
     complete = update >= config.num_updates
-    evaluation = greedy_eval(config, state, env, env_params, eval_envs) if complete and eval_envs else {}
+    evaluation = greedy_eval(config, state, env, env_params, eval_envs) if eval_envs else {}
     record = {"preset": config.preset, "seed": config.seed, "network": config.network,
               "steps": update * config.steps_per_update, "updates": update,
               "complete": complete, "wall_s": round(wall, 2),
@@ -164,7 +166,7 @@ def main(argv=None):
                    help="any other TrainConfig field, value as JSON")
     p.add_argument("--results", default="runs/results.jsonl", help="results file (JSON lines)")
     p.add_argument("--eval-envs", type=int, default=256,
-                   help="when the run completes, evaluate the greedy policy on this many envs")
+                   help="at the end, evaluate the greedy policy on this many envs (0: skip)")
     args = p.parse_args(argv)
     overrides = {"seed": args.seed, **parse_set(args.set)}
     for key, value in (("total_steps", args.steps), ("network", args.network),
