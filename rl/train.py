@@ -6,8 +6,10 @@
 
 A run lives in its --out folder: `checkpoint.msgpack` is written every `checkpoint_every_s` and at
 the end (also when the --minutes budget runs out); running the same command again resumes from it
-exactly, so a long run can be split across time-limited jobs. Each invocation appends one JSON line
-(preset, seed, steps, wall time, device, final metrics, whether the run is complete) to --results.
+exactly, so a long run can be split across time-limited jobs (--minutes bounds the training of one
+invocation; compiling counts, the final evaluation does not). Each invocation appends one JSON line
+(preset, seed, steps, wall time, device, final training metrics, whether the run is complete, and a
+greedy evaluation over one episode of --eval-envs envs) to --results.
 """
 from __future__ import annotations
 
