@@ -26,7 +26,7 @@ from rl.config import TrainConfig
 from rl.evaluate import evaluate, policy_act
 from rl.mappo import MAPPO
 from rl.policy import Policy
-from rl.presets import get_preset, make_env
+from rl.presets import PARENT, RESET_CRITIC, get_preset, make_env
 
 CHECKPOINT = "checkpoint.msgpack"
 # Fields that may change between a run and its resumption without changing its result.
@@ -153,7 +153,11 @@ def parse_set(items) -> dict:
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m rl.train", description=__doc__.split("\n")[0])
+    curriculum = "; ".join(
+        f"{name} <- {parent}{' (--reset-critic)' if name in RESET_CRITIC else ''}"
+        for name, parent in PARENT.items() if parent)
+    p = argparse.ArgumentParser(prog="python -m rl.train", description=__doc__.split("\n")[0],
+                                epilog=f"curriculum (stage <- --init from): {curriculum}")
     p.add_argument("--preset", required=True, help="curriculum stage (rl.presets.PRESETS)")
     p.add_argument("--steps", type=int, help="total env steps (TrainConfig.total_steps)")
     p.add_argument("--seed", type=int, default=0)

@@ -8,7 +8,7 @@ import pytest
 from rl.config import TrainConfig
 from rl.networks import hidden_dim, make_networks
 from rl.policy import Policy
-from rl.spaces import N_ACTIONS, TOKEN_DIM, WORLD_TOKEN_DIM, Observation
+from rl.spaces import N_ACTIONS, TOKEN_DIM, WORLD_TOKEN_DIM
 
 SMALL = dict(embed_dim=32, n_heads=4, ff_dim=64, rnn_hidden_dim=32, rnn_mlp_features=(32,))
 
