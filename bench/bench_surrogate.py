@@ -1,7 +1,7 @@
 """Table I benchmark: UTracking env-steps/s on the JaxLrauv surrogate under a random valid policy.
 
     python bench/bench_surrogate.py --out results.json [--configs 1,2,3,4,5] [--envs 1,128,1024,4096]
-                                    [--particles 5000] [--tracker pf] [--steps 100] [--repeats 3]
+                                    [--particles 2000,5000] [--tracker pf] [--steps 100] [--repeats 3]
 
 Config n means nAnT. Each (config, n_envs) compiles a jitted lax.scan of `--steps` vmapped env steps
 (auto-reset included, horizon 256) and times `--repeats` calls after the first (compile time is
@@ -52,8 +52,8 @@ def make_rollout(env: UTracking, params, n_envs: int, n_steps: int):
     return jax.jit(rollout)
 
 
-def bench_one(n: int, n_envs: int, args) -> dict:
-    cfg = TaskConfig(n_agents=n, n_targets=n, n_particles=args.particles, tracker=args.tracker)
+def bench_one(n: int, n_envs: int, particles: int, args) -> dict:
+    cfg = TaskConfig(n_agents=n, n_targets=n, n_particles=particles, tracker=args.tracker)
     env = UTracking(cfg, SurrogateDynamics())
     params = env.default_params(horizon=256)
     key = jax.random.PRNGKey(0)
@@ -71,9 +71,9 @@ def bench_one(n: int, n_envs: int, args) -> dict:
         times.append(time.perf_counter() - t0)
     best = min(times)
     sps = n_envs * args.steps / best
-    per_step = n * n * args.particles if args.tracker == "pf" else 0
-    return dict(config=f"{n}A{n}T", n_agents=n, n_targets=n, n_envs=n_envs, steps=args.steps,
-                compile_s=first - best, run_s=best, env_steps_per_s=sps,
+    per_step = n * n * particles if args.tracker == "pf" else 0
+    return dict(config=f"{n}A{n}T", particles=particles, n_agents=n, n_targets=n, n_envs=n_envs,
+                steps=args.steps, compile_s=first - best, run_s=best, env_steps_per_s=sps,
                 particle_updates_per_env_step=per_step,
                 particle_updates_per_s=sps * per_step, paper=PAPER[n].get(n_envs))
 
@@ -103,29 +103,33 @@ def main(argv=None):
     ap.add_argument("--out", required=True, help="JSON file to write")
     ap.add_argument("--configs", default="1,2,3,4,5", help="n for each nAnT config")
     ap.add_argument("--envs", default="1,128,1024,4096", help="numbers of parallel environments")
-    ap.add_argument("--particles", type=int, default=TaskConfig.n_particles)
+    ap.add_argument("--particles", default=f"{TaskConfig.n_particles},5000",
+                    help="particle counts (the default is TaskConfig's, shown accurate as 5000)")
     ap.add_argument("--tracker", default="pf", choices=("pf", "ls"))
     ap.add_argument("--steps", type=int, default=100, help="env steps per timed call")
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args(argv)
     configs = [int(c) for c in args.configs.split(",")]
     envs = [int(e) for e in args.envs.split(",")]
-    rows = []
-    for n in configs:
-        for e in envs:
-            r = bench_one(n, e, args)
-            rows.append(r)
-            print(f"{r['config']} {e:>5} envs: {r['env_steps_per_s']:>12,.0f} env-steps/s  "
-                  f"compile {r['compile_s']:.1f} s  {r['particle_updates_per_s'] / 1e9:.2f} G particle-updates/s",
-                  flush=True)
+    particle_counts = [int(p) for p in args.particles.split(",")] if args.tracker == "pf" else [0]
     meta = dict(device=str(jax.devices()[0]), backend=jax.default_backend(), jax=jax.__version__,
-                python=platform.python_version(), particles=args.particles, tracker=args.tracker,
-                steps=args.steps, repeats=args.repeats)
-    with open(args.out, "w") as f:
-        json.dump(dict(meta=meta, rows=rows), f, indent=1)
-    print(f"\n{meta['device']} ({meta['backend']}), jax {meta['jax']}, {args.tracker} "
-          f"{args.particles} particles, best of {args.repeats} x {args.steps} steps\n")
-    print(markdown(rows, envs))
+                python=platform.python_version(), tracker=args.tracker, steps=args.steps,
+                repeats=args.repeats)
+    rows = []
+    for particles in particle_counts:
+        for n in configs:
+            for e in envs:
+                r = bench_one(n, e, particles, args)
+                rows.append(r)
+                print(f"{r['config']} {e:>5} envs, {particles} particles: "
+                      f"{r['env_steps_per_s']:>12,.0f} env-steps/s  compile {r['compile_s']:.1f} s  "
+                      f"{r['particle_updates_per_s'] / 1e9:.2f} G particle-updates/s", flush=True)
+                with open(args.out, "w") as f:  # rewritten after each row: a partial run still counts
+                    json.dump(dict(meta=meta, rows=rows), f, indent=1)
+    for particles in particle_counts:
+        print(f"\n{meta['device']} ({meta['backend']}), jax {meta['jax']}, {args.tracker}, "
+              f"{particles} particles, best of {args.repeats} x {args.steps} steps\n")
+        print(markdown([r for r in rows if r["particles"] == particles], envs))
 
 
 if __name__ == "__main__":

@@ -36,7 +36,9 @@ def _check(value: Any, kind: str, path: str) -> None:
         "object": isinstance(value, dict),
     }[kind]
     if not ok:
-        _fail(path, "a finite number" if kind == "number" else f"a{'n' if kind[0] in 'aeiou' else ''} {kind}", value)
+        expected = {"number": "a finite number", "integer": "an integer", "string": "a string",
+                    "object": "an object"}[kind]
+        _fail(path, expected, value)
 
 
 def _get(obj: dict, key: str, kind: str, path: str) -> Any:

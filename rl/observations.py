@@ -15,7 +15,8 @@ KM = 1e-3
 def others_index(n_agents: int) -> np.ndarray:
     """[A, A-1]: agent i's view lists the other agents in index order, skipping itself."""
     idx = np.arange(n_agents - 1)
-    return np.stack([np.where(idx < i, idx, idx + 1) for i in range(n_agents)]).reshape(n_agents, n_agents - 1)
+    rows = [np.where(idx < i, idx, idx + 1) for i in range(n_agents)]
+    return np.stack(rows).reshape(n_agents, n_agents - 1)
 
 
 def action_mask(last_action):

@@ -60,7 +60,7 @@ class TaskParams:
     target_rudder_min: jax.Array  # rad
     target_rudder_max: jax.Array
     reward_kind: jax.Array  # int32: rewards.TRACKING | rewards.FOLLOW
-    follow_radius: jax.Array  # m
+    follow_radius: jax.Array  # m (SPEC: 50, or 100 for fast targets)
     d_safe: jax.Array  # m
     lost_distance: jax.Array  # m: a target is lost when its tracking error is above this
     range_sigma: jax.Array

@@ -3,7 +3,6 @@ the particle count that keeps the 5000-particle filter's accuracy."""
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 
 from rl import acoustics
 from rl.trackers import make_tracker
