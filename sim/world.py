@@ -99,16 +99,18 @@ class World:
         return _split(data.qpos, n, scene.QPOS_PER_VEHICLE), _split(data.qvel, n, scene.QVEL_PER_VEHICLE)
 
     def substep(self, data: mjx.Data, rudder: jnp.ndarray, prop: jnp.ndarray, current: jnp.ndarray,
-                elevator: jnp.ndarray | None = None) -> mjx.Data:
-        """One physics step for all vehicles: rudder, prop [n]; current [n,3] (water velocity, world)."""
+                elevator: jnp.ndarray | None = None, params: VehicleParams | None = None) -> mjx.Data:
+        """One physics step for all vehicles: rudder, prop [n]; current [n,3] (water velocity, world).
+        `params` overrides the model file's vehicle parameters (e.g. for domain randomisation)."""
         elevator = jnp.zeros_like(rudder) if elevator is None else elevator
+        params = self.params if params is None else params
         if self.layout == "fast":
-            one = lambda d, r, e, p, c: substep_scene(self.model, self.params, d, r[None], e[None], p[None], c[None])  # noqa: E731
+            one = lambda d, r, e, p, c: substep_scene(self.model, params, d, r[None], e[None], p[None], c[None])  # noqa: E731
             return jax.vmap(one)(data, rudder, elevator, prop, current)
-        return substep_scene(self.model, self.params, data, rudder, elevator, prop, current)
+        return substep_scene(self.model, params, data, rudder, elevator, prop, current)
 
     def advance(self, data: mjx.Data, rudder: jnp.ndarray, prop: jnp.ndarray, duration: float,
-                n_agents: int = 0, current: jnp.ndarray | None = None):
+                n_agents: int = 0, current: jnp.ndarray | None = None, params: VehicleParams | None = None):
         """Hold rudder [n] (rad) and prop [n] (rad/s) for `duration` seconds.
 
         Returns the new state and, for the first `n_agents` vehicles, each one's smallest distance to
@@ -129,7 +131,7 @@ class World:
 
         def body(carry, _):
             d, gap = carry
-            d = self.substep(d, rudder, prop, current)
+            d = self.substep(d, rudder, prop, current, params=params)
             return (d, jnp.minimum(gap, min_agent_gap(d))), None
 
         (data, gap), _ = jax.lax.scan(body, (data, min_agent_gap(data)), None, length=n_sub)

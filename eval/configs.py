@@ -1,0 +1,44 @@
+"""The evaluation scenarios of the paper's Table II and the paper's values for each.
+
+Each config fixes the team (agents vs targets), the targets' speed as a fraction of the agents',
+the episode length, the reward the policy was trained for, and the follow radius (100 m for fast
+targets, SPEC §2). `PAPER[config]` holds Table II's (JaxLrauv, Gazebo) pairs.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    n_agents: int
+    n_targets: int
+    target_speed: float  # fraction of the agents' speed
+    steps: int  # task steps per episode
+    reward: str  # 'tracking' | 'follow'
+    follow_radius: float  # m
+    policy: str  # shipped checkpoint, relative to the repository root
+
+
+CONFIGS = {
+    "1v1slow": EvalConfig(1, 1, 0.3, 300, "tracking", 50.0, "policies/1v1slow.msgpack"),
+    "1v1fast": EvalConfig(1, 1, 0.6, 1000, "tracking", 100.0, "policies/1v1fast.msgpack"),
+    "3v1": EvalConfig(3, 1, 0.8, 1000, "tracking", 100.0, "policies/3v1.msgpack"),
+    "3v3": EvalConfig(3, 3, 0.5, 300, "follow", 50.0, "policies/3v3.msgpack"),
+    "5v5": EvalConfig(5, 5, 0.5, 300, "follow", 50.0, "policies/5v5.msgpack"),
+}
+
+# Paper Table II: metric -> (JaxLrauv, Gazebo). Distances and errors in m, probabilities in %.
+PAPER = {
+    "1v1slow": {"distance": (55.2, 59.1), "tracking_error": (5.12, 5.89), "p_collision": (0, 0), "p_lose_target": (0, 0)},
+    "1v1fast": {"distance": (110.2, 121.0), "tracking_error": (17.40, 20.33), "p_collision": (0, 0), "p_lose_target": (5.00, 7.14)},
+    "3v1": {"distance": (200.1, 217.6), "tracking_error": (2.65, 3.03), "p_collision": (0, 15.32), "p_lose_target": (0, 0)},
+    "3v3": {"distance": (42.2, 45.3), "tracking_error": (4.85, 5.29), "p_collision": (0.5, 5.00), "p_lose_target": (3.50, 5.00)},
+    "5v5": {"distance": (46.1, 49.2), "tracking_error": (3.80, 4.25), "p_collision": (2.1, 10.00), "p_lose_target": (4.10, 5.26)},
+}
+
+
+def get_config(name: str) -> EvalConfig:
+    if name not in CONFIGS:
+        raise ValueError(f"unknown config {name!r}; valid configs: {', '.join(CONFIGS)}")
+    return CONFIGS[name]

@@ -1,0 +1,158 @@
+"""The sim-to-sim transfer study: the same policy, task and seeds on the fitted surrogate (JaxLrauv)
+and on full MJX physics, side by side with the paper's Table II (JaxLrauv / Gazebo).
+
+    python -m eval.gazebo_like --config 5v5 [--episodes N] [--seed S] [--policy PATH|circle|random]
+                               [--world mjx|surrogate|both] [--out DIR] [--video]
+
+Writes DIR/results.json (the interface for scripts: see README) and DIR/trajectories.png.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import sys
+import time
+
+import jax
+import numpy as np
+
+from eval.baselines import BASELINES
+from eval.configs import CONFIGS, PAPER, get_config
+from eval.plot import trajectories_png
+from eval.runner import evaluate_world, make_env
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+WORLDS = ("surrogate", "mjx")
+CPU_EPISODES, GPU_EPISODES = 2, 50  # CPU: the default run fits in 3 minutes on 2 cores
+
+
+def make_dynamics(world: str):
+    if world == "surrogate":
+        from rl.surrogate import SurrogateDynamics
+        return SurrogateDynamics()
+    from sim.task_world import MjxDynamics
+    return MjxDynamics()
+
+
+def heading_gain() -> float:
+    from rl import heading_models
+    return float(heading_models.load()["heading"]["dt_30"]["prop_30"]["coef"])
+
+
+def load_policy(spec: str | None, config_name: str):
+    """(act_fn, hidden_dim, description) for a checkpoint path or a baseline name."""
+    if spec in BASELINES:
+        return BASELINES[spec](heading_gain()), 1, spec
+    from rl.checkpoint import CheckpointError
+    from rl.evaluate import policy_act
+    from rl.policy import Policy
+
+    path = spec or str(ROOT / get_config(config_name).policy)
+    if spec is None and not os.path.exists(path):
+        print(f"note: no shipped policy for {config_name} at {os.path.relpath(path, ROOT)}; "
+              f"using the circle baseline", file=sys.stderr)
+        return BASELINES["circle"](heading_gain()), 1, "circle"
+    if not os.path.exists(path):
+        raise SystemExit(f"error: policy file not found: {path} (give a checkpoint path or one of "
+                         f"{', '.join(BASELINES)})")
+    try:
+        policy = Policy.load(path)
+    except CheckpointError as e:
+        raise SystemExit(f"error: {e}")
+    return policy_act(policy), policy.hidden_dim, os.path.relpath(path, ROOT) if path.startswith(str(ROOT)) else path
+
+
+def check_layout(act_fn, hidden_dim: int, config_name: str, policy_name: str) -> None:
+    """Fail clearly if the policy cannot read this task's observations (another token layout)."""
+    from rl.surrogate import SurrogateDynamics
+    env, params = make_env(get_config(config_name), SurrogateDynamics(), n_particles=16)
+    obs, _ = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(jax.random.PRNGKey(0), 1), params)
+    hidden = np.zeros(obs.tokens.shape[:2] + (hidden_dim,), np.float32)
+    try:
+        action, _ = act_fn(obs, hidden, jax.random.PRNGKey(0))
+    except (TypeError, ValueError) as e:
+        raise SystemExit(f"error: policy {policy_name} was built for another observation layout than this "
+                         f"task's (tokens of {obs.tokens.shape[-1]} features, {obs.tokens.shape[-2]} entities): {e}")
+    if action.shape != obs.action_mask.shape[:-1]:
+        raise SystemExit(f"error: policy {policy_name} returned actions of shape {action.shape}, "
+                         f"expected {obs.action_mask.shape[:-1]}")
+
+
+def print_table(config_name: str, results: dict, episodes: int) -> None:
+    paper = PAPER[config_name]
+    head = (f"{'world':10s} {'dist nearest':>12s} {'dist all':>9s} {'track err (m)':>15s} "
+            f"{'P(coll) %':>9s} {'P(lose) %':>9s} {'follow %':>8s} {'wall s':>7s}")
+    print(f"\n{config_name}: {episodes} episodes of {get_config(config_name).steps} steps")
+    print(head)
+    for world, m in results["worlds"].items():
+        print(f"{world:10s} {m['distance_nearest_mean']:12.1f} {m['distance_all_pairs_mean']:9.1f} "
+              f"{m['tracking_error_mean']:7.2f} ± {m['tracking_error_std']:5.2f} {m['p_collision']:9.1f} "
+              f"{m['p_lose_target']:9.1f} {m['follow_rate']:8.1f} {m['wall_s']:7.1f}")
+    for i, name in enumerate(("paper Jax", "paper Gz")):
+        print(f"{name:10s} {paper['distance'][i]:12.1f} {'':9s} {paper['tracking_error'][i]:7.2f} {'':7s} "
+              f"{paper['p_collision'][i]:9.1f} {paper['p_lose_target'][i]:9.1f}")
+
+
+def write_json(path: str, data: dict) -> None:
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(data, f, indent=1)
+    os.replace(tmp, path)
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", default="5v5", help=f"evaluation scenario: one of {', '.join(CONFIGS)}")
+    ap.add_argument("--episodes", type=int, help=f"episodes per world (default {CPU_EPISODES} on CPU, "
+                                                 f"{GPU_EPISODES} on GPU)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of spawns, target motion and sensor noise")
+    ap.add_argument("--policy", help="checkpoint path, or a baseline: " + ", ".join(BASELINES)
+                    + " (default: the shipped policy of the config)")
+    ap.add_argument("--world", default="both", choices=("mjx", "surrogate", "both"), help="which world(s)")
+    ap.add_argument("--out", help="output folder (default out/<config>)")
+    ap.add_argument("--particles", type=int, help="particles per filter (default: the task's)")
+    ap.add_argument("--video", action="store_true", help="also render episode 0 in the MJX world to DIR/episode.mp4")
+    args = ap.parse_args(argv)
+    try:
+        cfg = get_config(args.config)
+    except ValueError as e:
+        ap.error(str(e))
+    on_gpu = jax.default_backend() == "gpu"
+    episodes = args.episodes or (GPU_EPISODES if on_gpu else CPU_EPISODES)
+    if episodes < 1:
+        ap.error("--episodes must be at least 1")
+    out = args.out or str(ROOT / "out" / args.config)
+    os.makedirs(out, exist_ok=True)
+    act_fn, hidden_dim, policy_name = load_policy(args.policy, args.config)
+    check_layout(act_fn, hidden_dim, args.config, policy_name)
+    worlds = WORLDS if args.world == "both" else (args.world,)
+    print(f"{args.config}: policy {policy_name}, {episodes} episodes x {cfg.steps} steps per world on "
+          f"{jax.default_backend()} (seed {args.seed})", flush=True)
+    results = {"config": args.config, "episodes": episodes, "steps": cfg.steps, "seed": args.seed,
+               "policy": policy_name, "device": jax.devices()[0].device_kind, "worlds": {}}
+    positions = {}
+    t0 = time.perf_counter()
+    for world in worlds:
+        metrics, pos = evaluate_world(cfg, make_dynamics(world), act_fn, hidden_dim, episodes, args.seed,
+                                      args.particles)
+        results["worlds"][world] = metrics
+        positions[world] = pos[:, 0]
+        print(f"  {world}: done in {metrics['wall_s']:.1f} s (compile included)", flush=True)
+    results["wall_s_total"] = time.perf_counter() - t0
+    results["paper"] = PAPER[args.config]
+    write_json(os.path.join(out, "results.json"), results)
+    trajectories_png(os.path.join(out, "trajectories.png"), positions, cfg.n_agents,
+                     f"{args.config}, episode 0, policy {policy_name}")
+    if args.video:
+        from eval.video import render_episode
+        render_episode(os.path.join(out, "episode.mp4"), positions.get("mjx", next(iter(positions.values()))),
+                       cfg.n_agents, cfg.n_targets)
+    print_table(args.config, results, episodes)
+    print(f"\nwrote {os.path.join(out, 'results.json')} and trajectories.png")
+    return results
+
+
+if __name__ == "__main__":
+    main()
