@@ -1,0 +1,107 @@
+"""`python -m surrogate_fit`: collect one-step trajectories from the MJX world, fit the JaxLrauv
+heading models and speed law, print the table, write the coefficients file atomically."""
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+import time
+
+import numpy as np
+
+from surrogate_fit import presets
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(
+        prog="python -m surrogate_fit",
+        description="Fit the JaxLrauv linear heading models dpsi = a*rudder + b (one per propeller speed "
+                    "and step length) and the speed law v = c*prop + d from batched MJX trajectories.")
+    p.add_argument("--preset", choices=sorted(presets.PRESETS), default="full",
+                   help="props, step lengths and samples per model (full: GPU; reduced: complete file on "
+                        "CPU in minutes; small: CPU tests). Default: full")
+    p.add_argument("--props", type=float, nargs="+", help="override the preset's propeller speeds, rad/s")
+    p.add_argument("--dts", type=float, nargs="+", help="override the preset's step lengths, s")
+    p.add_argument("--n", type=int, help="override the preset's samples per (prop, dt) model")
+    p.add_argument("--batch", type=int, help="samples per vmapped batch (default 1024 on CPU, the most "
+                                             "it allows; 8192 on GPU)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--model", default=None, help="vehicle MJCF (default models/lrauv.xml)")
+    p.add_argument("--timestep", type=float, default=None, help="physics step, s (default: the model's)")
+    p.add_argument("--out", default=None, help="coefficients file to write (default models/heading_models.json)")
+    p.add_argument("--samples", default=None, help="also save the raw samples here (.npz, for surrogate_fit.report)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p.parse_args(argv)
+
+
+def format_table(heading: dict, speed: dict, g_r2: float) -> str:
+    from surrogate_fit.fit import key  # noqa: F401 (keys are already formatted)
+    lines = [f"{'model':<16}{'a (rad/rad)':>12}{'b (rad)':>10}{'MAE (rad)':>11}{'R2':>9}{'n':>7}"]
+    for dt_k in sorted(heading, key=lambda k: float(k[3:])):
+        for prop_k in sorted(heading[dt_k], key=lambda k: float(k[5:])):
+            m = heading[dt_k][prop_k]
+            lines.append(f"{dt_k + '/' + prop_k:<16}{m['coef']:>12.4f}{m['intercept']:>10.4f}"
+                         f"{m['mae']:>11.4f}{m['r2']:>9.4f}{m['n']:>7d}")
+    lines.append(f"speed law: v = {speed['coef']:.5f}*prop + {speed['intercept']:.5f} m/s "
+                 f"(MAE {speed['mae']:.4f} m/s, R2 {speed['r2']:.4f}, n {speed['n']})")
+    lines.append(f"global R2 (all models pooled): {g_r2:.5f}")
+    return "\n".join(lines)
+
+
+def goal_lines(heading: dict, mae_max: float = 0.015, r2_min: float = 0.99) -> str:
+    """Which dt_30 models meet the paper's goal (MAE < 0.015 rad and R2 >= 0.99)."""
+    table = heading.get("dt_30")
+    if not table:
+        return "goal (dt_30): no dt_30 models collected"
+    ok = {k: m["mae"] < mae_max and m["r2"] >= r2_min for k, m in table.items()}
+    fails = [k for k, v in ok.items() if not v]
+    return (f"goal (dt_30: MAE < {mae_max} rad, R2 >= {r2_min}): {sum(ok.values())}/{len(ok)} pass"
+            + (f"; failing: {', '.join(sorted(fails, key=lambda k: float(k[5:])))}" if fails else ""))
+
+
+def main(argv=None) -> dict:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = parse_args(argv)
+    from tqdm import tqdm
+
+    from sim import scene
+    from sim.world import World
+    from surrogate_fit import collect, fit, write
+    from rl import heading_models
+
+    cfg = dict(presets.PRESETS[args.preset])
+    props = tuple(args.props or cfg["props"])
+    dts = tuple(args.dts or cfg["dts"])
+    n = args.n or cfg["n"]
+    model_path = args.model or str(scene.MODEL_PATH)
+    out = args.out or heading_models.DEFAULT_PATH
+    world = World(model_path=model_path, timestep=args.timestep)
+    batch = min(collect.default_batch(args.batch), n * len(props))  # no padding beyond one dt's samples
+    total = n * len(props) * len(dts)
+    print(f"collecting {total} samples ({n} per model, {len(props)} props x {len(dts)} step lengths) "
+          f"from {model_path}, physics step {world.dt} s, batch {batch}", flush=True)
+    t0 = time.time()
+    with tqdm(total=total, unit="sample", disable=args.no_progress, file=sys.stderr) as bar:
+        samples = collect.collect(world, props, dts, n, batch, seed=args.seed, progress=bar.update)
+    elapsed = time.time() - t0
+    heading = fit.fit_heading(samples)
+    speed = fit.fit_speed(samples)
+    g_r2 = fit.global_r2(heading, samples)
+    source = {"model_sha256": write.sha256_of(model_path), "physics_dt": world.dt,
+              "command": "python -m surrogate_fit " + shlex.join(argv), "preset": args.preset,
+              "n_per_model": n, "seed": args.seed, "global_r2": g_r2,
+              "model": os.path.relpath(model_path, os.path.dirname(os.path.abspath(out))),
+              "collected_on": collect.jax.default_backend(), "collect_seconds": round(elapsed, 1)}
+    obj = write.build(heading, speed, source)
+    write.write_atomic(obj, out)
+    if args.samples:
+        np.savez_compressed(args.samples, **samples)
+    print(format_table(heading, speed, g_r2))
+    print(goal_lines(heading))
+    print(f"wrote {out} ({elapsed:.0f} s collecting)")
+    return obj
+
+
+if __name__ == "__main__":
+    main()

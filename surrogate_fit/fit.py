@@ -1,0 +1,65 @@
+"""Least-squares fits of the JaxLrauv surrogate: per (prop, dt) heading models and one speed law.
+
+- heading: dpsi = a*rudder + b for each (propeller speed, step length), with its mean absolute error
+  (rad), R^2 and sample count;
+- speed: v = c*prop + d over every sample, v being the horizontal path length over the step / dt
+  (what the surrogate's 'arc' motion travels: a chord of v*dt*sinc(dpsi/2));
+- global R^2: every sample of every heading model pooled, 1 - sum(res^2) / sum((y - mean y)^2).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def key(prefix: str, value: float) -> str:
+    """Table key: 'dt_30', 'prop_7' (integers without a decimal point), 'prop_7.5'."""
+    return f"{prefix}_{int(round(value))}" if abs(value - round(value)) < 1e-9 else f"{prefix}_{value:g}"
+
+
+def fit_line(x: np.ndarray, y: np.ndarray) -> dict:
+    """y = coef*x + intercept by least squares: {coef, intercept, mae, r2, n}."""
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    if x.size < 2 or np.ptp(x) == 0.0:
+        raise ValueError(f"a line needs at least two distinct x values, got {x.size} samples")
+    design = np.stack([x, np.ones_like(x)], axis=1)
+    (coef, intercept), *_ = np.linalg.lstsq(design, y, rcond=None)
+    res = y - (coef * x + intercept)
+    ss_tot = float(np.sum((y - y.mean()) ** 2))
+    r2 = 1.0 - float(np.sum(res**2)) / ss_tot if ss_tot > 0 else 1.0
+    return {"coef": float(coef), "intercept": float(intercept), "mae": float(np.mean(np.abs(res))),
+            "r2": float(r2), "n": int(x.size)}
+
+
+def fit_heading(samples: dict) -> dict:
+    """{'dt_<s>': {'prop_<rad/s>': fit_line(cmd, dpsi)}} over the (dt, prop) pairs in `samples`."""
+    tables: dict = {}
+    for dt in np.unique(samples["dt"]):
+        for prop in np.unique(samples["prop"]):
+            m = (samples["dt"] == dt) & (samples["prop"] == prop)
+            if m.any():
+                tables.setdefault(key("dt", float(dt)), {})[key("prop", float(prop))] = fit_line(
+                    samples["cmd"][m], samples["dpsi"][m])
+    return tables
+
+
+def fit_speed(samples: dict) -> dict:
+    """v = coef*prop + intercept with v = path / dt."""
+    return fit_line(samples["prop"], samples["path"] / samples["dt"])
+
+
+def predict_heading(tables: dict, samples: dict) -> np.ndarray:
+    """The fitted dpsi of every sample from its own (dt, prop) model (NaN where there is none)."""
+    pred = np.full(samples["dpsi"].shape, np.nan)
+    for dt in np.unique(samples["dt"]):
+        for prop in np.unique(samples["prop"]):
+            model = tables.get(key("dt", float(dt)), {}).get(key("prop", float(prop)))
+            sel = (samples["dt"] == dt) & (samples["prop"] == prop)
+            if model is not None and sel.any():
+                pred[sel] = model["coef"] * samples["cmd"][sel] + model["intercept"]
+    return pred
+
+
+def global_r2(tables: dict, samples: dict) -> float:
+    y = np.asarray(samples["dpsi"], np.float64)
+    res = y - predict_heading(tables, samples)
+    return float(1.0 - np.sum(res**2) / np.sum((y - y.mean()) ** 2))

@@ -1,0 +1,156 @@
+"""surrogate_fit: exact fits on synthetic data, a small CPU collection against the shipped file,
+schema errors that name the bad key, atomic writes, the residual analysis, the CLI."""
+from __future__ import annotations
+
+import copy
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rl import heading_models as hm
+from surrogate_fit import analysis, fit, write
+from surrogate_fit.collect import DISCRETE_RUDDER, draw_inputs
+from surrogate_fit.drift import rudder_walks
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+MODEL_XML = ROOT / "models" / "lrauv.xml"
+
+
+def synthetic_samples(truth: dict, speed=(0.0337, 0.002), n=50, seed=0, prev_gain=0.0):
+    """Samples whose heading change is exactly a*cmd + b (+ prev_gain*prev) per (dt, prop)."""
+    rng = np.random.default_rng(seed)
+    parts = []
+    for (dt, prop), (a, b) in truth.items():
+        cmd = rng.uniform(-0.24, 0.24, n)
+        prev = rng.choice(DISCRETE_RUDDER, n)
+        v = speed[0] * prop + speed[1]
+        parts.append({"dt": np.full(n, dt), "prop": np.full(n, prop), "cmd": cmd, "prev": prev,
+                      "dpsi": a * cmd + b + prev_gain * prev, "path": np.full(n, v * dt),
+                      "depth": rng.uniform(0, 20, n), "speed_start": np.full(n, v), "speed_end": np.full(n, v),
+                      "dz": np.zeros(n)})
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+TRUTH = {(30.0, 30.0): (6.8, -0.003), (30.0, 10.0): (2.3, 0.001), (20.0, 7.0): (1.1, 0.0),
+         (60.0, 30.0): (13.5, 0.02)}
+
+
+def test_fit_recovers_known_coefficients_exactly():
+    samples = synthetic_samples(TRUTH)
+    tables = fit.fit_heading(samples)
+    assert sorted(tables) == ["dt_20", "dt_30", "dt_60"]
+    assert sorted(tables["dt_30"]) == ["prop_10", "prop_30"]
+    for (dt, prop), (a, b) in TRUTH.items():
+        m = tables[fit.key("dt", dt)][fit.key("prop", prop)]
+        assert m["coef"] == pytest.approx(a, abs=1e-10) and m["intercept"] == pytest.approx(b, abs=1e-10)
+        assert m["mae"] < 1e-10 and m["r2"] == pytest.approx(1.0, abs=1e-12) and m["n"] == 50
+    speed = fit.fit_speed(samples)
+    assert speed["coef"] == pytest.approx(0.0337, abs=1e-10) and speed["intercept"] == pytest.approx(0.002, abs=1e-10)
+    assert fit.global_r2(tables, samples) == pytest.approx(1.0, abs=1e-12)
+    assert fit.key("prop", 7.5) == "prop_7.5"
+    with pytest.raises(ValueError, match="two distinct"):
+        fit.fit_line(np.zeros(5), np.ones(5))
+
+
+def test_analysis_finds_a_previous_rudder_term():
+    samples = synthetic_samples(TRUTH, prev_gain=0.4)
+    models = {"heading": fit.fit_heading(samples), "speed": fit.fit_speed(samples)}
+    rows = analysis.per_model(samples, models, steady={p: 0.0337 * p + 0.002 for _, p in TRUTH})
+    for r in rows:
+        assert r["mae"] > 0.01 and r["mae_with_prev"] < 1e-10  # the missing regressor explains it all
+        assert r["prev_gain"] == pytest.approx(0.4, abs=1e-9)
+        assert r["speed_law_mae"] < 1e-10 and r["max_abs_dz"] == 0.0
+
+
+def test_inputs_follow_the_action_mask():
+    rng = np.random.default_rng(0)
+    d = draw_inputs(rng, 30.0, 400)
+    assert np.all(np.abs(d["prev"] - d["cmd"]) <= 0.12 + 1e-6)
+    assert set(np.round(d["prev"], 6)) <= set(DISCRETE_RUDDER)
+    assert np.all(np.abs(d["cmd"]) <= 0.24) and 0 <= d["depth"].min() and d["depth"].max() <= 20
+    for v in DISCRETE_RUDDER:  # every discrete command appears
+        assert np.any(np.isclose(d["cmd"], v))
+    walks = rudder_walks(rng, 100, 10)
+    assert np.all(np.abs(np.diff(walks, axis=0)) <= 0.12 + 1e-6) and np.all(np.abs(walks[0]) <= 0.12 + 1e-6)
+
+
+def _valid_object():
+    samples = synthetic_samples(TRUTH)
+    return write.build(fit.fit_heading(samples), fit.fit_speed(samples),
+                       {"model_sha256": "abc", "physics_dt": 0.1, "command": "python -m surrogate_fit"})
+
+
+@pytest.mark.parametrize("mutate, message", [
+    (lambda m: m["heading"]["dt_30"]["prop_30"].pop("mae"), "missing key heading.dt_30.prop_30.mae"),
+    (lambda m: m["heading"]["dt_30"]["prop_30"].update(coef="6.8"), "heading.dt_30.prop_30.coef: expected a finite number"),
+    (lambda m: m["heading"]["dt_30"]["prop_30"].update(n=12.0), "heading.dt_30.prop_30.n: expected an integer"),
+    (lambda m: m["speed"].pop("intercept"), "missing key speed.intercept"),
+    (lambda m: m["source"].pop("model_sha256"), "missing key source.model_sha256"),
+    (lambda m: m["source"].update(physics_dt="0.1"), "source.physics_dt: expected a finite number"),
+    (lambda m: m.update(heading=[]), "heading: expected an object"),
+])
+def test_schema_errors_name_what_is_wrong(tmp_path, mutate, message):
+    bad = copy.deepcopy(_valid_object())
+    mutate(bad)
+    with pytest.raises(ValueError, match=message.replace(".", r"\.")):
+        write.build(bad["heading"], bad["speed"], bad["source"])
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(bad))
+    with pytest.raises(ValueError, match=message.replace(".", r"\.")):
+        hm.load(str(path))
+
+
+def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
+    path = tmp_path / "heading_models.json"
+    obj = _valid_object()
+    write.write_atomic(obj, path)
+    assert hm.load(str(path)) == json.loads(json.dumps(obj))
+    broken = copy.deepcopy(obj)
+    broken["source"]["unserialisable"] = {1, 2}
+    with pytest.raises(TypeError):
+        write.write_atomic(broken, path)
+    assert hm.load(str(path)) == json.loads(json.dumps(obj))
+    assert os.listdir(tmp_path) == ["heading_models.json"]  # no temporary file left behind
+
+
+def test_shipped_file_comes_from_the_shipped_model():
+    shipped = hm.load()
+    src = shipped["source"]
+    assert src["model_sha256"] == write.sha256_of(MODEL_XML)
+    assert src["command"].startswith("python -m surrogate_fit")
+    for dt in ("dt_20", "dt_30", "dt_60"):
+        assert sorted(shipped["heading"][dt], key=lambda k: float(k[5:])) == \
+            [f"prop_{p}" for p in (*range(5, 16), 20, 25, 30)]
+
+
+def test_small_cpu_collection_reproduces_the_shipped_coefficient(tmp_path):
+    # One compile (dt 30, batch 128), 128 samples: the CLI end to end on the small preset.
+    from surrogate_fit.__main__ import main
+    out, samples_path = tmp_path / "hm.json", tmp_path / "samples.npz"
+    obj = main(["--preset", "small", "--out", str(out), "--samples", str(samples_path), "--no-progress"])
+    loaded = hm.load(str(out))
+    assert loaded == json.loads(json.dumps(obj))
+    assert loaded["source"]["model_sha256"] == write.sha256_of(MODEL_XML)
+    assert loaded["source"]["physics_dt"] == pytest.approx(0.1)
+    assert loaded["source"]["command"] == f"python -m surrogate_fit --preset small --out {out} --samples {samples_path} --no-progress"
+    shipped = hm.load()["heading"]["dt_30"]["prop_30"]["coef"]
+    assert loaded["heading"]["dt_30"]["prop_30"]["coef"] == pytest.approx(shipped, rel=0.03)
+
+    s = dict(np.load(samples_path))
+    straight = (s["cmd"] == 0) & (s["prev"] == 0)
+    assert straight.any() and np.all(np.abs(s["dpsi"][straight]) < 1e-3)
+    v30 = s["path"][straight & (s["prop"] == 30)] / 30.0
+    assert v30 == pytest.approx(1.0109, rel=0.005)  # steady speed at prop 30 (Gazebo: 1.0 +- 0.06)
+    hard = s["prop"] == 30
+    assert np.all(np.sign(s["dpsi"][hard & (s["cmd"] > 0.1)]) > 0)  # positive rudder turns CCW
+
+
+def test_cli_help():
+    r = subprocess.run([sys.executable, "-m", "surrogate_fit", "--help"], capture_output=True, text=True,
+                       cwd=ROOT, timeout=60)
+    assert r.returncode == 0 and "--preset" in r.stdout and "--out" in r.stdout and "--model" in r.stdout
