@@ -123,7 +123,7 @@ def main(argv=None):
                 rows.append(r)
                 print(f"{r['config']} {e:>5} envs, {particles} particles: "
                       f"{r['env_steps_per_s']:>12,.0f} env-steps/s  compile {r['compile_s']:.1f} s  "
-                      f"{r['particle_updates_per_s'] / 1e9:.2f} G particle-updates/s", flush=True)
+                      f"{r['particle_updates_per_s'] / 1e6:,.1f} M particle-updates/s", flush=True)
                 with open(args.out, "w") as f:  # rewritten after each row: a partial run still counts
                     json.dump(dict(meta=meta, rows=rows), f, indent=1)
     for particles in particle_counts:
