@@ -9,9 +9,10 @@ Motion within the step (`mode`):
   step, so this is the closer match; turning first overstates the sideways offset by about
   v*dt*dpsi/2 (6 m for a 0.4 rad turn over 30 m).
 - 'turn_then_move': the paper's JaxLrauv (turn by dpsi, then go straight v*dt).
-Agent-agent closest approach is taken along the straight start->end segments, with both agents
-moving at constant velocity over the step; for 'arc' the chord lies within v*dt*dpsi/8 (1.5 m at
-0.4 rad) of the arc.
+Agent-agent closest approach is exact along straight pieces, all vehicles moving at constant speed
+in step: the path is cut into N_PIECES chords (one piece suffices for 'turn_then_move'). With the
+fitted models a full-rudder step turns ~1.6 rad on a ~18 m radius, whose single chord strays 5.6 m
+from the arc (half the 10 m safety distance); eight chords stray under 0.1 m.
 """
 from __future__ import annotations
 
@@ -23,6 +24,8 @@ from flax import struct
 
 from rl import heading_models as hm
 from rl.dynamics import Kinematics, StepTrace
+
+N_PIECES = 8
 
 
 @struct.dataclass
@@ -71,19 +74,32 @@ class SurrogateDynamics:
         vel = state.speed[:, None] * jnp.stack([c, s, jnp.zeros_like(c)], -1)
         return Kinematics(pos=state.pos, heading=state.heading, vel=vel)
 
+    def _along(self, state: SurrogateState, dpsi, length, s: float):
+        """Positions [V,3] after the fraction s of the step (dpsi turn, `length` metres in all)."""
+        if self.mode == "arc":
+            # Constant yaw rate: after s the heading has turned s*dpsi and the chord is
+            # s*length*sinc(s*dpsi/2) long at the mean heading (jnp.sinc(x) = sin(pi x)/(pi x)).
+            course = state.heading + 0.5 * s * dpsi
+            dist = s * length * jnp.sinc(s * dpsi / (2 * jnp.pi))
+        else:
+            course, dist = state.heading + dpsi, s * length
+        return state.pos + dist[:, None] * jnp.stack([jnp.cos(course), jnp.sin(course),
+                                                      jnp.zeros_like(course)], -1)
+
     def step(self, key, state: SurrogateState, rudder, prop, step_s, n_agents, params):
         del key
         a, b = hm.lookup(params, prop, step_s)
         dpsi = a * rudder + b
         v = hm.speed(params, prop)
-        if self.mode == "arc":
-            # jnp.sinc is sin(pi x)/(pi x): chord/arc = sin(dpsi/2)/(dpsi/2).
-            course, length = state.heading + 0.5 * dpsi, v * step_s * jnp.sinc(dpsi / (2 * jnp.pi))
-        else:
-            course, length = state.heading + dpsi, v * step_s
-        move = length[:, None] * jnp.stack([jnp.cos(course), jnp.sin(course), jnp.zeros_like(course)], -1)
-        new = SurrogateState(pos=state.pos + move, heading=_wrap(state.heading + dpsi), speed=v)
-        pair = segment_closest_approach(state.pos[:n_agents], new.pos[:n_agents])
+        new = SurrogateState(pos=self._along(state, dpsi, v * step_s, 1.0),
+                             heading=_wrap(state.heading + dpsi), speed=v)
+        pieces = N_PIECES if self.mode == "arc" else 1
+        agents = SurrogateState(pos=state.pos[:n_agents], heading=state.heading[:n_agents],
+                                speed=v[:n_agents])
+        waypoints = [self._along(agents, dpsi[:n_agents], v[:n_agents] * step_s, k / pieces)
+                     for k in range(pieces + 1)]
+        pair = jnp.min(jnp.stack([segment_closest_approach(p0, p1)
+                                  for p0, p1 in zip(waypoints[:-1], waypoints[1:])]), axis=0)
         per_agent = jnp.min(pair, axis=1)
         return new, StepTrace(end=self.kinematics(new), min_agent_distance=jnp.min(per_agent),
                               min_agent_distance_per_agent=per_agent)

@@ -96,3 +96,17 @@ def test_step_reports_min_distance_along_the_step():
     _, trace = dyn.step(None, state, jnp.zeros(3), jnp.full(3, 30.0), 30.0, 2, p)
     assert float(trace.min_agent_distance) < 1e-3  # both end ~15 m past each other
     np.testing.assert_allclose(trace.min_agent_distance_per_agent, trace.min_agent_distance, atol=1e-6)
+
+
+def test_closest_approach_follows_the_arc():
+    """A hard turn (1.63 rad, ~18 m radius) passes through a still agent placed on the arc's apex:
+    caught along the arc, though the straight start->end chord misses it by ~5.6 m."""
+    p = _params(coef30=6.77, coef20=6.77, intercept=0.0)
+    dyn = SurrogateDynamics()
+    dpsi, length = 6.77 * 0.24, 0.99 * 30.0
+    apex = 0.5 * length * np.sinc(dpsi / (4 * np.pi)) * np.array([np.cos(dpsi / 4), np.sin(dpsi / 4), 0])
+    state = dyn.init(None, jnp.array([[0.0, 0, 0], apex]), jnp.zeros(2), jnp.array([0.99, 0.0]), p)
+    new, trace = dyn.step(None, state, jnp.array([0.24, 0.0]), jnp.array([30.0, 0.0]), 30.0, 2, p)
+    chord_miss = float(segment_closest_approach(state.pos, new.pos)[0, 1])
+    assert chord_miss > 5.0
+    assert float(trace.min_agent_distance) < 0.2

@@ -56,4 +56,5 @@ def test_target_speed_fraction():
     for preset, fraction in targets.SPEED_PRESETS.items():
         speed = np.asarray(speeds(env.default_params(target_speed=preset)))
         np.testing.assert_allclose(speed[1:] / speed[0], fraction, rtol=1e-5)
-    np.testing.assert_allclose(speed[0], 0.99, rtol=1e-2)  # agents at prop 30 (synthetic law)
+    params = env.default_params()
+    np.testing.assert_allclose(speed[0], params.speed_coef * 30.0 + params.speed_intercept, rtol=1e-5)
