@@ -7,6 +7,8 @@ Config n means nAnT. Each (config, n_envs) compiles a jitted lax.scan of `--step
 (auto-reset included, horizon 256) and times `--repeats` calls after the first (compile time is
 reported apart). Prints a markdown table with the paper's numbers (one H100) beside ours, and the
 filter floor: particle updates per env step (agents x targets x particles) and the rate achieved.
+With --filter-only the same loop runs only the trackers' update on the env's measurements (ms per
+batch step for both, so the env's overhead over its filter is the difference).
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
+from rl import acoustics  # noqa: E402
 from rl.surrogate import SurrogateDynamics  # noqa: E402
 from rl.task import TaskConfig, UTracking  # noqa: E402
 
@@ -52,6 +55,62 @@ def make_rollout(env: UTracking, params, n_envs: int, n_steps: int):
     return jax.jit(rollout)
 
 
+def make_filter_rollout(env: UTracking, n_envs: int, n_steps: int):
+    """Only the trackers' update, fed like in the env (ranges from spawn-like positions, links)."""
+    cfg = env.config
+
+    def one_step(tracker_state, key, pos, target_z):
+        k_r, k_c, k_t = jax.random.split(key, 3)
+        agents, tgts = pos[:cfg.n_agents], pos[cfg.n_agents:]
+        ranges, ok = acoustics.ranges(k_r, agents, tgts, 10.0, 0.1, 450.0)
+        received = acoustics.links(k_c, agents, 0.1, 1500.0)
+        mask = received[:, None, :] & ok.T[None, :, :]
+        tracker_state, est, _ = env.tracker.update(k_t, tracker_state, agents, ranges, mask,
+                                                   target_z, cfg.step_s)
+        return tracker_state, est.mean()
+
+    def rollout(key, tracker_state, pos, target_z):
+        step = jax.vmap(one_step)
+
+        def body(s, k):
+            s, e = step(s, jax.random.split(k, n_envs), pos, target_z)
+            return s, e.mean()
+
+        return jax.lax.scan(body, tracker_state, jax.random.split(key, n_steps))
+
+    return jax.jit(rollout)
+
+
+def timed(fn, first_args, next_args, repeats):
+    """(compile-and-first-call seconds, best call seconds)."""
+    t0 = time.perf_counter()
+    out = fn(*first_args)
+    jax.block_until_ready(out)
+    first = time.perf_counter() - t0
+    times = []
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        out = fn(*next_args(i, out))
+        jax.block_until_ready(out)
+        times.append(time.perf_counter() - t0)
+    return first, min(times)
+
+
+def bench_filter(n: int, n_envs: int, particles: int, args) -> dict:
+    env = UTracking(TaskConfig(n_agents=n, n_targets=n, n_particles=particles), SurrogateDynamics())
+    params = env.default_params()
+    obs, state = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(
+        jax.random.split(jax.random.PRNGKey(0), n_envs), params)
+    pos = jax.vmap(env.dynamics.kinematics)(state.dyn).pos
+    rollout = make_filter_rollout(env, n_envs, args.steps)
+    first, best = timed(rollout, (jax.random.PRNGKey(0), state.tracker, pos, state.target_z),
+                        lambda i, out: (jax.random.PRNGKey(i + 1), out[0], pos, state.target_z),
+                        args.repeats)
+    return dict(config=f"{n}A{n}T", particles=particles, n_envs=n_envs, steps=args.steps,
+                compile_s=first - best, filter_ms_per_batch_step=1e3 * best / args.steps,
+                particle_updates_per_s=n * n * particles * n_envs * args.steps / best)
+
+
 def bench_one(n: int, n_envs: int, particles: int, args) -> dict:
     cfg = TaskConfig(n_agents=n, n_targets=n, n_particles=particles, tracker=args.tracker)
     env = UTracking(cfg, SurrogateDynamics())
@@ -59,21 +118,13 @@ def bench_one(n: int, n_envs: int, particles: int, args) -> dict:
     key = jax.random.PRNGKey(0)
     obs, state = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(jax.random.split(key, n_envs), params)
     rollout = make_rollout(env, params, n_envs, args.steps)
-    t0 = time.perf_counter()
-    out = rollout(key, obs, state)
-    jax.block_until_ready(out)
-    first = time.perf_counter() - t0
-    times = []
-    for i in range(args.repeats):
-        t0 = time.perf_counter()
-        out = rollout(jax.random.PRNGKey(i + 1), out[0], out[1])
-        jax.block_until_ready(out)
-        times.append(time.perf_counter() - t0)
-    best = min(times)
+    first, best = timed(rollout, (key, obs, state),
+                        lambda i, out: (jax.random.PRNGKey(i + 1), out[0], out[1]), args.repeats)
     sps = n_envs * args.steps / best
     per_step = n * n * particles if args.tracker == "pf" else 0
     return dict(config=f"{n}A{n}T", particles=particles, n_agents=n, n_targets=n, n_envs=n_envs,
                 steps=args.steps, compile_s=first - best, run_s=best, env_steps_per_s=sps,
+                env_ms_per_batch_step=1e3 * best / args.steps,
                 particle_updates_per_env_step=per_step,
                 particle_updates_per_s=sps * per_step, paper=PAPER[n].get(n_envs))
 
@@ -108,6 +159,8 @@ def main(argv=None):
     ap.add_argument("--tracker", default="pf", choices=("pf", "ls"))
     ap.add_argument("--steps", type=int, default=100, help="env steps per timed call")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--filter-only", action="store_true",
+                    help="time only the particle filters' update (ms per batch step)")
     args = ap.parse_args(argv)
     configs = [int(c) for c in args.configs.split(",")]
     envs = [int(e) for e in args.envs.split(",")]
@@ -116,13 +169,27 @@ def main(argv=None):
                 python=platform.python_version(), tracker=args.tracker, steps=args.steps,
                 repeats=args.repeats)
     rows = []
+    if args.filter_only:
+        for particles in particle_counts:
+            for n in configs:
+                for e in envs:
+                    r = bench_filter(n, e, particles, args)
+                    rows.append(r)
+                    print(f"filter {r['config']} {e:>5} envs, {particles} particles: "
+                          f"{r['filter_ms_per_batch_step']:.3f} ms per batch step, "
+                          f"{r['particle_updates_per_s'] / 1e6:,.1f} M particle-updates/s", flush=True)
+                    with open(args.out, "w") as f:
+                        json.dump(dict(meta=dict(meta, filter_only=True), rows=rows), f, indent=1)
+        return
     for particles in particle_counts:
         for n in configs:
             for e in envs:
                 r = bench_one(n, e, particles, args)
                 rows.append(r)
                 print(f"{r['config']} {e:>5} envs, {particles} particles: "
-                      f"{r['env_steps_per_s']:>12,.0f} env-steps/s  compile {r['compile_s']:.1f} s  "
+                      f"{r['env_steps_per_s']:>12,.0f} env-steps/s  "
+                      f"({r['env_ms_per_batch_step']:.3f} ms per batch step)  "
+                      f"compile {r['compile_s']:.1f} s  "
                       f"{r['particle_updates_per_s'] / 1e6:,.1f} M particle-updates/s", flush=True)
                 with open(args.out, "w") as f:  # rewritten after each row: a partial run still counts
                     json.dump(dict(meta=meta, rows=rows), f, indent=1)
