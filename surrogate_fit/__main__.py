@@ -3,6 +3,7 @@ heading models and speed law, print the table, write the coefficients file atomi
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import shlex
 import sys
@@ -36,7 +37,6 @@ def parse_args(argv):
 
 
 def format_table(heading: dict, speed: dict, g_r2: float) -> str:
-    from surrogate_fit.fit import key  # noqa: F401 (keys are already formatted)
     lines = [f"{'model':<16}{'a (rad/rad)':>12}{'b (rad)':>10}{'MAE (rad)':>11}{'R2':>9}{'n':>7}"]
     for dt_k in sorted(heading, key=lambda k: float(k[3:])):
         for prop_k in sorted(heading[dt_k], key=lambda k: float(k[5:])):
@@ -63,6 +63,7 @@ def goal_lines(heading: dict, mae_max: float = 0.015, r2_min: float = 0.99) -> s
 def main(argv=None) -> dict:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parse_args(argv)
+    import jax
     from tqdm import tqdm
 
     from sim import scene
@@ -77,7 +78,11 @@ def main(argv=None) -> dict:
     model_path = args.model or str(scene.MODEL_PATH)
     out = args.out or heading_models.DEFAULT_PATH
     world = World(model_path=model_path, timestep=args.timestep)
-    batch = min(collect.default_batch(args.batch), n * len(props))  # no padding beyond one dt's samples
+    batch = collect.default_batch(args.batch)
+    if args.batch and batch < args.batch:
+        print(f"batch {args.batch} capped at {batch} on CPU (vmapped MJX hangs at >= 2048 here)", file=sys.stderr)
+    per_dt = n * len(props)  # one step length's samples, split into equal batches (little padding)
+    batch = math.ceil(per_dt / math.ceil(per_dt / batch))
     total = n * len(props) * len(dts)
     print(f"collecting {total} samples ({n} per model, {len(props)} props x {len(dts)} step lengths) "
           f"from {model_path}, physics step {world.dt} s, batch {batch}", flush=True)
@@ -92,7 +97,7 @@ def main(argv=None) -> dict:
               "command": "python -m surrogate_fit " + shlex.join(argv), "preset": args.preset,
               "n_per_model": n, "seed": args.seed, "global_r2": g_r2,
               "model": os.path.relpath(model_path, os.path.dirname(os.path.abspath(out))),
-              "collected_on": collect.jax.default_backend(), "collect_seconds": round(elapsed, 1)}
+              "collected_on": jax.default_backend(), "collect_seconds": round(elapsed, 1)}
     obj = write.build(heading, speed, source)
     write.write_atomic(obj, out)
     if args.samples:

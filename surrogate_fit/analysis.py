@@ -22,6 +22,10 @@ def _lstsq(columns: list[np.ndarray], y: np.ndarray) -> tuple[np.ndarray, float]
     return beta, float(np.mean(np.abs(y - design @ beta)))
 
 
+def _mean(x: np.ndarray) -> float:
+    return float(np.mean(x)) if x.size else float("nan")
+
+
 def _select(samples: dict, mask: np.ndarray) -> dict:
     return {k: v[mask] for k, v in samples.items()}
 
@@ -64,9 +68,9 @@ def per_model(samples: dict, models: dict, steady: dict[float, float]) -> list[d
                 "res_by_prev_step": by_step,  # mean residual at prev - cmd = -0.12, 0, +0.12
                 "speed_start_min_ratio": float(s["speed_start"].min() / steady[float(prop)]),
                 "speed_law_mae": float(np.mean(np.abs(v_step - v_law))),
-                "speed_law_rel_err_straight": float(np.mean(v_step[straight]) / v_law - 1) if straight.any() else float("nan"),
-                "speed_law_rel_err_hard_turn": float(np.mean(v_step[hard]) / v_law - 1) if hard.any() else float("nan"),
-                "speed_end_over_start_hard_turn": float(np.mean(s["speed_end"][hard] / s["speed_start"][hard])) if hard.any() else float("nan"),
+                "speed_law_rel_err_straight": _mean(v_step[straight]) / v_law - 1,
+                "speed_law_rel_err_hard_turn": _mean(v_step[hard]) / v_law - 1,
+                "speed_end_over_start_hard_turn": _mean(s["speed_end"][hard] / s["speed_start"][hard]),
                 "res_corr_speed_deficit": float(np.corrcoef(steady[float(prop)] - s["speed_start"], res)[0, 1])
                 if np.ptp(s["speed_start"]) > 0 else float("nan"),
                 "res_by_depth_quarter": depth_means,  # 0-5, 5-10, 10-15, 15-20 m

@@ -19,13 +19,14 @@ def _f(x: float, digits: int = 4) -> str:
 
 
 def models_table(models: dict, dt_key: str = "dt_30") -> list[str]:
-    lines = [f"| model | a (rad/rad) | b (rad) | MAE (rad) | R² | n | goal (MAE < 0.015, R² ≥ 0.99) |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
+    lines = [f"| model | a (rad/rad) | b (rad) | MAE (rad) | MAE / (a·0.24) | R² | n | goal (MAE < 0.015, R² ≥ 0.99) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     table = models["heading"].get(dt_key, {})
     for k in sorted(table, key=lambda k: float(k[5:])):
         m = table[k]
         ok = m["mae"] < 0.015 and m["r2"] >= 0.99
         lines.append(f"| {dt_key}/{k} | {m['coef']:.4f} | {m['intercept']:.4f} | {m['mae']:.4f} | "
+                     f"{100 * m['mae'] / (abs(m['coef']) * 0.24):.1f} % | "
                      f"{m['r2']:.4f} | {m['n']} | {'pass' if ok else 'FAIL'} |")
     return lines
 
@@ -98,6 +99,38 @@ def drift_table(result: dict, steps_shown=(1, 2, 5, 10)) -> list[str]:
     return lines
 
 
+def findings(rows: list[dict], result: dict, dt: float = 30.0) -> list[str]:
+    """A few sentences computed from the numbers (the step length `dt` rows)."""
+    rs = [r for r in rows if r["dt"] == dt] or rows
+    rng = lambda k: (min(r[k] for r in rs), max(r[k] for r in rs))  # noqa: E731
+    up = [abs(r["res_by_prev_step"]["-0.12"]) for r in rs] + [abs(r["res_by_prev_step"]["+0.12"]) for r in rs]
+    held = max(abs(r["res_by_prev_step"]["0"]) for r in rs)
+    mae, mae_p, mae_c = rng("mae"), rng("mae_with_prev"), rng("mae_with_prev_cubic")
+    st, ht = rng("speed_law_rel_err_straight"), rng("speed_law_rel_err_hard_turn")
+    corr = max(abs(r["res_corr_speed_deficit"]) for r in rs)
+    depth = max(max(abs(x) for x in r["res_by_depth_quarter"]) for r in rs)
+    out = [f"- **Previous rudder** (the main miss): at dt {dt:g} a previous rudder 0.12 rad away from the "
+           f"command shifts the heading change by {min(up):.3f}–{max(up):.3f} rad (the servo and the yaw "
+           f"rate take seconds to follow), while with the rudder held the fit is unbiased (|mean residual| "
+           f"≤ {held:.3f} rad). Adding a'·γ_prev cuts the MAE from {mae[0]:.4f}–{mae[1]:.4f} to "
+           f"{mae_p[0]:.4f}–{mae_p[1]:.4f} rad; cubic terms for the fin's non-linearity (lift saturates "
+           f"towards the 0.17 rad stall) bring it to {mae_c[0]:.4f}–{mae_c[1]:.4f} rad.",
+           f"- **Speed transients**: one speed law for all rudders leaves straight steps travelling "
+           f"{100 * st[0]:+.1f} to {100 * st[1]:+.1f} % further than it predicts and hard turns "
+           f"{100 * ht[0]:+.1f} to {100 * ht[1]:+.1f} %; a turn costs speed (start speed down to "
+           f"{rng('speed_start_min_ratio')[0]:.2f} of steady after a hard previous turn). The start-speed "
+           f"deficit itself does not explain heading residuals (|corr| ≤ {corr:.2f}).",
+           f"- **Depth**: no effect: mean residuals by depth quarter within ±{depth:.4f} rad (sampling "
+           f"noise) and at most {max(r['max_abs_dz'] for r in rs) * 1000:.0f} mm of depth change per step "
+           "(neutral buoyancy, no free-surface physics in the model)."]
+    for mode in result["pos_err"]:
+        pe, he = result["pos_err"][mode][-1], result["heading_err"][mode][-1]
+        out.append(f"- **Drift ({mode})** after {result['pos_err'][mode].shape[0]} steps: position error "
+                   f"{pe.mean():.1f} m mean / {np.percentile(pe, 95):.1f} m p95, heading error "
+                   f"{he.mean():.3f} rad mean / {np.percentile(he, 95):.3f} rad p95 (all props pooled).")
+    return out
+
+
 def main(argv=None) -> str:
     p = argparse.ArgumentParser(prog="python -m surrogate_fit.report", description=__doc__.splitlines()[0])
     p.add_argument("--models", default=None, help="coefficients file (default models/heading_models.json)")
@@ -144,6 +177,7 @@ def main(argv=None) -> str:
           + (f"Global R² (all models pooled) {g_r2:.5f}." if isinstance(g_r2, float) else ""), "",
           *models_table(models), "", *dt_summary(models), "",
           "### What the linear model misses", "",
+          *findings(rows, dres, args.drift_dt), "",
           f"From {samples['dpsi'].size} samples ({'file' if args.samples else 'collected with preset ' + args.preset}). "
           "All step lengths:", "", *misses_summary(rows), "", "Per model at dt 30:", "",
           *misses_tables([r for r in rows if r["dt"] == 30.0] or rows), "",

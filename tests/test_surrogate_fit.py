@@ -67,6 +67,20 @@ def test_analysis_finds_a_previous_rudder_term():
         assert r["speed_law_mae"] < 1e-10 and r["max_abs_dz"] == 0.0
 
 
+def test_report_tables_from_synthetic_results():
+    from surrogate_fit import report
+    samples = synthetic_samples(TRUTH, prev_gain=0.4)
+    models = _valid_object()
+    rows = analysis.per_model(samples, models, steady={p: 0.0337 * p + 0.002 for _, p in TRUTH})
+    steps, n = 3, 8
+    result = {"prop": np.repeat([10.0, 30.0], n // 2),
+              "pos_err": {"arc": np.ones((steps, n))}, "heading_err": {"arc": np.full((steps, n), 0.01)}}
+    text = "\n".join(report.models_table(models) + report.dt_summary(models) + report.misses_summary(rows)
+                     + report.misses_tables(rows) + report.drift_table(result) + report.findings(rows, result))
+    assert "dt_30/prop_30 | 6.8000" in text and "FAIL" not in text.split("dt_30/prop_30 | 6.8000")[1].split("\n")[0]
+    assert "step 3" in text and "Drift (arc)" in text
+
+
 def test_inputs_follow_the_action_mask():
     rng = np.random.default_rng(0)
     d = draw_inputs(rng, 30.0, 400)
