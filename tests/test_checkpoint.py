@@ -13,7 +13,7 @@ from rl.checkpoint import CheckpointError
 from rl.config import TrainConfig
 from rl.mappo import MAPPO
 from rl.policy import Policy
-from rl.train import CHECKPOINT, train
+from rl.train import CHECKPOINT, initial_state, train
 
 SMALL = dict(embed_dim=16, n_heads=2, ff_dim=32, num_envs=4, num_steps=8, num_minibatches=2,
              update_epochs=2, log_every=2, checkpoint_every_s=1e9)
@@ -61,7 +61,7 @@ def test_exact_resume(uninterrupted, tmp_path):
     env, params = env_for()
     algo = MAPPO(config, env, params)
     state = jax.jit(algo.init)(jax.random.PRNGKey(config.seed))
-    state, _ = jax.jit(algo.run, static_argnums=1)(state, config.num_updates // 2)
+    state, _ = jax.jit(algo.run, static_argnums=1, donate_argnums=0)(state, config.num_updates // 2)
     checkpoint.save(os.path.join(tmp_path, CHECKPOINT), state, config)
     resumed, _ = train(config, str(tmp_path), env=env, env_params=params, quiet=True)
     assert int(resumed.update) == config.num_updates
@@ -70,17 +70,23 @@ def test_exact_resume(uninterrupted, tmp_path):
     assert leaves_equal(resumed.key, full_state.key)
 
 
-def test_init_from_other_stage_with_reset_critic(uninterrupted, tmp_path):
+def test_init_from_other_stage_with_reset_critic(uninterrupted):
     config, out, state = uninterrupted
     ckpt_path = os.path.join(out, CHECKPOINT)
-    big = config_for(3, total_steps=32)
-    env, params = env_for(3)
-    new, _ = train(big, str(tmp_path), init=ckpt_path, reset_critic=True, env=env,
-                   env_params=params, quiet=True)
-    assert int(new.update) == 1
-    # the policy loaded from the 2-agent run acts in a 3-agent env
+    env, params = env_for()
+    algo = MAPPO(config, env, params)
+    fresh, _ = initial_state(algo, config, "/nonexistent/ckpt", None, False)
+    new, meta = initial_state(algo, config, "/nonexistent/ckpt", ckpt_path, True)
+    assert meta == {"init": ckpt_path, "reset_critic": True} and int(new.update) == 0
+    assert leaves_equal(new.actor.params, state.actor.params)
+    assert leaves_equal(new.critic.params, fresh.critic.params)
+    assert not leaves_equal(new.critic.params, state.critic.params)
+    kept, _ = initial_state(algo, config, "/nonexistent/ckpt", ckpt_path, False)
+    assert leaves_equal(kept.critic.params, state.critic.params)
+    # the policy of the 2-agent run acts in a 3-agent env (size invariance)
     policy = Policy.load(ckpt_path)
-    obs, _ = env.reset(jax.random.PRNGKey(0), params)
+    env3, params3 = env_for(3)
+    obs, _ = env3.reset(jax.random.PRNGKey(0), params3)
     action, hidden = policy.act(obs, policy.initial_hidden(3))
     assert action.shape == (3,)
 

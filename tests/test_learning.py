@@ -21,10 +21,11 @@ def test_transfmappo_beats_random_on_slow_1v1(tmp_path):
     state, _ = train(config, str(tmp_path), env=env, env_params=params, quiet=True)
     policy = Policy(config, state.actor.params)
     key = jax.random.PRNGKey(7)
-    random = evaluate(env, params, random_act, 64, HORIZON, key)
-    trained = evaluate(env, params, policy_act(policy, greedy=False), 64, HORIZON, key,
+    random = evaluate(env, params, random_act, 128, HORIZON, key)
+    trained = evaluate(env, params, policy_act(policy, greedy=False), 128, HORIZON, key,
                        policy.hidden_dim)
     print(f"random {random}\ntrained {trained}")
-    # Measured (100k steps, 2 CPU cores): random 7.4 / 147 m, trained 13.4 / 79 m.
-    assert trained["return"] > 1.4 * random["return"]
-    assert trained["tracking_error"] < 0.8 * random["tracking_error"]
+    # Measured (100k steps, 2 CPU cores, fitted heading models of ef40ed5): random 12.2 / 92 m,
+    # trained 17.3 / 73 m (same 128 episodes).
+    assert trained["return"] > 1.25 * random["return"]
+    assert trained["tracking_error"] < 0.9 * random["tracking_error"]

@@ -1,9 +1,10 @@
 """TransfMAPPO's invariance to entity order and size; the action mask; both families' shapes; the
-policy API on observations of the real task at several sizes."""
+policy API on 1v1, 3v3 and 5v5 observations (fake env, same layout as the task)."""
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from fake_env import FakeEnv
 
 from rl.config import TrainConfig
 from rl.networks import hidden_dim, make_networks
@@ -68,15 +69,13 @@ def test_action_mask_and_reset(network):
     np.testing.assert_allclose(logits[reset], logits_zero[reset], atol=1e-6)
 
 
-def test_one_actor_runs_1v1_3v3_5v5_of_the_task():
-    from rl.presets import get_preset, make_env
+def test_one_actor_runs_1v1_3v3_5v5():
     config = TrainConfig(**SMALL)
     actor, params, _, _ = init_actor(config, 2)
     policy = Policy(config, params)
     for n in (1, 3, 5):
-        cfg = get_preset(f"{n}v{n}" if n > 1 else "1v1", task=dict(n_agents=n, n_targets=n,
-                                                                    tracker="pf", n_particles=16))
-        env, env_params = make_env(cfg)
+        env = FakeEnv(n, n)
+        env_params = env.default_params()
         obs, state = jax.jit(env.reset)(jax.random.PRNGKey(n), env_params)
         step = jax.jit(env.step)
         hidden = policy.initial_hidden(n)
