@@ -62,6 +62,7 @@ def per_model(samples: dict, models: dict, steady: dict[float, float]) -> list[d
             rows.append({
                 "dt": float(dt), "prop": float(prop), "n": int(m.sum()),
                 "mae": float(np.mean(np.abs(res))),
+                "mae_held": _mean(np.abs(res[disc & np.isclose(step, 0.0, atol=1e-6)])),  # rudder held
                 "mae_with_prev": with_prev_mae,
                 "prev_gain": float(with_prev[1]),  # rad of dpsi per rad of previous rudder, command held
                 "mae_with_prev_cubic": _lstsq([cmd, prev, cmd**3, prev**3], s["dpsi"])[1],

@@ -62,13 +62,14 @@ def misses_tables(rows: list[dict]) -> list[str]:
              "(+ prev: Δψ = a·γ + a'·γ_prev + b; + cubic: also γ³ and γ_prev³), per (dt, prop). "
              "`prev−cmd` column: mean residual of the discrete commands whose previous rudder was 0.12 "
              "below / equal / 0.12 above the command.", "",
-             "| model | MAE linear | MAE + prev | MAE + prev + cubic | a' (rad/rad) | res @ prev−cmd −0.12 / 0 / +0.12 "
-             "| start speed min / steady | res by depth 0–5/5–10/10–15/15–20 m | max \\|Δz\\| (m) |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| model | MAE linear | MAE linear, rudder held | MAE + prev | MAE + prev + cubic | a' (rad/rad) "
+             "| res @ prev−cmd −0.12 / 0 / +0.12 | start speed min / steady "
+             "| res by depth 0–5/5–10/10–15/15–20 m | max \\|Δz\\| (m) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         b = r["res_by_prev_step"]
         lines.append(
-            f"| dt_{r['dt']:g}/prop_{r['prop']:g} | {_f(r['mae'])} | {_f(r['mae_with_prev'])} | "
+            f"| dt_{r['dt']:g}/prop_{r['prop']:g} | {_f(r['mae'])} | {_f(r['mae_held'])} | {_f(r['mae_with_prev'])} | "
             f"{_f(r['mae_with_prev_cubic'])} | {_f(r['prev_gain'], 3)} | {_f(b['-0.12'], 3)} / {_f(b['0'], 3)} / {_f(b['+0.12'], 3)} | "
             f"{_f(r['speed_start_min_ratio'], 3)} | " + " / ".join(_f(x, 4) for x in r["res_by_depth_quarter"])
             + f" | {_f(r['max_abs_dz'], 3)} |")
@@ -112,7 +113,8 @@ def findings(rows: list[dict], result: dict, dt: float = 30.0) -> list[str]:
     out = [f"- **Previous rudder** (the main miss): at dt {dt:g} a previous rudder 0.12 rad away from the "
            f"command shifts the heading change by {min(up):.3f}–{max(up):.3f} rad (the servo and the yaw "
            f"rate take seconds to follow), while with the rudder held the fit is unbiased (|mean residual| "
-           f"≤ {held:.3f} rad). Adding a'·γ_prev cuts the MAE from {mae[0]:.4f}–{mae[1]:.4f} to "
+           f"≤ {held:.3f} rad; MAE {rng('mae_held')[0]:.4f}–{rng('mae_held')[1]:.4f} rad on held-rudder "
+           f"steps: {'all' if rng('mae_held')[1] < 0.015 else 'not all'} under the 0.015 rad goal). Adding a'·γ_prev cuts the MAE from {mae[0]:.4f}–{mae[1]:.4f} to "
            f"{mae_p[0]:.4f}–{mae_p[1]:.4f} rad; cubic terms for the fin's non-linearity (lift saturates "
            f"towards the 0.17 rad stall) bring it to {mae_c[0]:.4f}–{mae_c[1]:.4f} rad.",
            f"- **Speed transients**: one speed law for all rudders leaves straight steps travelling "
