@@ -9,6 +9,7 @@ Writes DIR/results.json (the interface for scripts: see README) and DIR/trajecto
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import pathlib
@@ -64,15 +65,15 @@ def load_policy(spec: str | None, config_name: str):
     return policy_act(policy), policy.hidden_dim, os.path.relpath(path, ROOT) if path.startswith(str(ROOT)) else path
 
 
-def check_layout(act_fn, hidden_dim: int, config_name: str, policy_name: str) -> None:
+def check_layout(act_fn, hidden_dim: int, cfg, policy_name: str) -> None:
     """Fail clearly if the policy cannot read this task's observations (another token layout)."""
     from rl.surrogate import SurrogateDynamics
-    env, params = make_env(get_config(config_name), SurrogateDynamics(), n_particles=16)
+    env, params = make_env(cfg, SurrogateDynamics(), n_particles=16)
     obs, _ = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(jax.random.PRNGKey(0), 1), params)
     hidden = np.zeros(obs.tokens.shape[:2] + (hidden_dim,), np.float32)
     try:
         action, _ = act_fn(obs, hidden, jax.random.PRNGKey(0))
-    except (TypeError, ValueError) as e:
+    except Exception as e:  # noqa: BLE001 - any failure to act on these observations is a layout mismatch
         raise SystemExit(f"error: policy {policy_name} was built for another observation layout than this "
                          f"task's (tokens of {obs.tokens.shape[-1]} features, {obs.tokens.shape[-2]} entities): {e}")
     if action.shape != obs.action_mask.shape[:-1]:
@@ -82,9 +83,10 @@ def check_layout(act_fn, hidden_dim: int, config_name: str, policy_name: str) ->
 
 def print_table(config_name: str, results: dict, episodes: int) -> None:
     paper = PAPER[config_name]
+    steps = results["steps"]
     head = (f"{'world':10s} {'dist nearest':>12s} {'dist all':>9s} {'track err (m)':>15s} "
             f"{'P(coll) %':>9s} {'P(lose) %':>9s} {'follow %':>8s} {'wall s':>7s}")
-    print(f"\n{config_name}: {episodes} episodes of {get_config(config_name).steps} steps")
+    print(f"\n{config_name}: {episodes} episodes of {steps} steps")
     print(head)
     for world, m in results["worlds"].items():
         print(f"{world:10s} {m['distance_nearest_mean']:12.1f} {m['distance_all_pairs_mean']:9.1f} "
@@ -113,12 +115,17 @@ def main(argv=None) -> dict:
     ap.add_argument("--world", default="both", choices=("mjx", "surrogate", "both"), help="which world(s)")
     ap.add_argument("--out", help="output folder (default out/<config>)")
     ap.add_argument("--particles", type=int, help="particles per filter (default: the task's)")
+    ap.add_argument("--steps", type=int, help="override the config's episode length (quick checks)")
     ap.add_argument("--video", action="store_true", help="also render episode 0 in the MJX world to DIR/episode.mp4")
     args = ap.parse_args(argv)
     try:
         cfg = get_config(args.config)
     except ValueError as e:
         ap.error(str(e))
+    if args.steps is not None:
+        if args.steps < 1:
+            ap.error("--steps must be at least 1")
+        cfg = dataclasses.replace(cfg, steps=args.steps)
     on_gpu = jax.default_backend() == "gpu"
     episodes = args.episodes or (GPU_EPISODES if on_gpu else CPU_EPISODES)
     if episodes < 1:
@@ -126,7 +133,7 @@ def main(argv=None) -> dict:
     out = args.out or str(ROOT / "out" / args.config)
     os.makedirs(out, exist_ok=True)
     act_fn, hidden_dim, policy_name = load_policy(args.policy, args.config)
-    check_layout(act_fn, hidden_dim, args.config, policy_name)
+    check_layout(act_fn, hidden_dim, cfg, policy_name)
     worlds = WORLDS if args.world == "both" else (args.world,)
     print(f"{args.config}: policy {policy_name}, {episodes} episodes x {cfg.steps} steps per world on "
           f"{jax.default_backend()} (seed {args.seed})", flush=True)

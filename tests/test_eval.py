@@ -1,0 +1,120 @@
+"""The evaluation: every config headless in both worlds, reproducibility, parity between the worlds,
+collisions between step ends, clear errors, and the PettingZoo adapter."""
+from __future__ import annotations
+
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from eval import gazebo_like
+from eval.configs import CONFIGS
+from rl.surrogate import SurrogateDynamics
+from sim.task_world import MjxDynamics
+
+RESULT_KEYS = {"tracking_error_mean", "tracking_error_std", "distance_nearest_mean", "distance_all_pairs_mean",
+               "p_collision", "p_lose_target", "follow_rate", "wall_s"}
+QUICK = ["--episodes", "1", "--steps", "3", "--particles", "64", "--policy", "circle"]
+
+
+@pytest.fixture(scope="module")
+def mjx_dynamics():
+    return MjxDynamics()
+
+
+@pytest.mark.parametrize("config", list(CONFIGS))
+def test_every_config_runs_headless_in_both_worlds(config, tmp_path):
+    results = gazebo_like.main(["--config", config, "--out", str(tmp_path), *QUICK])
+    on_disk = json.loads((tmp_path / "results.json").read_text())
+    assert on_disk["config"] == config and on_disk["episodes"] == 1 and on_disk["steps"] == 3
+    assert set(on_disk["worlds"]) == {"mjx", "surrogate"}
+    for metrics in on_disk["worlds"].values():
+        assert RESULT_KEYS <= set(metrics)
+        assert all(math.isfinite(metrics[k]) for k in RESULT_KEYS)
+    assert (tmp_path / "trajectories.png").stat().st_size > 1000
+    assert results["worlds"].keys() == on_disk["worlds"].keys()
+
+
+def test_same_seed_gives_identical_results(tmp_path):
+    runs = []
+    for i in range(2):
+        gazebo_like.main(["--config", "3v3", "--out", str(tmp_path / str(i)), "--seed", "7", *QUICK])
+        data = json.loads((tmp_path / str(i) / "results.json").read_text())
+        for metrics in data["worlds"].values():
+            metrics.pop("wall_s")
+        data.pop("wall_s_total")
+        runs.append(data)
+    assert runs[0] == runs[1]
+
+
+def _three_vehicles(dyn, rudders):
+    """Vehicles 0 and 1 (the agents) start 30 m apart head-on, 2 m offset, rudder 0: they pass
+    mid-step. Vehicle 2, far away, follows `rudders` for len(rudders) steps of 30 s at prop 30.
+    Returns (trace of the first step, vehicle 2's end position)."""
+    params = dyn.default_params()
+    speed = jnp.full(3, 0.032070950218851105 * 30.0)  # cruise
+    pos = jnp.array([[0.0, 0.0, 0.0], [30.0, 2.0, 0.0], [0.0, 1000.0, 0.0]])
+    state = dyn.init(None, pos, jnp.array([0.0, math.pi, 0.0]), speed, params)
+    step = jax.jit(lambda s, r: dyn.step(None, s, jnp.array([0.0, 0.0, r]), jnp.full(3, 30.0), 30.0, 2, params))
+    traces = []
+    for r in rudders:
+        state, trace = step(state, jnp.float32(r))
+        traces.append(trace)
+    return traces[0], np.asarray(dyn.kinematics(state).pos[2])
+
+
+@pytest.fixture(scope="module")
+def both_worlds(mjx_dynamics):
+    rudders = [0.0, 0.12, 0.24, 0.24, 0.12, 0.0, -0.12, -0.24, -0.12, 0.0]
+    return {world: _three_vehicles(dyn, rudders)
+            for world, dyn in (("surrogate", SurrogateDynamics()), ("mjx", mjx_dynamics))}
+
+
+def test_one_agent_ends_near_the_same_place_in_both_worlds(both_worlds):
+    # A fixed rudder sequence for 10 steps of 30 s from the same start: the dynamics gap, in metres.
+    travelled = 10 * 30.0 * 0.96
+    gap = float(np.linalg.norm(both_worlds["surrogate"][1] - both_worlds["mjx"][1]))
+    assert gap < 0.05 * travelled, f"surrogate and MJX ended {gap:.1f} m apart after {travelled:.0f} m"
+
+
+@pytest.mark.parametrize("world", ["surrogate", "mjx"])
+def test_a_crossing_between_step_ends_is_a_collision(world, both_worlds):
+    trace = both_worlds[world][0]
+    end = np.asarray(trace.end.pos)
+    assert np.linalg.norm(end[0] - end[1]) > 10.0  # no collision at either end of the step
+    assert float(trace.min_agent_distance) < 10.0  # but there was one along it
+
+
+def test_unknown_config_lists_the_valid_ones(capsys):
+    with pytest.raises(SystemExit):
+        gazebo_like.main(["--config", "7v7"])
+    err = capsys.readouterr().err
+    assert "7v7" in err and all(name in err for name in CONFIGS)
+
+
+def test_missing_policy_file_is_named(tmp_path):
+    missing = str(tmp_path / "nope.msgpack")
+    with pytest.raises(SystemExit, match="policy file not found: .*nope.msgpack"):
+        gazebo_like.main(["--config", "1v1slow", "--policy", missing, "--out", str(tmp_path)])
+
+
+def test_policy_for_another_observation_layout_is_named():
+    def one_by_one_only(obs, hidden, key):  # a policy that only reads 1v1-sized observations
+        flat = obs.tokens.reshape(obs.tokens.shape[0], -1)
+        weights = jnp.zeros((2 * 15, 5))
+        return jnp.argmax(flat @ weights, axis=-1)[:, None].astype(jnp.int32), hidden
+
+    with pytest.raises(SystemExit, match="another observation layout"):
+        gazebo_like.check_layout(one_by_one_only, 1, CONFIGS["3v3"], "toy")
+
+
+def test_pettingzoo_parallel_api():
+    from pettingzoo.test import parallel_api_test
+
+    from eval.pettingzoo_env import UTrackingParallelEnv
+
+    env = UTrackingParallelEnv("3v3", world="mjx", n_particles=64, max_steps=4)
+    parallel_api_test(env, num_cycles=8)
