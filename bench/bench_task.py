@@ -1,6 +1,7 @@
-"""Table I benchmark: UTracking env-steps/s on the JaxLrauv surrogate under a random valid policy.
+"""Table I benchmark: UTracking env-steps/s under a random valid policy, on the JaxLrauv surrogate
+(default) or on the MJX world (`--world mjx`, compared with Gazebo's column).
 
-    python bench/bench_surrogate.py --out results.json [--configs 1,2,3,4,5] [--envs 1,128,1024,4096]
+    python bench/bench_task.py --out results.json [--configs 1,2,3,4,5] [--envs 1,128,1024,4096]
                                     [--particles 2000,5000] [--tracker pf] [--steps 100] [--repeats 3]
 
 Config n means nAnT. Each (config, n_envs) compiles a jitted lax.scan of `--steps` vmapped env steps
@@ -32,6 +33,15 @@ from rl.task import TaskConfig, UTracking  # noqa: E402
 PAPER = {1: {1: 1289, 128: 68508, 1024: 81686}, 2: {1: 1068, 128: 19712, 1024: 21534},
          3: {1: 1053, 128: 9128, 1024: 9786}, 4: {1: 1020, 128: 5180, 1024: 5450},
          5: {1: 936, 128: 3469, 1024: 3574}}
+# Gazebo's column of Table I (one env; the paper ran Gazebo one environment at a time).
+GAZEBO = {1: 2.7, 2: 1.0, 3: 0.4, 4: 0.3, 5: 0.2}
+
+
+def make_dynamics(world: str):
+    if world == "mjx":
+        from sim.task_world import MjxDynamics
+        return MjxDynamics()
+    return SurrogateDynamics()
 
 
 def make_rollout(env: UTracking, params, n_envs: int, n_steps: int):
@@ -113,7 +123,7 @@ def bench_filter(n: int, n_envs: int, particles: int, args) -> dict:
 
 def bench_one(n: int, n_envs: int, particles: int, args) -> dict:
     cfg = TaskConfig(n_agents=n, n_targets=n, n_particles=particles, tracker=args.tracker)
-    env = UTracking(cfg, SurrogateDynamics())
+    env = UTracking(cfg, make_dynamics(args.world))
     params = env.default_params(horizon=256)
     key = jax.random.PRNGKey(0)
     obs, state = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(jax.random.split(key, n_envs), params)
@@ -126,7 +136,8 @@ def bench_one(n: int, n_envs: int, particles: int, args) -> dict:
                 steps=args.steps, compile_s=first - best, run_s=best, env_steps_per_s=sps,
                 env_ms_per_batch_step=1e3 * best / args.steps,
                 particle_updates_per_env_step=per_step,
-                particle_updates_per_s=sps * per_step, paper=PAPER[n].get(n_envs))
+                particle_updates_per_s=sps * per_step, world=args.world,
+                paper=(PAPER[n].get(n_envs) if args.world == "surrogate" else GAZEBO[n]))
 
 
 def markdown(rows: list[dict], envs: list[int]) -> str:
@@ -157,6 +168,9 @@ def main(argv=None):
     ap.add_argument("--particles", default=f"{TaskConfig.n_particles},5000",
                     help="particle counts (the default is TaskConfig's, shown accurate as 5000)")
     ap.add_argument("--tracker", default="pf", choices=("pf", "ls"))
+    ap.add_argument("--world", default="surrogate", choices=("surrogate", "mjx"),
+                    help="vehicle dynamics: the fitted surrogate (paper: JaxLrauv columns) or the MJX "
+                         "world (paper: Gazebo, one env)")
     ap.add_argument("--steps", type=int, default=100, help="env steps per timed call")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--filter-only", action="store_true",
