@@ -6,7 +6,10 @@ horizon extensions '1v1_h256', '1v1_h512', '1v1_h1024'; n-vs-n follow '2v2'..'5v
 fast (0.8x) tracking '2v1', '3v1'. `PARENT[name]` is the stage whose checkpoint a stage is meant to
 start from (`python -m rl.train --preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack
 --reset-critic`); `RESET_CRITIC` lists the stages where the paper resets the critic.
-Defaults are sized for one H100; `CPU_OVERRIDES` shrinks a run to a laptop.
+Defaults are sized for one H100 (not yet measured there: run bench/bench_train.py first);
+'1v1slow' is sized for the 2-minute goal (about 30M env steps, 114 updates of 2048 envs x 128
+steps): `python -m rl.train --preset 1v1slow --minutes 2`. `CPU_OVERRIDES` (--cpu) shrinks a run to
+a laptop.
 """
 from __future__ import annotations
 
