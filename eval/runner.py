@@ -26,27 +26,39 @@ def make_env(cfg: EvalConfig, dynamics, n_particles: int | None = None):
     return env, params
 
 
+def scan_episodes(env, params, act_fn, hidden_dim: int, reset_keys, xs, keys_of, params_axis=None):
+    """The episode loop (call it inside jit): reset len(reset_keys) envs, then one step per entry
+    of `xs`, with `keys_of(x) -> (act key, env keys [N])`. `params_axis=0` gives every env its own
+    TaskParams (a batched pytree), None shares one. Returns (infos, start positions, rewards), [S, N, ...]."""
+    obs, state = jax.vmap(env.reset, in_axes=(0, params_axis))(reset_keys, params)
+    hidden = jnp.zeros(obs.tokens.shape[:2] + (hidden_dim,))
+    step_env = jax.vmap(env.step, in_axes=(0, 0, 0, params_axis))
+
+    def step(carry, x):
+        obs, state, hidden = carry
+        k_act, k_env = keys_of(x)
+        pos = jax.vmap(env.dynamics.kinematics)(state.dyn).pos
+        action, hidden = act_fn(obs, hidden, k_act)
+        obs, state, reward, done, info = step_env(k_env, state, action, params)
+        return (obs, state, hidden), (info, pos, reward)
+
+    _, out = jax.lax.scan(step, (obs, state, hidden), xs)
+    return out
+
+
 def rollout(env, params, act_fn, hidden_dim: int, n_episodes: int, n_steps: int, seed: int):
     """Per-step infos [S, N, ...] and the vehicles' positions at each step's start [S, N, V, 3]."""
     key = jax.random.PRNGKey(seed)
     k_reset, k_run = jax.random.split(key)
 
+    def keys_of(key):
+        k_act, k_env = jax.random.split(key)
+        return k_act, jax.random.split(k_env, n_episodes)
+
     @jax.jit
     def run(k_reset, k_run):
-        obs, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_reset, n_episodes), params)
-        hidden = jnp.zeros(obs.tokens.shape[:2] + (hidden_dim,))
-        step_env = jax.vmap(env.step, in_axes=(0, 0, 0, None))
-
-        def step(carry, key):
-            obs, state, hidden = carry
-            k_act, k_env = jax.random.split(key)
-            pos = jax.vmap(env.dynamics.kinematics)(state.dyn).pos
-            action, hidden = act_fn(obs, hidden, k_act)
-            obs, state, reward, done, info = step_env(jax.random.split(k_env, n_episodes), state, action, params)
-            return (obs, state, hidden), (info, pos, reward)
-
-        _, out = jax.lax.scan(step, (obs, state, hidden), jax.random.split(k_run, n_steps))
-        return out
+        return scan_episodes(env, params, act_fn, hidden_dim, jax.random.split(k_reset, n_episodes),
+                             jax.random.split(k_run, n_steps), keys_of)
 
     return run(k_reset, k_run)
 

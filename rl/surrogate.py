@@ -9,6 +9,10 @@ Motion within the step (`mode`):
   step, so this is the closer match; turning first overstates the sideways offset by about
   v*dt*dpsi/2 (6 m for a 0.4 rad turn over 30 m).
 - 'turn_then_move': the paper's JaxLrauv (turn by dpsi, then go straight v*dt).
+Ocean currents: with `SurrogateParams(heading, current)` as params, the current field displaces
+every vehicle by the water it sits in and turns it where the water is sheared (see
+`SurrogateDynamics._current`, and `sim.current` for the field the MJX world sees too).
+
 Agent-agent closest approach is exact along straight pieces, all vehicles moving at constant speed
 in step: the path is cut into N_PIECES chords (one piece suffices for 'turn_then_move'). With the
 fitted models a full-rudder step turns ~1.6 rad on a ~18 m radius, whose single chord strays 5.6 m
@@ -17,6 +21,7 @@ from the arc (half the 10 m safety distance); eight chords stray under 0.1 m.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -33,6 +38,25 @@ class SurrogateState:
     pos: jax.Array  # [V, 3]
     heading: jax.Array  # [V]
     speed: jax.Array  # [V] m/s
+
+
+@struct.dataclass
+class DriftState(SurrogateState):
+    """The state when the water moves (params are `SurrogateParams`): the episode time, for
+    time-varying currents, and the water velocity the vehicles moved in last step (for `vel`)."""
+
+    t: jax.Array  # [] s since the episode start
+    drift: jax.Array  # [V, 3] m/s
+
+
+@struct.dataclass
+class SurrogateParams:
+    """Heading models plus an ocean current: a pytree with `at(pos [V,3], t) -> [V,3]` m/s, e.g.
+    `sim.current.CurrentField`. Plain `HeadingParams` mean still water (the state is then the
+    plain `SurrogateState`, as before)."""
+
+    heading: hm.HeadingParams
+    current: Any
 
 
 def _wrap(angle: jax.Array) -> jax.Array:
@@ -65,14 +89,31 @@ class SurrogateDynamics:
         return hm.to_params(hm.load(path))
 
     def init(self, key, pos, heading, speed, params) -> SurrogateState:
-        del key, params
-        return SurrogateState(pos=jnp.asarray(pos, jnp.float32), heading=_wrap(heading),
-                              speed=jnp.asarray(speed, jnp.float32))
+        del key
+        state = SurrogateState(pos=jnp.asarray(pos, jnp.float32), heading=_wrap(heading),
+                               speed=jnp.asarray(speed, jnp.float32))
+        if isinstance(params, SurrogateParams):
+            return DriftState(pos=state.pos, heading=state.heading, speed=state.speed,
+                              t=jnp.zeros((), jnp.float32), drift=jnp.zeros_like(state.pos))
+        return state
 
     def kinematics(self, state: SurrogateState) -> Kinematics:
         c, s = jnp.cos(state.heading), jnp.sin(state.heading)
         vel = state.speed[:, None] * jnp.stack([c, s, jnp.zeros_like(c)], -1)
+        if isinstance(state, DriftState):
+            vel = vel + state.drift
         return Kinematics(pos=state.pos, heading=state.heading, vel=vel)
+
+    def _current(self, state: DriftState, field, dpsi, length, step_s):
+        """(drift velocity [V,3], heading perturbation [V]) of a step in the water `field`: the field
+        and its vertical vorticity at the mid-step point of the vehicle's own path and mid-step time
+        (drift = c * step_s; heading += vorticity / 2 * step_s)."""
+        mid = self._along(state, dpsi, length, 0.5)
+        t_mid = state.t + 0.5 * step_s
+        c = field.at(mid, t_mid)
+        jac = jax.vmap(jax.jacfwd(lambda p: field.at(p, t_mid)))(mid)  # [V, 3 (c), 3 (x)]
+        vorticity = jac[:, 1, 0] - jac[:, 0, 1]
+        return c, 0.5 * vorticity * step_s
 
     def _along(self, state: SurrogateState, dpsi, length, s: float):
         """Positions [V,3] after the fraction s of the step (dpsi turn, `length` metres in all)."""
@@ -88,16 +129,25 @@ class SurrogateDynamics:
 
     def step(self, key, state: SurrogateState, rudder, prop, step_s, n_agents, params):
         del key
+        field = params.current if isinstance(params, SurrogateParams) else None
+        params = params.heading if isinstance(params, SurrogateParams) else params
         a, b = hm.lookup(params, prop, step_s)
         dpsi = a * rudder + b
         v = hm.speed(params, prop)
         new = SurrogateState(pos=self._along(state, dpsi, v * step_s, 1.0),
                              heading=_wrap(state.heading + dpsi), speed=v)
+        if field is not None:
+            # The water carries the vehicle (position) and, where it is sheared, turns it (heading).
+            drift, turn = self._current(state, field, dpsi, v * step_s, step_s)
+            new = DriftState(pos=new.pos + drift * step_s, heading=_wrap(new.heading + turn), speed=v,
+                             t=state.t + step_s, drift=drift)
         pieces = N_PIECES if self.mode == "arc" else 1
         agents = SurrogateState(pos=state.pos[:n_agents], heading=state.heading[:n_agents],
                                 speed=v[:n_agents])
         waypoints = [self._along(agents, dpsi[:n_agents], v[:n_agents] * step_s, k / pieces)
                      for k in range(pieces + 1)]
+        if field is not None:
+            waypoints = [w + drift[:n_agents] * (step_s * k / pieces) for k, w in enumerate(waypoints)]
         pair = jnp.min(jnp.stack([segment_closest_approach(p0, p1)
                                   for p0, p1 in zip(waypoints[:-1], waypoints[1:])]), axis=0)
         per_agent = jnp.min(pair, axis=1)

@@ -15,6 +15,7 @@ from flax import struct
 
 from rl.dynamics import Kinematics, StepTrace
 from sim import scene
+from sim.current import CurrentField
 from sim.vehicle import VehicleParams
 from sim.world import World, heading_of
 
@@ -24,7 +25,9 @@ class MjxParams:
     """Traced parameters of the MJX world (vmappable: e.g. randomised hydrodynamics, currents)."""
 
     vehicle: VehicleParams
-    current: jnp.ndarray  # [3] uniform water velocity, world frame, m/s
+    # Water velocity, world frame, m/s: an array [3] (uniform, steady), or a `sim.current.CurrentField`
+    # (evaluated per vehicle from its position and the simulated time at every physics substep).
+    current: jnp.ndarray | CurrentField
 
 
 class MjxDynamics:

@@ -113,6 +113,10 @@ class World:
                 n_agents: int = 0, current: jnp.ndarray | None = None, params: VehicleParams | None = None):
         """Hold rudder [n] (rad) and prop [n] (rad/s) for `duration` seconds.
 
+        `current` is the water velocity (world frame, m/s): None (still water), an array [3] or [n,3]
+        (uniform and steady), or a field with `at(pos [n,3], t) -> [n,3]` (`sim.current.CurrentField`),
+        evaluated at every vehicle's position and the simulated time (`data.time`) each substep.
+
         Returns the new state and, for the first `n_agents` vehicles, each one's smallest distance to
         another agent over every physics substep of the interval [n_agents] (inf when n_agents < 2).
         """
@@ -120,7 +124,14 @@ class World:
         if n_sub < 1 or abs(n_sub * self.dt - duration) > 1e-6 * max(duration, 1.0):
             raise ValueError(f"duration {duration} s is not a whole number of physics steps of {self.dt} s")
         n = rudder.shape[0]
-        current = jnp.zeros((n, 3)) if current is None else jnp.broadcast_to(current, (n, 3))
+        field = current if hasattr(current, "at") else None
+        if field is None:
+            current = jnp.zeros((n, 3)) if current is None else jnp.broadcast_to(current, (n, 3))
+
+        def water(d):
+            if field is None:
+                return current
+            return field.at(self.vehicle_qpos_qvel(d)[0][:, :3], d.time)
 
         def min_agent_gap(d):
             if n_agents < 2:
@@ -131,7 +142,7 @@ class World:
 
         def body(carry, _):
             d, gap = carry
-            d = self.substep(d, rudder, prop, current, params=params)
+            d = self.substep(d, rudder, prop, water(d), params=params)
             return (d, jnp.minimum(gap, min_agent_gap(d))), None
 
         (data, gap), _ = jax.lax.scan(body, (data, min_agent_gap(data)), None, length=n_sub)
