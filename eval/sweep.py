@@ -33,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
+from eval.baselines import BASELINES
 from eval.configs import CONFIGS, get_config
 from eval.gazebo_like import ROOT, WORLDS, check_layout, load_policy, make_dynamics, write_json
 from eval.runner import make_env, scan_episodes, summarise
@@ -125,7 +126,7 @@ def run_world(cfg, world: str, act_fn, hidden_dim: int, vary: str, grid, episode
         for start in range(0, len(items), size):
             chunk = items[start:start + size]
             padded = chunk + [chunk[-1]] * (size - len(chunk))  # same shape, no recompilation
-            bar.set_postfix_str(f"{label} {world} {vary}={grid[chunk[0][0]]:g}")
+            bar.set_postfix_str(f"{os.path.basename(label)} {world} {vary}={grid[chunk[0][0]]:g}")
             values = jnp.asarray([grid[i] for i, _ in padded], jnp.float32)
             infos = jax.device_get(run(values, jnp.asarray([e for _, e in padded], jnp.int32)))
             rows = np.asarray([i for i, _ in chunk])
@@ -147,7 +148,7 @@ def training_range(vary: str, policy_spec: str | None, policy_name: str, cfg) ->
     from rl.task import _DEFAULTS
 
     dir_lo, dir_hi = _DEFAULTS["dirchange_min"][0], _DEFAULTS["dirchange_max"][0]
-    if policy_name in ("circle", "random"):
+    if policy_name in BASELINES:
         values = {"target_speed": [cfg.target_speed], "dirchange_interval": [dir_lo, dir_hi],
                   "current": [0.0], "n_agents": [cfg.n_agents]}[vary]
         return float(min(values)), float(max(values)), "eval config"
@@ -189,7 +190,7 @@ def plot(path: str, data: dict) -> None:
                 if not data["entries"][0].get(group):
                     continue
                 y = np.asarray([e[group][world][key] for e in data["entries"]])
-                name = data["policy"] if group == "worlds" else "circle"
+                name = os.path.basename(data["policy"]) if group == "worlds" else "circle"
                 ax.plot(x, y, style, marker="o", ms=3, color=colours[world], label=f"{world}, {name}")
                 if key == "tracking_error_mean":
                     s = np.asarray([e[group][world]["tracking_error_std"] for e in data["entries"]])
@@ -257,7 +258,8 @@ def main(argv=None) -> dict:
     os.makedirs(args.out, exist_ok=True)
 
     act_fn, hidden_dim, policy_name = load_policy(args.policy, args.config)
-    check_layout(act_fn, hidden_dim, cfg, policy_name)
+    if policy_name not in BASELINES:  # a baseline reads any layout
+        check_layout(act_fn, hidden_dim, cfg, policy_name)
     runs = [("worlds", act_fn, hidden_dim, policy_name)]
     if policy_name != "circle" and not args.no_baseline:
         circle, circle_dim, _ = load_policy("circle", args.config)

@@ -1,0 +1,104 @@
+"""Ocean currents in both worlds and the robustness sweep CLI (eval.sweep), end to end on CPU.
+
+Budget: the whole file runs in about a minute on 2 CPU cores (two MJX compiles: the drift test's
+world advance and the sweep's task rollout; the surrogate's is a few seconds)."""
+from __future__ import annotations
+
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from eval import sweep
+from rl.surrogate import DriftState, SurrogateDynamics, SurrogateParams, SurrogateState
+from sim.current import CurrentField
+from sim.world import World
+
+CHUNK_S = 30.0
+SETTLE_S, MEASURE_S = 120.0, 60.0
+TOLERANCE = 0.006  # m/s: 2% of a 0.3 m/s current. Quadratic drag settles as 1/(k t): ~0.003 m/s at 150 s
+
+
+def _drift_velocity(init, advance, field, pos, heading):
+    """Mean velocity [n,3] of vehicles at rest, propeller off, over MEASURE_S after SETTLE_S in `field`."""
+    data = init(jnp.asarray(pos, jnp.float32), jnp.asarray(heading, jnp.float32), jnp.zeros(len(heading)))
+    for _ in range(int(SETTLE_S / CHUNK_S)):
+        data = advance(data, field)
+    start = np.asarray(data.qpos[:, :3])
+    for _ in range(int(MEASURE_S / CHUNK_S)):
+        data = advance(data, field)
+    return (np.asarray(data.qpos[:, :3]) - start) / MEASURE_S
+
+
+def _field(velocity, variation=0.0, wavevector=(0.0, 0.0, 0.0), phase=0.0):
+    f = CurrentField.uniform(velocity)
+    return f.replace(variation=jnp.float32(variation), wavevector=jnp.asarray(wavevector, jnp.float32),
+                     phase=jnp.float32(phase))
+
+
+def test_propeller_off_vehicle_drifts_with_the_current():
+    world = World()
+    advance = jax.jit(lambda d, f: world.advance(d, jnp.zeros(2), jnp.zeros(2), CHUNK_S, current=f)[0])
+    init = jax.jit(world.init)  # eager, the vmapped mjx.forward takes ~30 s on 2 CPU cores
+    # Uniform 0.3 m/s northward, vehicles broadside to it (heading east and west): after the settling
+    # time they move with the water, at its speed and direction.
+    current = np.array([0.0, 0.3, 0.0])
+    vel = _drift_velocity(init, advance, _field(current), [[0, 0, -10], [0, 50, -10]], [0.0, math.pi])
+    np.testing.assert_allclose(vel, np.stack([current, current]), atol=TOLERANCE)
+    # The field is evaluated at each vehicle: along a 400 m wave across x the speed is 1.5x the mean
+    # at x = 0 and 0.5x at x = 200 m (the same compiled function: the field is traced).
+    wave = _field([0.0, 0.3, 0.0], variation=0.5, wavevector=(2 * math.pi / 400.0, 0.0, 0.0), phase=math.pi / 2)
+    vel = _drift_velocity(init, advance, wave, [[0, 0, -10], [200, 0, -10]], [0.0, 0.0])
+    np.testing.assert_allclose(vel[:, 1], [0.45, 0.15], atol=TOLERANCE)
+    assert np.abs(vel[:, 0]).max() < TOLERANCE
+
+
+def test_uniform_field_matches_a_uniform_array_current():
+    f = CurrentField.uniform([0.2, -0.1, 0.0])
+    np.testing.assert_array_equal(f.at(jnp.ones((4, 3)) * 123.0, 77.0), np.tile([0.2, -0.1, 0.0], (4, 1)).astype(np.float32))
+    r = CurrentField.random(jax.random.PRNGKey(3), 0.4, variation=0.0, swing=0.0)
+    speed = np.linalg.norm(np.asarray(r.at(jnp.zeros((1, 3)), 0.0)))
+    assert speed == pytest.approx(0.4, rel=1e-5) and float(r.velocity[2]) == 0.0
+
+
+def test_surrogate_drifts_with_the_same_field():
+    dyn = SurrogateDynamics()
+    heading_params = dyn.default_params()
+    pos, heading, speed = jnp.array([[0.0, 0, -5], [100, 0, -5]]), jnp.zeros(2), jnp.ones(2)
+    args = (jnp.zeros(2), jnp.full(2, 30.0), 30.0, 1)
+    still = dyn.init(None, pos, heading, speed, heading_params)
+    assert type(still) is SurrogateState  # still water: the state is what it always was
+    still, _ = dyn.step(None, still, *args, heading_params)
+    params = SurrogateParams(heading=heading_params, current=CurrentField.uniform([0.0, 0.2, 0.0]))
+    moved = dyn.init(None, pos, heading, speed, params)
+    assert isinstance(moved, DriftState)
+    moved, _ = dyn.step(None, moved, *args, params)
+    np.testing.assert_allclose(np.asarray(moved.pos - still.pos), [[0, 6.0, 0]] * 2, atol=1e-4)
+    np.testing.assert_allclose(np.asarray(moved.heading), np.asarray(still.heading), atol=1e-6)  # no shear
+    assert float(moved.t) == 30.0
+    np.testing.assert_allclose(np.asarray(dyn.kinematics(moved).vel - dyn.kinematics(still).vel)[:, 1], 0.2, atol=1e-6)
+
+
+def test_sweep_runs_end_to_end_in_both_worlds(tmp_path):
+    data = sweep.main(["--vary", "current", "--policy", "circle", "--preset", "tiny", "--grid", "0", "0.3",
+                       "--out", str(tmp_path)])
+    on_disk = json.loads((tmp_path / "sweep.json").read_text())
+    assert on_disk["grid"] == [0.0, 0.3] and len(on_disk["entries"]) == 2
+    for entry, value in zip(on_disk["entries"], on_disk["grid"]):
+        assert entry["value"] == value and set(entry["worlds"]) == {"mjx", "surrogate"}
+        for metrics in entry["worlds"].values():
+            for key in ("tracking_error_mean", "tracking_error_std", "p_collision", "p_lose_target"):
+                assert math.isfinite(metrics[key])
+    assert (tmp_path / "sweep.png").stat().st_size > 1000
+    assert data["training_range"] == [0.0, 0.0]
+    # The same seeds with and without a current: the current changed where the vehicles went.
+    a, b = (on_disk["entries"][i]["worlds"]["mjx"]["distance_nearest_mean"] for i in (0, 1))
+    assert a != b
+
+
+def test_sweep_rejects_a_bad_grid(tmp_path):
+    with pytest.raises(SystemExit):
+        sweep.main(["--vary", "n_agents", "--grid", "1.5", "--preset", "tiny", "--out", str(tmp_path)])
