@@ -16,6 +16,7 @@ from typing import Sequence
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from sim import hydro, scene
 from sim.mjx_import import mjx
@@ -124,7 +125,8 @@ class World:
         if n_sub < 1 or abs(n_sub * self.dt - duration) > 1e-6 * max(duration, 1.0):
             raise ValueError(f"duration {duration} s is not a whole number of physics steps of {self.dt} s")
         n = rudder.shape[0]
-        field = current if hasattr(current, "at") else None
+        # A field is anything but an array (arrays have an `.at` too: the indexed-update helper).
+        field = None if current is None or isinstance(current, (jax.Array, np.ndarray, list, tuple, float, int)) else current
         if field is None:
             current = jnp.zeros((n, 3)) if current is None else jnp.broadcast_to(current, (n, 3))
 
