@@ -126,7 +126,8 @@ class World:
             raise ValueError(f"duration {duration} s is not a whole number of physics steps of {self.dt} s")
         n = rudder.shape[0]
         # A field is anything but an array (arrays have an `.at` too: the indexed-update helper).
-        field = None if current is None or isinstance(current, (jax.Array, np.ndarray, list, tuple, float, int)) else current
+        arrays = (jax.Array, np.ndarray, list, tuple, float, int)
+        field = None if current is None or isinstance(current, arrays) else current
         if field is None:
             current = jnp.zeros((n, 3)) if current is None else jnp.broadcast_to(current, (n, 3))
 

@@ -58,7 +58,8 @@ def test_propeller_off_vehicle_drifts_with_the_current():
 
 def test_uniform_field_matches_a_uniform_array_current():
     f = CurrentField.uniform([0.2, -0.1, 0.0])
-    np.testing.assert_array_equal(f.at(jnp.ones((4, 3)) * 123.0, 77.0), np.tile([0.2, -0.1, 0.0], (4, 1)).astype(np.float32))
+    expected = np.tile(np.float32([0.2, -0.1, 0.0]), (4, 1))
+    np.testing.assert_array_equal(f.at(jnp.ones((4, 3)) * 123.0, 77.0), expected)
     r = CurrentField.random(jax.random.PRNGKey(3), 0.4, variation=0.0, swing=0.0)
     speed = np.linalg.norm(np.asarray(r.at(jnp.zeros((1, 3)), 0.0)))
     assert speed == pytest.approx(0.4, rel=1e-5) and float(r.velocity[2]) == 0.0
