@@ -194,7 +194,12 @@ def plot(path: str, data: dict) -> None:
                 ax.plot(x, y, style, marker="o", ms=3, color=colours[world], label=f"{world}, {name}")
                 if key == "tracking_error_mean":
                     s = np.asarray([e[group][world]["tracking_error_std"] for e in data["entries"]])
-                    ax.fill_between(x, y - s, y + s, color=colours[world], alpha=0.15 if style == "-" else 0.07)
+                    ax.fill_between(x, np.maximum(y - s, 0.0), y + s, color=colours[world],
+                                    alpha=0.15 if style == "-" else 0.07)
+        if key.startswith("p_"):
+            ax.set_ylim(-2.0, max(5.0, ax.get_ylim()[1]))
+        else:
+            ax.set_ylim(bottom=0.0)
         ax.set_xlabel(VARIES[data["vary"]]["label"])
         ax.set_title(title)
         ax.grid(alpha=0.3)
