@@ -25,12 +25,18 @@ def mjx_dynamics():
     return MjxDynamics()
 
 
+# Both worlds for one config of each team shape (1v1, nv1, nvn); the surrogate alone for the other two,
+# whose MJX path the reproducibility (3v3) test below runs: each MJX compile costs CI half a minute.
+WORLDS = {"1v1slow": "both", "1v1fast": "surrogate", "3v1": "both", "3v3": "surrogate", "5v5": "both"}
+
+
 @pytest.mark.parametrize("config", list(CONFIGS))
-def test_every_config_runs_headless_in_both_worlds(config, tmp_path):
-    results = gazebo_like.main(["--config", config, "--out", str(tmp_path), *QUICK])
+def test_every_config_runs_headless(config, tmp_path):
+    results = gazebo_like.main(["--config", config, "--out", str(tmp_path), "--world", WORLDS[config], *QUICK])
     on_disk = json.loads((tmp_path / "results.json").read_text())
     assert on_disk["config"] == config and on_disk["episodes"] == 1 and on_disk["steps"] == 3
-    assert set(on_disk["worlds"]) == {"mjx", "surrogate"}
+    expected = {"mjx", "surrogate"} if WORLDS[config] == "both" else {WORLDS[config]}
+    assert set(on_disk["worlds"]) == expected
     for metrics in on_disk["worlds"].values():
         assert RESULT_KEYS <= set(metrics)
         assert all(math.isfinite(metrics[k]) for k in RESULT_KEYS)
