@@ -2,7 +2,7 @@
 and on full MJX physics, side by side with the paper's Table II (JaxLrauv / Gazebo).
 
     python -m eval.gazebo_like --config 5v5 [--episodes N] [--seed S] [--policy PATH|circle|random]
-                               [--world mjx|surrogate|both] [--out DIR] [--video]
+                               [--world mjx|surrogate|both] [--out DIR] [--steps N]
 
 Writes DIR/results.json (the interface for scripts: see README) and DIR/trajectories.png.
 """
@@ -116,7 +116,6 @@ def main(argv=None) -> dict:
     ap.add_argument("--out", help="output folder (default out/<config>)")
     ap.add_argument("--particles", type=int, help="particles per filter (default: the task's)")
     ap.add_argument("--steps", type=int, help="override the config's episode length (quick checks)")
-    ap.add_argument("--video", action="store_true", help="also render episode 0 in the MJX world to DIR/episode.mp4")
     args = ap.parse_args(argv)
     try:
         cfg = get_config(args.config)
@@ -152,10 +151,6 @@ def main(argv=None) -> dict:
     write_json(os.path.join(out, "results.json"), results)
     trajectories_png(os.path.join(out, "trajectories.png"), positions, cfg.n_agents,
                      f"{args.config}, episode 0, policy {policy_name}")
-    if args.video:
-        from eval.video import render_episode
-        render_episode(os.path.join(out, "episode.mp4"), positions.get("mjx", next(iter(positions.values()))),
-                       cfg.n_agents, cfg.n_targets)
     print_table(args.config, results, episodes)
     print(f"\nwrote {os.path.join(out, 'results.json')} and trajectories.png")
     return results
