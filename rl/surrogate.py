@@ -105,15 +105,18 @@ class SurrogateDynamics:
         return Kinematics(pos=state.pos, heading=state.heading, vel=vel)
 
     def _current(self, state: DriftState, field, dpsi, length, step_s):
-        """(drift velocity [V,3], heading perturbation [V]) of a step in the water `field`: the field
-        and its vertical vorticity at the mid-step point of the vehicle's own path and mid-step time
-        (drift = c * step_s; heading += vorticity / 2 * step_s)."""
+        """(drift velocity [V,3], heading perturbation [V]) of a step in the water `field`, taken at
+        the mid-step point of the vehicle's own path and the mid-step time: the drift is the water's
+        velocity there, and the heading turns at minus the field's vertical vorticity (an empirical
+        law: the MJX vehicle, whose fins keep it pointed into the water it moves through, turned so
+        in the default sweep field, and end positions then agree within a few metres over 300 m in a
+        0.3 m/s current, against up to 25 m without a heading term; a uniform current turns nothing)."""
         mid = self._along(state, dpsi, length, 0.5)
         t_mid = state.t + 0.5 * step_s
         c = field.at(mid, t_mid)
         jac = jax.vmap(jax.jacfwd(lambda p: field.at(p, t_mid)))(mid)  # [V, 3 (c), 3 (x)]
         vorticity = jac[:, 1, 0] - jac[:, 0, 1]
-        return c, 0.5 * vorticity * step_s
+        return c, -vorticity * step_s
 
     def _along(self, state: SurrogateState, dpsi, length, s: float):
         """Positions [V,3] after the fraction s of the step (dpsi turn, `length` metres in all)."""

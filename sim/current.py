@@ -15,8 +15,8 @@ angular frequency omega. variation = swing = 0 is a uniform, steady current.
   at every vehicle's position and the simulated time at every physics substep, and `sim.hydro`
   computes drag, fin forces and added mass on the velocity relative to that water.
 - Surrogate (`rl.surrogate.SurrogateParams.current`): each step the vehicle is displaced by the
-  water it sits in (the field at mid-step times the step length) and its heading turns by half the
-  field's vertical vorticity times the step length, the rotation of a body carried by a sheared flow.
+  water it sits in (the field at mid-step times the step length) and its heading turns by minus the
+  field's vertical vorticity times the step length (an empirical match to the MJX vehicle).
 
 Only `at(pos, t)` is asked of a field by either world, so any pytree with that method can stand in.
 """

@@ -100,7 +100,8 @@ def hydro_wrench(p: VehicleParams, quat: jnp.ndarray, vel_world: jnp.ndarray, om
     """
     rot = quat_to_mat(quat)
     vel_body = rot.T @ vel_world
-    rel = vel_body - rot.T @ current_world
+    current_body = rot.T @ current_world
+    rel = vel_body - current_body
     w = omega_body
     dq, dl = p.damping_quadratic, p.damping_linear
     force = dq[:3] * jnp.abs(rel) * rel + dl[:3] * rel
@@ -117,11 +118,15 @@ def hydro_wrench(p: VehicleParams, quat: jnp.ndarray, vel_world: jnp.ndarray, om
     torque = torque + jnp.cross(p.cob, buoyancy)
 
     # Implicit added mass: the body-frame accelerations this step's forces produce on the rigid
-    # body plus its added mass, then the added-mass reaction -M_a * dv/dt at those accelerations.
+    # body plus its added mass, then the added-mass reaction -M_a * d(rel)/dt at those accelerations.
+    # Like Gazebo, added mass acts on the velocity relative to the water, whose body-frame rate is
+    # dv/dt + w x current_body for a steady current (the water's own acceleration is neglected):
+    # (M_rb + M_a) dv/dt = F - w x M_rb v - M_a (w x current_body). Still water: the w x c terms vanish.
     added_lin, added_rot = -p.added_mass[:3], -p.added_mass[3:]
     total = force + jnp.array([thrust_n, 0.0, 0.0])
-    dv = (total - p.mass * jnp.cross(w, vel_body)) / (p.mass + added_lin)
+    turning_water = jnp.cross(w, current_body)
+    dv = (total - p.mass * jnp.cross(w, vel_body) - added_lin * turning_water) / (p.mass + added_lin)
     dw = (torque - jnp.cross(w, p.inertia * w)) / (p.inertia + added_rot)
-    force = force - added_lin * dv
+    force = force - added_lin * (dv + turning_water)
     torque = torque - added_rot * dw
     return rot @ force, rot @ torque

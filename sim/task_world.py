@@ -40,9 +40,15 @@ class MjxDynamics:
         return MjxParams(vehicle=self.world.params, current=jnp.zeros(3, jnp.float32))
 
     def init(self, key, pos, heading, speed, params):
-        del key, params
-        return self.world.init(jnp.asarray(pos, jnp.float32), jnp.asarray(heading, jnp.float32),
-                               jnp.asarray(speed, jnp.float32))
+        """Vehicles cruise relative to the water: a current adds its velocity at each start position."""
+        del key
+        pos = jnp.asarray(pos, jnp.float32)
+        water = None
+        if isinstance(params, MjxParams) and isinstance(params.current, CurrentField):
+            water = params.current.at(pos, 0.0)
+        elif isinstance(params, MjxParams):
+            water = jnp.broadcast_to(jnp.asarray(params.current, jnp.float32), pos.shape)
+        return self.world.init(pos, jnp.asarray(heading, jnp.float32), jnp.asarray(speed, jnp.float32), water)
 
     def kinematics(self, state) -> Kinematics:
         return Kinematics(pos=state.qpos[:, :3], heading=heading_of(state.qpos[:, 3:7]), vel=state.qvel[:, :3])

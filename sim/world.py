@@ -83,9 +83,13 @@ class World:
         self.model = mjx.put_model(self.mj_model)
         self.dt = float(self.mj_model.opt.timestep)
 
-    def init(self, pos: jnp.ndarray, heading: jnp.ndarray, speed: jnp.ndarray) -> mjx.Data:
-        """State for vehicles at pos [n,3] with heading [n], cruising forward at speed [n] m/s."""
+    def init(self, pos: jnp.ndarray, heading: jnp.ndarray, speed: jnp.ndarray,
+             water: jnp.ndarray | None = None) -> mjx.Data:
+        """State for vehicles at pos [n,3] with heading [n], cruising forward at speed [n] m/s
+        through the water, which moves at `water` [n,3] (world, m/s; None: still)."""
         qpos, qvel = initial_qpos_qvel(pos, heading, speed)
+        if water is not None:
+            qvel = qvel.at[:, :3].add(jnp.broadcast_to(water, pos.shape))
         if self.layout == "fast":
             base = mjx.make_data(self.model)
             return jax.vmap(lambda qp, qv: mjx.forward(self.model, base.replace(qpos=qp, qvel=qv)))(qpos, qvel)

@@ -24,12 +24,13 @@ TOLERANCE = 0.006  # m/s: 2% of a 0.3 m/s current. Quadratic drag settles as 1/(
 
 def _drift_velocity(init, advance, field, pos, heading):
     """Mean velocity [n,3] of vehicles at rest, propeller off, over MEASURE_S after SETTLE_S in `field`."""
-    data = init(jnp.asarray(pos, jnp.float32), jnp.asarray(heading, jnp.float32), jnp.zeros(len(heading)))
+    n = len(heading)
+    data = init(jnp.asarray(pos, jnp.float32), jnp.asarray(heading, jnp.float32), jnp.zeros(n), jnp.zeros((n, 3)))
     for _ in range(int(SETTLE_S / CHUNK_S)):
-        data = advance(data, field)
+        data = advance(data, field, jnp.zeros(n), jnp.zeros(n))
     start = np.asarray(data.qpos[:, :3])
     for _ in range(int(MEASURE_S / CHUNK_S)):
-        data = advance(data, field)
+        data = advance(data, field, jnp.zeros(n), jnp.zeros(n))
     return (np.asarray(data.qpos[:, :3]) - start) / MEASURE_S
 
 
@@ -39,10 +40,16 @@ def _field(velocity, variation=0.0, wavevector=(0.0, 0.0, 0.0), phase=0.0):
                      phase=jnp.float32(phase))
 
 
-def test_propeller_off_vehicle_drifts_with_the_current():
+@pytest.fixture(scope="module")
+def mjx_world():
     world = World()
-    advance = jax.jit(lambda d, f: world.advance(d, jnp.zeros(2), jnp.zeros(2), CHUNK_S, current=f)[0])
+    advance = jax.jit(lambda d, f, r, p: world.advance(d, r, p, CHUNK_S, current=f)[0])
     init = jax.jit(world.init)  # eager, the vmapped mjx.forward takes ~30 s on 2 CPU cores
+    return init, advance
+
+
+def test_propeller_off_vehicle_drifts_with_the_current(mjx_world):
+    init, advance = mjx_world
     # Uniform 0.3 m/s northward, vehicles broadside to it (heading east and west): after the settling
     # time they move with the water, at its speed and direction.
     current = np.array([0.0, 0.3, 0.0])
@@ -54,6 +61,22 @@ def test_propeller_off_vehicle_drifts_with_the_current():
     vel = _drift_velocity(init, advance, wave, [[0, 0, -10], [200, 0, -10]], [0.0, 0.0])
     np.testing.assert_allclose(vel[:, 1], [0.45, 0.15], atol=TOLERANCE)
     assert np.abs(vel[:, 0]).max() < TOLERANCE
+
+
+def test_a_uniform_current_shifts_a_turning_vehicle_by_current_times_time(mjx_world):
+    # Galilean invariance: drag, fins and added mass all act on the water-relative motion, so a
+    # vehicle cruising and turning in a uniform current moves as in still water plus c * t.
+    init, advance = mjx_world
+    f32 = lambda x: jnp.asarray(np.asarray(x, np.float32))  # noqa: E731 - strong float32: no recompilation
+    pos, heading, speed = f32([[0.0, 0, -10], [0, 100, -10]]), f32([0.0, 1.0]), f32([0.96, 0.96])
+    rudder, prop = f32([0.2, -0.1]), f32([30.0, 30.0])
+    ends = []
+    for c in (np.zeros(3), np.array([0.25, -0.15, 0.0])):
+        data = init(pos, heading, speed, f32([c, c]))
+        for _ in range(2):
+            data = advance(data, _field(c), rudder, prop)
+        ends.append(np.asarray(data.qpos[:, :3]))
+    np.testing.assert_allclose(ends[1] - ends[0], np.tile([0.25 * 60, -0.15 * 60, 0.0], (2, 1)), atol=0.05)
 
 
 def test_uniform_field_matches_a_uniform_array_current():
