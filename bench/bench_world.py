@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 
 import jax
 import jax.numpy as jnp
 
+from rl import atomic
 from sim import scene
 from sim.world import World
 
@@ -70,10 +70,7 @@ def main() -> None:
                     rows.append(row)
                     print(json.dumps(row), flush=True)
     result = {"device": str(jax.devices()[0].device_kind), "jax": jax.__version__, "rows": rows}
-    tmp = args.out + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(result, f, indent=1)
-    os.replace(tmp, args.out)
+    atomic.write_json(args.out, result)
     print("| vehicles | layout | dt | batch | env-steps/s | substeps/s | compile s | Gazebo |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:

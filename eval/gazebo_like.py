@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import pathlib
 import sys
@@ -23,6 +22,7 @@ from eval.baselines import BASELINES
 from eval.configs import CONFIGS, PAPER, get_config
 from eval.plot import trajectories_png
 from eval.runner import evaluate_world, make_env
+from rl import atomic
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 WORLDS = ("surrogate", "mjx")
@@ -97,13 +97,6 @@ def print_table(config_name: str, results: dict, episodes: int) -> None:
               f"{paper['p_collision'][i]:9.1f} {paper['p_lose_target'][i]:9.1f}")
 
 
-def write_json(path: str, data: dict) -> None:
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(data, f, indent=1)
-    os.replace(tmp, path)
-
-
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", default="5v5", help=f"evaluation scenario: one of {', '.join(CONFIGS)}")
@@ -148,7 +141,7 @@ def main(argv=None) -> dict:
         print(f"  {world}: done in {metrics['wall_s']:.1f} s (compile included)", flush=True)
     results["wall_s_total"] = time.perf_counter() - t0
     results["paper"] = PAPER[args.config]
-    write_json(os.path.join(out, "results.json"), results)
+    atomic.write_json(os.path.join(out, "results.json"), results)
     trajectories_png(os.path.join(out, "trajectories.png"), positions, cfg.n_agents,
                      f"{args.config}, episode 0, policy {policy_name}")
     print_table(args.config, results, episodes)

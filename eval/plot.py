@@ -1,13 +1,14 @@
 """A PNG of one episode's trajectories (agents and targets, seen from above) in each world."""
 from __future__ import annotations
 
-import os
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+from rl import atomic  # noqa: E402
 
 
 def trajectories_png(path: str, positions: dict[str, np.ndarray], n_agents: int, title: str) -> None:
@@ -27,7 +28,5 @@ def trajectories_png(path: str, positions: dict[str, np.ndarray], n_agents: int,
     axes[0][0].legend(fontsize=7, loc="best")
     fig.suptitle(title)
     fig.tight_layout()
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp, dpi=90)
+    atomic.save_figure(path, fig, dpi=90)
     plt.close(fig)
-    os.replace(tmp, path)

@@ -35,7 +35,8 @@ from tqdm import tqdm
 
 from eval.baselines import BASELINES
 from eval.configs import CONFIGS, get_config
-from eval.gazebo_like import ROOT, WORLDS, check_layout, load_policy, make_dynamics, write_json
+from eval.gazebo_like import ROOT, WORLDS, check_layout, load_policy, make_dynamics
+from rl import atomic
 from eval.runner import make_env, scan_episodes, summarise
 
 VARIES = {
@@ -207,10 +208,8 @@ def plot(path: str, data: dict) -> None:
     fig.suptitle(f"{data['config']}: {data['episodes']} episodes x {data['steps']} steps per point "
                  f"(mean, band = std over episodes)")
     fig.tight_layout()
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp, dpi=80)
+    atomic.save_figure(path, fig, dpi=80)
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 def main(argv=None) -> dict:
@@ -292,7 +291,7 @@ def main(argv=None) -> dict:
                 for entry, m in zip(data["entries"], metrics):
                     entry[group][world] = m
     data["wall_s"]["total"] = time.perf_counter() - t0
-    write_json(os.path.join(args.out, "sweep.json"), data)
+    atomic.write_json(os.path.join(args.out, "sweep.json"), data)
     plot(os.path.join(args.out, "sweep.png"), data)
 
     print(f"\n{args.vary:>18s} " + " ".join(f"{w + ' err':>14s} {'coll%':>6s} {'lose%':>6s}" for w in worlds))

@@ -12,13 +12,13 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from dataclasses import dataclass
 
 import jax
 import numpy as np
 from flax import serialization, traverse_util
 
+from rl import atomic
 from rl.config import TrainConfig
 
 FORMAT = "lrauv-mappo-checkpoint"
@@ -56,19 +56,7 @@ def save(path: str, state, config: TrainConfig, meta: dict | None = None) -> Non
               "meta": json.dumps(meta or {}),
               "update": int(state.update), "has_env": bool(config.checkpoint_env_state),
               "sha256": hashlib.sha256(state_bytes).hexdigest(), "state": state_bytes}
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".ckpt-", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(serialization.msgpack_serialize(record))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic.write_bytes(path, serialization.msgpack_serialize(record))
 
 
 def load(path: str) -> Checkpoint:

@@ -2,11 +2,9 @@
 from __future__ import annotations
 
 import hashlib
-import json
 import os
-import tempfile
 
-from rl import heading_models
+from rl import atomic, heading_models
 
 
 def sha256_of(path: str | os.PathLike) -> str:
@@ -23,18 +21,4 @@ def build(heading: dict, speed: dict, source: dict) -> dict:
 def write_atomic(obj: dict, path: str | os.PathLike) -> None:
     """Write JSON to a temporary file next to `path`, then os.replace it into place: a reader never
     sees a half-written file, and a failed write leaves the old file intact."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".heading_models.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=1)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic.write_json(path, obj)
