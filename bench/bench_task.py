@@ -14,7 +14,6 @@ batch step for both, so the env's overhead over its filter is the difference).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -26,6 +25,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 from rl import acoustics  # noqa: E402
+from rl import atomic  # noqa: E402
 from rl.surrogate import SurrogateDynamics  # noqa: E402
 from rl.task import TaskConfig, UTracking  # noqa: E402
 
@@ -160,6 +160,16 @@ def markdown(rows: list[dict], envs: list[int]) -> str:
     return "\n".join(lines)
 
 
+def row_line(r: dict, n_envs: int, particles: int) -> str:
+    if "filter_ms_per_batch_step" in r:
+        return (f"filter {r['config']} {n_envs:>5} envs, {particles} particles: "
+                f"{r['filter_ms_per_batch_step']:.3f} ms per batch step, "
+                f"{r['particle_updates_per_s'] / 1e6:,.1f} M particle-updates/s")
+    return (f"{r['config']} {n_envs:>5} envs, {particles} particles: {r['env_steps_per_s']:>12,.0f} env-steps/s  "
+            f"({r['env_ms_per_batch_step']:.3f} ms per batch step)  compile {r['compile_s']:.1f} s  "
+            f"{r['particle_updates_per_s'] / 1e6:,.1f} M particle-updates/s")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", required=True, help="JSON file to write")
@@ -183,30 +193,16 @@ def main(argv=None):
                 python=platform.python_version(), tracker=args.tracker, steps=args.steps,
                 repeats=args.repeats)
     rows = []
-    if args.filter_only:
-        for particles in particle_counts:
-            for n in configs:
-                for e in envs:
-                    r = bench_filter(n, e, particles, args)
-                    rows.append(r)
-                    print(f"filter {r['config']} {e:>5} envs, {particles} particles: "
-                          f"{r['filter_ms_per_batch_step']:.3f} ms per batch step, "
-                          f"{r['particle_updates_per_s'] / 1e6:,.1f} M particle-updates/s", flush=True)
-                    with open(args.out, "w") as f:
-                        json.dump(dict(meta=dict(meta, filter_only=True), rows=rows), f, indent=1)
-        return
+    bench, meta = (bench_filter, dict(meta, filter_only=True)) if args.filter_only else (bench_one, meta)
     for particles in particle_counts:
         for n in configs:
             for e in envs:
-                r = bench_one(n, e, particles, args)
+                r = bench(n, e, particles, args)
                 rows.append(r)
-                print(f"{r['config']} {e:>5} envs, {particles} particles: "
-                      f"{r['env_steps_per_s']:>12,.0f} env-steps/s  "
-                      f"({r['env_ms_per_batch_step']:.3f} ms per batch step)  "
-                      f"compile {r['compile_s']:.1f} s  "
-                      f"{r['particle_updates_per_s'] / 1e6:,.1f} M particle-updates/s", flush=True)
-                with open(args.out, "w") as f:  # rewritten after each row: a partial run still counts
-                    json.dump(dict(meta=meta, rows=rows), f, indent=1)
+                print(row_line(r, e, particles), flush=True)
+                atomic.write_json(args.out, dict(meta=meta, rows=rows))  # after each row: a partial run counts
+    if args.filter_only:
+        return
     for particles in particle_counts:
         print(f"\n{meta['device']} ({meta['backend']}), jax {meta['jax']}, {args.tracker}, "
               f"{particles} particles, best of {args.repeats} x {args.steps} steps\n")

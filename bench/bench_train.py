@@ -21,6 +21,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import jax  # noqa: E402
 
+from rl import atomic  # noqa: E402
 from rl.mappo import MAPPO  # noqa: E402
 from rl.presets import get_preset, make_env  # noqa: E402
 from rl.train import device_name, parse_set  # noqa: E402
@@ -68,8 +69,7 @@ def main(argv=None):
                 r = bench_case(network, preset, num_envs, args.updates, args.repeats, extra)
                 print(json.dumps(r), flush=True)
                 records.append(r)
-                with open(args.out, "w") as f:
-                    json.dump(records, f, indent=1)
+                atomic.write_json(args.out, records)
     print(f"\n| network | scenario | envs | env steps/s | compile s |  ({records[0]['device']})")
     print("| --- | --- | --- | --- | --- |")
     for r in records:
