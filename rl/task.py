@@ -42,6 +42,7 @@ class TaskConfig:
     n_targets: int = 1
     n_particles: int = 2000  # as accurate as 5000 (tests/test_trackers.py::test_particle_count)
     tracker: str = "pf"  # 'pf' | 'ls'
+    pf_motion: str = "tuned"  # particle filter motion model: 'tuned' | 'paper' (SPEC's exactly)
     step_s: float = 30.0
     agent_prop: float = 30.0  # rad/s
 
@@ -107,7 +108,7 @@ class UTracking:
             raise ValueError("UTracking needs at least one agent and one target")
         self.config = config
         self.dynamics = dynamics
-        self.tracker = make_tracker(config.tracker, config.n_particles)
+        self.tracker = make_tracker(config.tracker, config.n_particles, config.pf_motion)
 
     @property
     def n_entities(self) -> int:

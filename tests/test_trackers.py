@@ -1,5 +1,6 @@
-"""Trackers on scripted geometry: three agents circling a target (static, or moving at 0.5x), and
-the particle count that keeps the 5000-particle filter's accuracy."""
+"""Trackers on scripted geometry: three agents circling a target (static, or moving at 0.5x), one
+agent circling a 0.3x target (the tuned filter against SPEC's parameters), and the particle count
+that keeps the 5000-particle filter's accuracy. Measurements: docs/tracker.md."""
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -9,13 +10,14 @@ from rl.trackers import make_tracker
 
 TARGET_Z = -10.0
 STEP_S = 30.0
+LIMIT_MOVING = 10.0  # tuned ~7.3 m here, SPEC's parameters ~9.7 m
 
 
 def circling_errors(tracker_name, n_particles, target_speed, n_seeds, n_steps, n_agents=3,
-                    radius=80.0, seed=0):
+                    radius=80.0, seed=0, motion="tuned"):
     """Tracking error [seeds, steps, agents] of each agent's tracker while the agents circle the
     (possibly moving) target at `radius`, 1 m/s, phases spread; ranges and links as in the task."""
-    tracker = make_tracker(tracker_name, n_particles)
+    tracker = make_tracker(tracker_name, n_particles, motion)
 
     def episode(key):
         k_head, key = jax.random.split(key)
@@ -46,20 +48,27 @@ def circling_errors(tracker_name, n_particles, target_speed, n_seeds, n_steps, n
 
 
 def test_pf_static_target_converges():
-    """From ~14 m in the first steps to ~6 m. The issue asks < 5 m; with SPEC's motion model
-    (speed prior N(0.6, 0.4), speed noise U(+-0.05) m/s per step) the filter keeps believing a still
-    target may drift a few metres per step, which sets a ~6 m floor here (the same filter with a
-    still motion model reaches 2.5 m)."""
+    """From ~14 m in the first steps to ~3.5 m (SPEC's parameters: ~6 m, their heading and speed
+    random walk keeps a still target drifting a few metres per step in the filter's belief)."""
     err = circling_errors("pf", 1000, 0.0, n_seeds=8, n_steps=40)
     assert np.mean(err[:, :5]) > 10.0
-    assert np.mean(err[:, 20:]) < 6.5, np.mean(err[:, 20:])
+    assert np.mean(err[:, 20:]) < 5.0, np.mean(err[:, 20:])
 
 
-def test_pf_moving_target_stays_under_15m():
+def test_pf_moving_target():
     err = circling_errors("pf", 1000, 0.5, n_seeds=8, n_steps=40)
     late = err[:, 10:]
-    assert np.mean(late) < 15.0, np.mean(late)
-    assert np.percentile(late, 90) < 30.0
+    assert np.mean(late) < LIMIT_MOVING, np.mean(late)
+    assert np.percentile(late, 90) < 2 * LIMIT_MOVING
+
+
+def test_tuned_beats_paper_parameters_one_agent_slow_target():
+    """One agent circling a 0.3x target at 50 m (a single range per step): the tuned motion model
+    (near-constant velocity, manoeuvre mixture, roughening) against SPEC's parameters."""
+    kw = dict(target_speed=0.3, n_seeds=16, n_steps=80, n_agents=1, radius=50.0)
+    e_paper = circling_errors("pf", 2000, motion="paper", **kw)[:, 30:].mean()
+    e_tuned = circling_errors("pf", 2000, motion="tuned", **kw)[:, 30:].mean()
+    assert e_tuned < 0.8 * e_paper, (e_tuned, e_paper)
 
 
 def test_least_squares_static_target():
@@ -69,7 +78,7 @@ def test_least_squares_static_target():
 
 def test_particle_count_2000_as_accurate_as_5000():
     """TaskConfig's default (2000 particles) tracks as well as the paper's 5000 in the hardest
-    scripted case (one agent, a 0.6x target: a single range per step). 1000 is ~13% worse here."""
+    scripted case (one agent, a 0.6x target: a single range per step); tuned filter: 9.5 vs 9.0 m."""
     kw = dict(target_speed=0.6, n_seeds=16, n_steps=60, n_agents=1)
     e_ref = circling_errors("pf", 5000, **kw)[:, 20:].mean()
     e_2k = circling_errors("pf", 2000, **kw)[:, 20:].mean()

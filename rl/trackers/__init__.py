@@ -11,12 +11,19 @@ target_z [T] the targets' known heights (-depth). `est` is the position estimate
 step (the ranges are from its start), `ok` whether a track exists.
 """
 from rl.trackers.least_squares import LeastSquaresTracker
-from rl.trackers.particle_filter import ParticleFilterTracker
+from rl.trackers.particle_filter import MOTION_PRESETS, MotionModel, ParticleFilterTracker
 
 
-def make_tracker(name: str, n_particles: int):
+def make_tracker(name: str, n_particles: int, motion: str | MotionModel = "tuned"):
+    """`motion`: the particle filter's motion model, a preset name ('tuned', the default, or
+    'paper': SPEC's parameters exactly) or a `MotionModel`."""
     if name == "pf":
-        return ParticleFilterTracker(n_particles=n_particles)
+        if isinstance(motion, str):
+            if motion not in MOTION_PRESETS:
+                raise ValueError(f"pf motion must be one of {sorted(MOTION_PRESETS)} or a MotionModel, "
+                                 f"got {motion!r}")
+            motion = MOTION_PRESETS[motion]
+        return ParticleFilterTracker(n_particles=n_particles, motion=motion)
     if name == "ls":
         return LeastSquaresTracker()
     raise ValueError(f"tracker must be 'pf' or 'ls', got {name!r}")

@@ -5,8 +5,15 @@ Per step (SPEC §2): the particles hold the belief at the ping time (the step's 
 with a Gaussian range likelihood (sigma 10 m) of every range the agent has; if the effective sample
 size falls under 1% (or there is no track yet) replace them by a ring around an observer at its
 measured range (speed prior N(0.6, 0.4) m/s, uniform heading), weighted by the other ranges;
-systematic resampling; then predict to the step's end (heading noise U(+-0.5) rad, speed noise
-U(+-0.05) m/s). The estimate is the particle mean. The target's depth is known.
+systematic resampling; then predict to the step's end. The estimate is the particle mean. The
+target's depth is known.
+
+The motion model is a `MotionModel` (static). `PAPER` is SPEC's (heading random walk U(+-0.5) rad,
+speed random walk U(+-0.05) m/s per step). `TUNED`, the default, is near-constant velocity (heading
+U(+-0.03) rad, speed U(+-0.005) m/s) with a manoeuvre mixture (5% of the particles turn by
+U(+-1) rad each step) and roughening after resampling (position and velocity jitter proportional to
+the weighted posterior spread, Gordon et al. 1993), which keeps the particle cloud from collapsing
+onto a few ancestors with one 10 m range per step. Measurements: docs/tracker.md.
 
 Written for throughput (the filter is most of an environment step):
 - per-particle randomness is a counter-based integer hash of (particle index, one 32-bit seed per
@@ -22,6 +29,7 @@ Written for throughput (the filter is most of an environment step):
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import jax
@@ -30,8 +38,29 @@ from flax import struct
 
 SIGMA = 10.0
 ESS_FRACTION = 0.01
-SPEED_MEAN, SPEED_STD = 0.6, 0.4
-HEADING_NOISE, SPEED_NOISE = 0.5, 0.05
+
+
+@dataclass(frozen=True)
+class MotionModel:
+    """Prior and motion model of the filter (static: part of the compiled program)."""
+
+    speed_mean: float = 0.6  # ring initialisation: speed ~ N(speed_mean, speed_std) >= 0, m/s
+    speed_std: float = 0.4
+    heading_noise: float = 0.5  # per-step heading random walk U(+-heading_noise) rad
+    speed_noise: float = 0.05  # per-step speed random walk U(+-speed_noise) m/s
+    turn_prob: float = 0.0  # per-step probability that a particle manoeuvres...
+    turn_noise: float = 0.0  # ...by an extra heading change U(+-turn_noise) rad
+    roughen: float = 0.0  # position jitter after resampling: c * posterior std * N^(-1/4)
+    roughen_v: float = 0.0  # velocity jitter after resampling: c * posterior velocity std * N^(-1/4)
+
+
+# SPEC §2's filter exactly (heading random walk U(+-0.5) rad, speed U(+-0.05) m/s, no roughening).
+PAPER = MotionModel()
+# Near-constant velocity with a manoeuvre mixture and roughening (docs/tracker.md has the
+# measurements): the targets go straight and turn for one step every 5-15 steps.
+TUNED = MotionModel(heading_noise=0.03, speed_noise=0.005, turn_prob=0.05, turn_noise=1.0,
+                    roughen=1.0, roughen_v=0.5)
+MOTION_PRESETS = {"paper": PAPER, "tuned": TUNED}
 
 
 @struct.dataclass
@@ -92,9 +121,9 @@ def _systematic_parents(w: jax.Array, u: jax.Array) -> jax.Array:
     return jnp.minimum(_prefix_sum(hist)[:n].astype(jnp.int32), n - 1)
 
 
-def _ring(index, seed, center, r_h):
+def _ring(index, seed, center, r_h, m: MotionModel):
     """Ring particles [N] at horizontal range r_h (+ N(0, SIGMA)) around center [3], uniform bearing
-    and heading, speed ~ N(SPEED_MEAN, SPEED_STD) >= 0, each a pure function of its index: so the
+    and heading, speed ~ N(m.speed_mean, m.speed_std) >= 0, each a pure function of its index: so the
     resampled ring particles are recomputed at their parents instead of being stored and gathered."""
     w1 = _hash(_hash(index ^ seed) ^ jnp.uint32(0x9E3779B9))
     w2 = _hash(w1 ^ jnp.uint32(0x85EBCA6B))
@@ -104,12 +133,15 @@ def _ring(index, seed, center, r_h):
     radial, speed_n = rad * jnp.cos(2 * jnp.pi * g2), rad * jnp.sin(2 * jnp.pi * g2)
     rho = r_h + SIGMA * radial
     return (center[0] + rho * jnp.cos(2 * jnp.pi * bearing), center[1] + rho * jnp.sin(2 * jnp.pi * bearing),
-            2 * jnp.pi * heading, jnp.maximum(SPEED_MEAN + SPEED_STD * speed_n, 0.0))
+            2 * jnp.pi * heading, jnp.maximum(m.speed_mean + m.speed_std * speed_n, 0.0))
 
 
-def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_s):
+def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_s,
+                motion: MotionModel | None = None, debug: bool = False):
     """One filter (one agent, one target). p fields [N]; seed uint32 []; obs [M,3]; r, mask [M];
-    own: index of this agent's own range in the M ranges. Returns (PFState, estimate [3])."""
+    own: index of this agent's own range in the M ranges. Returns (PFState, estimate [3])
+    (and a dict of diagnostics when `debug`)."""
+    m = PAPER if motion is None else motion
     n = p.x.shape[0]
     index = jnp.arange(n, dtype=jnp.uint32)
     any_meas = jnp.any(mask)
@@ -118,7 +150,7 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
     m0 = jnp.where(mask[own], own, jnp.argmax(mask))
     dz = target_z - obs[m0, 2]
     r_h = jnp.sqrt(jnp.maximum(r[m0] ** 2 - dz**2, 1.0))
-    ring_x, ring_y, _, _ = _ring(index, seed, obs[m0], r_h)
+    ring_x, ring_y, ring_h, ring_s = _ring(index, seed, obs[m0], r_h, m)
 
     # Weight the current particles; collapse (ESS < 1%) or no track yet -> use the ring instead,
     # weighted by the other ranges.
@@ -131,26 +163,63 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
     w = jnp.where(use_ring, w_ring, w)
     # No range this step: keep the particles as they are (uniform weights resample to identity).
     w = jnp.where(any_meas & (jnp.sum(w) > 1e-30), w, 1.0)
+    rough = m.roughen > 0.0 or m.roughen_v > 0.0
+    if rough or debug:
+        # Weighted moments of the posterior at the ping (for the roughening kernels): plain sums of
+        # elementwise terms over the same operands as sum(w), so XLA fuses them into that one
+        # reduction pass (variances as E[d^2] - E[d]^2, positions centred on the observer).
+        px = jnp.where(use_ring, ring_x, p.x) - obs[m0, 0]
+        py = jnp.where(use_ring, ring_y, p.y) - obs[m0, 1]
+        ws = jnp.sum(w)
+        mx, my = jnp.sum(w * px) / ws, jnp.sum(w * py) / ws
+        var_xy = jnp.maximum((jnp.sum(w * (px * px + py * py)) / ws - mx * mx - my * my) / 2, 0.0)
+    if m.roughen_v > 0.0:
+        ph = jnp.where(use_ring, ring_h, p.heading)
+        ps = jnp.where(use_ring, ring_s, p.speed)
+        pvx, pvy = ps * jnp.cos(ph), ps * jnp.sin(ph)
+        mvx, mvy = jnp.sum(w * pvx) / ws, jnp.sum(w * pvy) / ws
+        var_v = jnp.maximum((jnp.sum(w * ps * ps) / ws - mvx * mvx - mvy * mvy) / 2, 0.0)
 
     parent = _systematic_parents(w, u_resample)
-    ring = _ring(parent.astype(jnp.uint32), seed, obs[m0], r_h)
+    ring = _ring(parent.astype(jnp.uint32), seed, obs[m0], r_h, m)
     x, y, hd, sp = (jnp.where(use_ring, a, b[parent])
                     for a, b in zip(ring, (p.x, p.y, p.heading, p.speed)))
 
     # Predict to the end of the step.
-    dh, ds = _unit(_hash(index ^ seed))
-    hd = hd + HEADING_NOISE * (2 * dh - 1)
-    sp = jnp.maximum(sp + SPEED_NOISE * (2 * ds - 1), 0.0)
+    word = _hash(index ^ seed)
+    dh, ds = _unit(word)
+    hd = hd + m.heading_noise * (2 * dh - 1)
+    sp = jnp.maximum(sp + m.speed_noise * (2 * ds - 1), 0.0)
+    if m.turn_prob > 0.0:
+        # Manoeuvre mixture: a few particles take a large heading change this step.
+        pick, turn = _unit(_hash(word ^ jnp.uint32(0x27D4EB2F)))
+        hd = hd + jnp.where(pick < m.turn_prob, m.turn_noise * (2 * turn - 1), 0.0)
+    # Roughening (Gordon et al. 1993): uniform jitter of std c * (posterior std) * N^(-1/4), d = 4.
+    bandwidth = jnp.sqrt(3.0) * n ** (-1.0 / 4.0)
+    if m.roughen > 0.0:
+        jx, jy = _unit(_hash(word ^ jnp.uint32(0x165667B1)))
+        k = m.roughen * bandwidth * jnp.sqrt(var_xy)
+        x, y = x + k * (2 * jx - 1), y + k * (2 * jy - 1)
+    if m.roughen_v > 0.0:
+        # Velocity jitter of the same size along and across the heading.
+        jh, js = _unit(_hash(word ^ jnp.uint32(0xC2B2AE3D)))
+        kv = m.roughen_v * bandwidth * jnp.sqrt(var_v)
+        hd = hd + kv * (2 * jh - 1) / jnp.maximum(sp, 0.05)
+        sp = jnp.maximum(sp + kv * (2 * js - 1), 0.0)
     x = x + sp * step_s * jnp.cos(hd)
     y = y + sp * step_s * jnp.sin(hd)
     ready = p.ready | any_meas
     est = jnp.stack([jnp.mean(x), jnp.mean(y), target_z])
-    return PFState(x=x, y=y, heading=hd, speed=sp, ready=ready), est
+    new = PFState(x=x, y=y, heading=hd, speed=sp, ready=ready)
+    if debug:
+        return new, est, dict(post=jnp.stack([mx, my]) + obs[m0, :2], reinit=use_ring & p.ready)
+    return new, est
 
 
 @dataclass(frozen=True)
 class ParticleFilterTracker:
     n_particles: int = 5000
+    motion: MotionModel = TUNED
 
     def init(self, n_agents: int, n_targets: int) -> PFState:
         z = jnp.zeros((n_agents, n_targets, self.n_particles), jnp.float32)
@@ -165,7 +234,8 @@ class ParticleFilterTracker:
         k_seed, k_u = jax.random.split(key)
         seed = jax.random.bits(k_seed, (n_agents, n_targets), jnp.uint32)
         u = jax.random.uniform(k_u, (n_agents, n_targets), minval=1e-6, maxval=1.0 - 1e-6)
-        per_target = jax.vmap(filter_step, in_axes=(0, 0, 0, None, 1, 0, None, 0, None))
+        step = functools.partial(filter_step, motion=self.motion)
+        per_target = jax.vmap(step, in_axes=(0, 0, 0, None, 1, 0, None, 0, None))
         per_agent = jax.vmap(per_target, in_axes=(0, 0, 0, None, None, 0, 0, None, None))
         new, est = per_agent(state, seed, u, observer_pos, ranges, mask, jnp.arange(n_agents),
                              target_z, step_s)
