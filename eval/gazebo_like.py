@@ -3,8 +3,11 @@ and on full MJX physics, side by side with the paper's Table II (JaxLrauv / Gaze
 
     python -m eval.gazebo_like --config 5v5 [--episodes N] [--seed S] [--policy PATH|circle|random]
                                [--world mjx|surrogate|both] [--out DIR] [--steps N]
+                               [--video PATH.gif|PATH.mp4 [--video-frames N] [--video-fps F]]
 
-Writes DIR/results.json (the interface for scripts: see README) and DIR/trajectories.png.
+Writes DIR/results.json (the interface for scripts: see README) and DIR/trajectories.png; with
+--video, also a headless MuJoCo rendering of episode 0 (the MJX world's, or the surrogate's when it
+is the only world run; eval/video.py).
 """
 from __future__ import annotations
 
@@ -97,6 +100,22 @@ def print_table(config_name: str, results: dict, episodes: int) -> None:
               f"{paper['p_collision'][i]:9.1f} {paper['p_lose_target'][i]:9.1f}")
 
 
+def write_video(path: str, positions: dict, cfg, label: str, frames: int, fps: float) -> None:
+    """Episode 0 of the MJX world (else the surrogate's) as a video, the trajectory of the PNG."""
+    from eval import video
+    from rl.task import TaskConfig
+
+    world = "mjx" if "mjx" in positions else "surrogate"
+    t0 = time.perf_counter()
+    try:
+        backend = video.render_episode(path, positions[world], cfg.n_agents, frames=frames, fps=fps,
+                                       step_s=TaskConfig.step_s, title=f"{label} {world}")
+    except video.VideoError as e:
+        raise SystemExit(f"error: {e}")
+    print(f"wrote {path} ({world} world, episode 0, {frames} frames, {backend} GL, "
+          f"{time.perf_counter() - t0:.1f} s)")
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", default="5v5", help=f"evaluation scenario: one of {', '.join(CONFIGS)}")
@@ -109,7 +128,19 @@ def main(argv=None) -> dict:
     ap.add_argument("--out", help="output folder (default out/<config>)")
     ap.add_argument("--particles", type=int, help="particles per filter (default: the task's)")
     ap.add_argument("--steps", type=int, help="override the config's episode length (quick checks)")
+    ap.add_argument("--video", metavar="PATH", help="also render episode 0 to PATH (.gif, or .mp4 with "
+                    "imageio-ffmpeg installed), headless (EGL or OSMesa)")
+    ap.add_argument("--video-frames", type=int, default=200, help="frames of the video (default 200)")
+    ap.add_argument("--video-fps", type=float, default=20.0, help="frames per second (default 20)")
     args = ap.parse_args(argv)
+    if args.video:
+        from eval import video
+        try:
+            video.check_path(args.video)
+        except video.VideoError as e:
+            ap.error(str(e))
+        if args.video_frames < 1 or args.video_fps <= 0:
+            ap.error("--video-frames must be at least 1 and --video-fps positive")
     try:
         cfg = get_config(args.config)
     except ValueError as e:
@@ -146,6 +177,8 @@ def main(argv=None) -> dict:
                      f"{args.config}, episode 0, policy {policy_name}")
     print_table(args.config, results, episodes)
     print(f"\nwrote {os.path.join(out, 'results.json')} and trajectories.png")
+    if args.video:
+        write_video(args.video, positions, cfg, args.config, args.video_frames, args.video_fps)
     return results
 
 
