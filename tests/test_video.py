@@ -5,7 +5,7 @@ else OSMesa), so this works under CI's MUJOCO_GL=disable; it skips only where ne
 """
 from __future__ import annotations
 
-import importlib.util
+import importlib
 import os
 
 import numpy as np
@@ -68,7 +68,24 @@ def test_bad_extension_is_refused_before_any_work(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
-@pytest.mark.skipif(importlib.util.find_spec("imageio_ffmpeg") is not None, reason="imageio-ffmpeg installed")
-def test_mp4_without_ffmpeg_says_what_to_install(tmp_path):
+def test_mp4_round_trip(tmp_path):
+    """imageio-ffmpeg is a dependency (pyproject), so .mp4 works on a fresh install."""
+    frames, _ = _render_or_skip(_episode(), 1, frames=4, size=(96, 80), step_s=30.0)
+    path = tmp_path / "episode.mp4"  # sizes divisible by 16, as the default 320x240, for H.264
+    video.write_video(path, frames, fps=10)
+    import imageio.v3 as iio
+    read = iio.imread(path, index=None, plugin="FFMPEG")
+    assert read.shape[0] == 4 and read.shape[1:3] == (80, 96)
+
+
+def test_mp4_without_ffmpeg_says_what_to_install(tmp_path, monkeypatch):
+    real_import = importlib.import_module
+
+    def no_ffmpeg(name, *args):
+        if name == "imageio_ffmpeg":
+            raise ImportError(name)
+        return real_import(name, *args)
+
+    monkeypatch.setattr(importlib, "import_module", no_ffmpeg)
     with pytest.raises(video.VideoError, match="pip install imageio-ffmpeg.*gif"):
         video.check_path(tmp_path / "x.mp4")
