@@ -3,18 +3,23 @@ episodes, and reduce the per-step metrics to the Table II numbers.
 
 The same seed gives the same spawns, target manoeuvres and sensor noise in every world (the task
 draws them from the same keys), so the worlds differ only in how the vehicles move.
+
+The episodes are split over every device (`rl.sharding`); their count is padded up to a multiple of
+the device count with copies of the last episode's keys, which are dropped from the results, so any
+count gives the same numbers on 1 or N devices.
 """
 from __future__ import annotations
 
 import time
+from functools import partial
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rl.task import TaskConfig, UTracking
-
 from eval.configs import EvalConfig
+from rl import sharding
+from rl.task import TaskConfig, UTracking
 
 
 def make_env(cfg: EvalConfig, dynamics, n_particles: int | None = None):
@@ -26,41 +31,57 @@ def make_env(cfg: EvalConfig, dynamics, n_particles: int | None = None):
     return env, params
 
 
-def scan_episodes(env, params, act_fn, hidden_dim: int, reset_keys, xs, keys_of, params_axis=None):
+def scan_episodes(env, params, act_fn, hidden_dim: int, reset_keys, xs, keys_of, params_axis=None,
+                  mesh=None):
     """The episode loop (call it inside jit): reset len(reset_keys) envs, then one step per entry
     of `xs`, with `keys_of(x) -> (act key, env keys [N])`. `params_axis=0` gives every env its own
-    TaskParams (a batched pytree), None shares one. Returns (infos, start positions, rewards), [S, N, ...]."""
-    obs, state = jax.vmap(env.reset, in_axes=(0, params_axis))(reset_keys, params)
+    TaskParams (a batched pytree), None shares one. With a `mesh` (`rl.sharding.env_mesh`), the
+    envs are kept split over its devices. Returns (infos, start positions, rewards), [S, N, ...]."""
+    def shard(tree, axis=0):
+        return sharding.constrain_batch(tree, mesh, axis)
+
+    obs, state = jax.vmap(env.reset, in_axes=(0, params_axis))(shard(reset_keys), params)
     hidden = jnp.zeros(obs.tokens.shape[:2] + (hidden_dim,))
     step_env = jax.vmap(env.step, in_axes=(0, 0, 0, params_axis))
 
     def step(carry, x):
-        obs, state, hidden = carry
+        obs, state, hidden = shard(carry)
         k_act, k_env = keys_of(x)
         pos = jax.vmap(env.dynamics.kinematics)(state.dyn).pos
         action, hidden = act_fn(obs, hidden, k_act)
-        obs, state, reward, done, info = step_env(k_env, state, action, params)
-        return (obs, state, hidden), (info, pos, reward)
+        obs, state, reward, done, info = step_env(shard(k_env), state, action, params)
+        return shard((obs, state, hidden)), (info, pos, reward)
 
-    _, out = jax.lax.scan(step, (obs, state, hidden), xs)
-    return out
+    _, out = jax.lax.scan(step, shard((obs, state, hidden)), xs)
+    return shard(out, axis=1)
 
 
-def rollout(env, params, act_fn, hidden_dim: int, n_episodes: int, n_steps: int, seed: int):
-    """Per-step infos [S, N, ...] and the vehicles' positions at each step's start [S, N, V, 3]."""
+def rollout(env, params, act_fn, hidden_dim: int, n_episodes: int, n_steps: int, seed: int,
+            mesh=None):
+    """(per-step infos [S, N, ...], the vehicles' positions at each step's start [S, N, V, 3],
+    rewards [S, N, A]) as numpy arrays; the episodes run split over the devices of `mesh`
+    (default `rl.sharding.env_mesh()`: all of them)."""
+    mesh = sharding.env_mesh() if mesh is None else mesh
+    n_run = sharding.padded_size(n_episodes, mesh)
     key = jax.random.PRNGKey(seed)
     k_reset, k_run = jax.random.split(key)
 
+    def episode_keys(key):
+        """n_episodes keys, then copies of the last up to n_run: the same keys for every device count."""
+        keys = jax.random.split(key, n_episodes)
+        return jnp.concatenate([keys, jnp.repeat(keys[-1:], n_run - n_episodes, axis=0)])
+
     def keys_of(key):
         k_act, k_env = jax.random.split(key)
-        return k_act, jax.random.split(k_env, n_episodes)
+        return k_act, episode_keys(k_env)
 
-    @jax.jit
+    @partial(jax.jit, out_shardings=sharding.batch_sharding(mesh, 1))
     def run(k_reset, k_run):
-        return scan_episodes(env, params, act_fn, hidden_dim, jax.random.split(k_reset, n_episodes),
-                             jax.random.split(k_run, n_steps), keys_of)
+        return scan_episodes(env, params, act_fn, hidden_dim, episode_keys(k_reset),
+                             jax.random.split(k_run, n_steps), keys_of, mesh=mesh)
 
-    return run(k_reset, k_run)
+    out = sharding.to_host(run(k_reset, k_run))
+    return jax.tree.map(lambda x: x[:, :n_episodes], out)
 
 
 def summarise(infos) -> dict:
@@ -90,7 +111,6 @@ def evaluate_world(cfg: EvalConfig, dynamics, act_fn, hidden_dim: int, n_episode
     env, params = make_env(cfg, dynamics, n_particles)
     t0 = time.perf_counter()
     infos, pos, _ = rollout(env, params, act_fn, hidden_dim, n_episodes, cfg.steps, seed)
-    jax.block_until_ready(infos)
     metrics = summarise(infos)
     if not np.isfinite(np.asarray(pos)).all():
         raise FloatingPointError("the world produced NaN or inf positions; refusing to report metrics")

@@ -4,6 +4,11 @@
 `MAPPO(config, env, env_params)` is network-agnostic: the family comes from `rl.networks`.
 `train(key)` is one pure function of the key, so `jax.jit(jax.vmap(algo.train))(keys)` trains
 several seeds at once; `run(state, n)` advances a `RunnerState` by n updates (checkpointed runs).
+
+With a `mesh` (`rl.sharding.env_mesh()`), the env carry, the rollout's transitions and each
+shuffled minibatch are kept split over the devices along their env / (env, agent) axis by sharding
+constraints; the maths is unchanged, so the result is the one-device result up to the order of
+float sums (`rl.train` places the state: env batch sharded, networks replicated).
 """
 from __future__ import annotations
 
@@ -21,6 +26,7 @@ from rl.config import TrainConfig
 from rl.gae import gae
 from rl.networks import hidden_dim, make_networks
 from rl.rollout import EnvCarry, flat_obs, replay, rollout
+from rl.sharding import constrain_batch
 
 
 @struct.dataclass
@@ -45,8 +51,9 @@ def make_optimizer(config: TrainConfig, lr: float):
 class MAPPO:
     """PPO with a centralised critic for one (config, env, env_params)."""
 
-    def __init__(self, config: TrainConfig, env: Any, env_params: Any):
+    def __init__(self, config: TrainConfig, env: Any, env_params: Any, mesh=None):
         self.config = config
+        self.mesh = mesh  # a 1-D `rl.sharding.env_mesh()` to split the env batch over, or None
         self.env = env
         self.env_params = env_params
         self.actor, self.critic = make_networks(config)
@@ -64,7 +71,7 @@ class MAPPO:
     def init(self, key) -> RunnerState:
         c = self.config
         k_env, k_actor, k_critic, k_run = jax.random.split(key, 4)
-        carry = self.reset_envs(k_env)
+        carry = constrain_batch(self.reset_envs(k_env), self.mesh, 0)
         obs = flat_obs(carry.obs)
         actor_params = self.actor.init(k_actor, carry.actor_h, obs.tokens, obs.token_mask,
                                        obs.action_mask, carry.reset)
@@ -79,12 +86,15 @@ class MAPPO:
         """One PPO update. Returns (state, metrics: dict of scalars)."""
         c = self.config
         key, k_roll, k_epochs = jax.random.split(state.key, 3)
-        actor_h0, critic_h0 = state.env.actor_h, state.env.critic_h
+        shard = partial(constrain_batch, mesh=self.mesh)  # keep the env axis split over devices
+        env_carry = shard(state.env, axis=0)
+        actor_h0, critic_h0 = env_carry.actor_h, env_carry.critic_h
         carry, tr, last_value, roll_metrics = rollout(
             self.env, self.env_params, partial(self.actor.apply, state.actor.params),
-            partial(self.critic.apply, state.critic.params), state.env, k_roll, c.num_steps)
-        adv, targets = gae(tr.reward * c.reward_scale, tr.value, tr.done, last_value,
-                           c.gamma, c.gae_lambda)
+            partial(self.critic.apply, state.critic.params), env_carry, k_roll, c.num_steps)
+        carry, tr = shard(carry, axis=0), shard(tr, axis=1)
+        adv, targets = shard(gae(tr.reward * c.reward_scale, tr.value, tr.done, last_value,
+                                 c.gamma, c.gae_lambda), axis=1)
 
         def actor_loss(params, tr_mb, h0, adv_mb):
             obs = tr_mb.obs
@@ -104,12 +114,13 @@ class MAPPO:
 
         def minibatch(nets, idx):
             actor, critic = nets
-            take = lambda x: x[:, idx]  # noqa: E731  sequences are columns of [T, B]
+            # sequences are columns of [T, B]; the gathered minibatch is split over devices again
+            take = lambda x: shard(x[:, idx], axis=1)  # noqa: E731
             tr_mb = jax.tree.map(take, tr)
             a_grad, a_info = jax.grad(actor_loss, has_aux=True)(
-                actor.params, tr_mb, actor_h0[idx], take(adv))
+                actor.params, tr_mb, shard(actor_h0[idx], axis=0), take(adv))
             c_grad, c_info = jax.grad(critic_loss, has_aux=True)(
-                critic.params, tr_mb, critic_h0[idx], take(targets))
+                critic.params, tr_mb, shard(critic_h0[idx], axis=0), take(targets))
             return (actor.apply_gradients(grads=a_grad),
                     critic.apply_gradients(grads=c_grad)), {**a_info, **c_info}
 

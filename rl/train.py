@@ -10,6 +10,10 @@ exactly, so a long run can be split across time-limited jobs (--minutes bounds t
 invocation; compiling counts, the final evaluation does not). Each invocation appends one JSON line
 (preset, seed, steps, wall time, device, final training metrics, whether the run is complete, and a
 greedy evaluation over one episode of --eval-envs envs) to --results.
+
+The env batch is split over every device JAX sees (`rl.sharding`: one GPU, N local GPUs, or the
+devices of several hosts after `--distributed`); --num-envs must be a multiple of the device count.
+On several hosts, process 0 prints and writes the checkpoint and the results.
 """
 from __future__ import annotations
 
@@ -21,7 +25,7 @@ import time
 import jax
 import numpy as np
 
-from rl import checkpoint
+from rl import checkpoint, sharding
 from rl.config import TrainConfig
 from rl.evaluate import evaluate, policy_act
 from rl.mappo import MAPPO
@@ -37,8 +41,8 @@ NETWORK_FIELDS = ("network", "embed_dim", "n_heads", "n_blocks", "ff_dim", "rnn_
 
 
 def device_name() -> str:
-    d = jax.devices()[0]
-    return f"{d.platform}:{getattr(d, 'device_kind', '')}"
+    d, n = jax.devices()[0], jax.device_count()
+    return f"{d.platform}:{getattr(d, 'device_kind', '')}" + (f" x{n}" if n > 1 else "")
 
 
 def initial_state(algo: MAPPO, config: TrainConfig, ckpt_path: str, init: str | None,
@@ -79,7 +83,7 @@ def progress_line(update, n_updates, env_steps, rate, m, first: bool) -> str:
 
 def greedy_eval(config: TrainConfig, state, env, env_params, n_envs: int) -> dict:
     """The argmax policy of `state` over one episode (the task's horizon) of `n_envs` envs."""
-    policy = Policy(config, state.actor.params)
+    policy = Policy(config, jax.tree.map(jax.numpy.asarray, sharding.to_host(state.actor.params)))
     horizon = int(env_params.horizon)
     key = jax.random.PRNGKey(config.seed + 1_000_003)
     return evaluate(env, env_params, policy_act(policy), n_envs, horizon, key, policy.hidden_dim)
@@ -91,22 +95,37 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
     """Run (or resume) the training in folder `out`. Returns (state, last training metrics).
 
     `env`/`env_params` default to the task of `config` (`rl.presets.make_env`). With `eval_envs`,
-    the greedy policy is evaluated at the end over one episode of that many envs (in the record)."""
+    the greedy policy is evaluated at the end over one episode of that many envs (in the record).
+    The envs are split over all devices (`rl.sharding.env_mesh`), the networks replicated."""
     start = time.time()
+    mesh = sharding.env_mesh()
+    sharding.check_divisible(config.num_envs, mesh)
     if env is None:
         env, env_params = make_env(config)
-    algo = MAPPO(config, env, env_params)
+    algo = MAPPO(config, env, env_params, mesh=mesh)
     ckpt_path = os.path.join(out, CHECKPOINT)
     state, meta = initial_state(algo, config, ckpt_path, init, reset_critic)
-    run = jax.jit(algo.run, static_argnums=1, donate_argnums=0)
-    say = (lambda s: None) if quiet else (lambda s: print(s, flush=True))
+    shardings = sharding.runner_shardings(state, mesh)
+    state = sharding.put(state, shardings)
+    run = jax.jit(algo.run, static_argnums=1, donate_argnums=0,
+                  out_shardings=(shardings, sharding.replicated(mesh)))
+    main = sharding.is_main_process()
+    say = (lambda s: None) if quiet or not main else (lambda s: print(s, flush=True))
+
+    def save():
+        host = sharding.to_host(state)  # every process takes part in gathering the envs
+        if main:
+            checkpoint.save(ckpt_path, host, config, meta)
+
     say(f"{config.preset}: {config.num_updates} updates of {config.steps_per_update} env steps, "
         f"{config.network}, {config.num_envs} envs, on {device_name()}; starting at update "
         f"{int(state.update)}")
     metrics, last_save, chunk_s = {}, time.time(), 0.0
     budget = None if minutes is None else start + 60.0 * minutes
     while int(state.update) < config.num_updates:
-        if budget is not None and time.time() + 1.5 * chunk_s > budget:
+        # wall-time decisions are process 0's, so that every process runs the same programs
+        stop = bool(sharding.agree(np.asarray(budget is not None and time.time() + 1.5 * chunk_s > budget)))
+        if stop:
             break
         n = min(config.log_every, config.num_updates - int(state.update))
         t0 = time.time()
@@ -118,12 +137,12 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
         update = int(state.update)
         say(progress_line(update, config.num_updates, update * config.steps_per_update,
                           n * config.steps_per_update / chunk_s, metrics, first))
-        if time.time() - last_save > config.checkpoint_every_s:
-            checkpoint.save(ckpt_path, state, config, meta)
+        if bool(sharding.agree(np.asarray(time.time() - last_save > config.checkpoint_every_s))):
+            save()
             last_save = time.time()
     wall = time.time() - start
     meta = {**meta, "wall_s": meta.get("wall_s", 0.0) + wall}
-    checkpoint.save(ckpt_path, state, config, meta)
+    save()
     update = int(state.update)
     complete = update >= config.num_updates
     evaluation = greedy_eval(config, state, env, env_params, eval_envs) if eval_envs else {}
@@ -132,7 +151,7 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
               "complete": complete, "wall_s": round(wall, 2),
               "total_wall_s": round(meta["wall_s"], 2), "device": device_name(),
               "out": out, "metrics": metrics, "greedy_eval": evaluation}
-    if results:
+    if results and main:
         os.makedirs(os.path.dirname(os.path.abspath(results)), exist_ok=True)
         with open(results, "a") as f:
             f.write(json.dumps(record) + "\n")
@@ -173,7 +192,11 @@ def main(argv=None):
     p.add_argument("--results", default="runs/results.jsonl", help="results file (JSON lines)")
     p.add_argument("--eval-envs", type=int, default=256,
                    help="at the end, evaluate the greedy policy on this many envs (0: skip)")
+    p.add_argument("--distributed", action="store_true",
+                   help="join a multi-host run through jax.distributed.initialize() (also: "
+                        f"{sharding.DISTRIBUTED_ENV}=1; see rl.sharding)")
     args = p.parse_args(argv)
+    sharding.initialize_distributed(args.distributed or None)
     overrides = {"seed": args.seed, **parse_set(args.set)}
     for key, value in (("total_steps", args.steps), ("network", args.network),
                        ("num_envs", args.num_envs)):
