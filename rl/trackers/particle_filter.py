@@ -195,7 +195,9 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
         pick, turn = _unit(_hash(word ^ jnp.uint32(0x27D4EB2F)))
         hd = hd + jnp.where(pick < m.turn_prob, m.turn_noise * (2 * turn - 1), 0.0)
     # Roughening (Gordon et al. 1993): uniform jitter of std c * (posterior std) * N^(-1/4), d = 4.
-    bandwidth = jnp.sqrt(3.0) * n ** (-1.0 / 4.0)
+    # Only after a real resampling: without a range the cloud is not impoverished, and jitter
+    # proportional to its own spread would grow it geometrically while the target is out of reach.
+    bandwidth = jnp.where(any_meas, jnp.sqrt(3.0) * n ** (-1.0 / 4.0), 0.0)
     if m.roughen > 0.0:
         jx, jy = _unit(_hash(word ^ jnp.uint32(0x165667B1)))
         k = m.roughen * bandwidth * jnp.sqrt(var_xy)
