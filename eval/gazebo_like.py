@@ -25,7 +25,7 @@ from eval.baselines import BASELINES
 from eval.configs import CONFIGS, PAPER, get_config
 from eval.plot import trajectories_png
 from eval.runner import evaluate_world, make_env
-from rl import atomic
+from rl import atomic, sharding
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 WORLDS = ("surrogate", "mjx")
@@ -128,11 +128,15 @@ def main(argv=None) -> dict:
     ap.add_argument("--out", help="output folder (default out/<config>)")
     ap.add_argument("--particles", type=int, help="particles per filter (default: the task's)")
     ap.add_argument("--steps", type=int, help="override the config's episode length (quick checks)")
-    ap.add_argument("--video", metavar="PATH", help="also render episode 0 to PATH (.gif, or .mp4 with "
-                    "imageio-ffmpeg installed), headless (EGL or OSMesa)")
+    ap.add_argument("--video", metavar="PATH",
+                    help="also render episode 0 to PATH (.gif or .mp4), headless (EGL or OSMesa)")
     ap.add_argument("--video-frames", type=int, default=200, help="frames of the video (default 200)")
     ap.add_argument("--video-fps", type=float, default=20.0, help="frames per second (default 20)")
+    ap.add_argument("--distributed", action="store_true",
+                    help="join a multi-host run through jax.distributed.initialize() (also: "
+                         "LRAUV_DISTRIBUTED=1; see rl.sharding); process 0 writes the outputs")
     args = ap.parse_args(argv)
+    sharding.initialize_distributed(args.distributed or None)  # before any JAX computation
     if args.video:
         from eval import video
         try:
@@ -172,6 +176,8 @@ def main(argv=None) -> dict:
         print(f"  {world}: done in {metrics['wall_s']:.1f} s (compile included)", flush=True)
     results["wall_s_total"] = time.perf_counter() - t0
     results["paper"] = PAPER[args.config]
+    if not sharding.is_main_process():
+        return results
     atomic.write_json(os.path.join(out, "results.json"), results)
     trajectories_png(os.path.join(out, "trajectories.png"), positions, cfg.n_agents,
                      f"{args.config}, episode 0, policy {policy_name}")
