@@ -1,9 +1,37 @@
 """Non-learned policies with the `act_fn(obs, hidden, key) -> (action, hidden)` form of rl.evaluate.
 
 `circle`: each agent circles its current estimate of its target (target i mod n_targets, else the
-nearest one it has a track of) counter-clockwise at a fixed radius, and turns away from any
-teammate closer than a keep-clear distance. It reads only the agent's own observation tokens, so it
-runs unchanged in both worlds. The rudder for a heading change comes from the fitted heading model.
+nearest one it has a track of) counter-clockwise at a fixed radius, and keeps clear of teammates.
+It reads only the agent's own observation tokens and its memory (the hidden state), so it runs
+unchanged in both worlds. Every step:
+
+1. Orbit: the heading that circles the target (tangent, corrected towards the orbit radius) gives
+   the preferred rudder through the fitted heading model (turn = `heading_gain` * rudder per
+   step), the nearest one the action mask allows. Without teammates this is the whole rule.
+2. Memory (`update_mates`): per mate, the last received relative position (the fix), the
+   direction of its chord between its last two fixes, its turn per step (from two chords) and the
+   steps since the fix. The agent's own displacement over a step is the arc between its heading
+   before and after, so a fix stays put while the agent moves; a mate whose link is lost is
+   dead-reckoned straight on from its last fix (`mate_forecast`) and forgotten after `MAX_AGE`.
+3. Forecast of each mate over the look-ahead: it starts from its estimated position and heading
+   and holds one rudder notch. Which (heading error, notch) hypotheses count: within one notch of
+   its measured turn and `SPREAD_TURNING` of its heading when the turn is known and fresh; any
+   notch within `SPREAD_COURSE` of its chord otherwise; a mate seen only once may be anywhere
+   within its travel for `UNSEEN_STEPS` steps (the spawn, a reacquired link).
+4. Keep clear (`plan_clearance`): for each action the mask allows now and each one-notch change
+   after it (all the mask allows), held for the rest of `HORIZON` steps, the agent's own arc is
+   simulated with the heading model; the closest approach to any mate, worst over the hypotheses,
+   is that plan's clearance (also kept: the clearance for each mate's likeliest motion). The agent
+   takes the allowed action nearest to the preferred one that has a plan clearing every mate by
+   `MARGIN` in the worst case; failing that, by `MARGIN` for the likeliest motions; failing that,
+   the action with the largest likeliest clearance. Planning in notches means a turn the mask
+   cannot undo in time is not started, and full rudder (an ~18 m circle) is held only while it is
+   the preferred or the safest choice. Ties go to the lower notch (starboard), so two agents
+   meeting head-on turn to the same side of their own courses and pass apart.
+
+The other baseline, `random`, takes a uniformly random allowed action. `BASELINES[name]` builds the
+act function from the heading gain; `HIDDEN_DIMS[name]` is the hidden size it needs (zeros at the
+start of an episode).
 """
 from __future__ import annotations
 
@@ -12,14 +40,38 @@ import jax.numpy as jnp
 
 from rl import spaces
 from rl.evaluate import random_act
+from rl.task import TaskConfig
 
 ORBIT_RADIUS = 80.0  # m: just above the tightest turn (about 73 m at 0.24 rad and 1 m/s)
-KEEP_CLEAR = 40.0  # m: turn away from a teammate closer than this
 CORRECTION_GAIN = 1.5  # radians of heading correction per orbit radius of distance error
+SPEED = 0.97  # m/s: the agents' speed at the task's propeller speed (speed law)
+STEP_S = TaskConfig.step_s  # s per task step
+HORIZON = 3  # task steps of look-ahead
+SAMPLES = 6  # points per step at which the clearance is checked
+MARGIN = 25.0  # m: the clearance a plan must keep to every mate
+HEADING_OFFSETS = (-0.8, -0.4, 0.0, 0.4, 0.8)  # rad: hypotheses about a mate's heading error
+SPREAD_TURNING = 0.4  # rad: heading error of a mate whose turn is known
+SPREAD_COURSE = 0.8  # rad: of one whose turn is not (half the largest turn in a step)
+UNSEEN_STEPS = 2  # steps over which a mate seen once may be anywhere within its travel
+MAX_AGE = 3  # steps: a mate not heard from for longer is forgotten
+MAX_AGENTS = 16  # the hidden state has room for this many agents
+MATE_FIELDS = 6  # per mate: fix x, y (m, from the agent now), chord direction, turn, age, status
+HIDDEN_DIM = 2 + MATE_FIELDS * (MAX_AGENTS - 1)  # previous heading, started flag, mates
 
 
-def _agent_action(tokens, mask, action_mask, agent_index, n_agents, heading_gain):
-    """One agent: tokens [E, D], mask [E], action_mask [N_ACTIONS] -> action index."""
+def _wrap(angle):
+    return jnp.arctan2(jnp.sin(angle), jnp.cos(angle))
+
+
+def _arc(heading, dpsi, s):
+    """Displacement after a fraction s of a step turning by dpsi at constant rate (m, [..., 2])."""
+    length = SPEED * STEP_S * s * jnp.sinc(dpsi * s / (2 * jnp.pi))
+    mid = heading + 0.5 * dpsi * s
+    return length[..., None] * jnp.stack([jnp.cos(mid), jnp.sin(mid)], -1)
+
+
+def _preferred_action(tokens, mask, action_mask, agent_index, n_agents, heading_gain):
+    """The orbit rule's action: the allowed rudder nearest to the one that turns onto the orbit."""
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
     rel = tokens[:, 0:2] * 1000.0  # km -> m
     dist = jnp.linalg.norm(rel, axis=-1)
@@ -33,28 +85,138 @@ def _agent_action(tokens, mask, action_mask, agent_index, n_agents, heading_gain
     correction = jnp.clip(CORRECTION_GAIN * (dist[goal] - ORBIT_RADIUS) / ORBIT_RADIUS, -1.4, 1.4)
     desired = bearing - jnp.pi / 2 + correction
     desired = jnp.where(jnp.any(has_track), desired, heading)  # no track yet: hold course
-    is_mate = (jnp.arange(tokens.shape[0]) >= 1) & ~is_target & mask
-    mate_dist = jnp.where(is_mate, dist, jnp.inf)
-    closest = jnp.argmin(mate_dist)
-    away = jnp.arctan2(-rel[closest, 1], -rel[closest, 0])
-    desired = jnp.where(mate_dist[closest] < KEEP_CLEAR, away, desired)
-    error = jnp.arctan2(jnp.sin(desired - heading), jnp.cos(desired - heading))
-    rudder = error / heading_gain
+    rudder = _wrap(desired - heading) / heading_gain
     cost = jnp.abs(jnp.asarray(spaces.RUDDER_ACTIONS) - rudder)  # the mask keeps it to last +- 1
     return jnp.argmin(jnp.where(action_mask, cost, jnp.inf)).astype(jnp.int32)
 
 
+def update_mates(tokens, mask, hidden, n_agents, heading_gain):
+    """The mates' memory after this step's observation, [M, MATE_FIELDS] (M = n_agents - 1): the
+    last fix (m, relative to the agent now), the direction of the mate's last chord between two
+    fixes (rad), its turn per step (rad), the steps since the fix, and a status: 0 unknown,
+    1 position, 2 position and course, 3 position, course and turn."""
+    m = n_agents - 1
+    heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
+    started = hidden[1] > 0.5
+    moved = jnp.where(started, _arc(hidden[0], _wrap(heading - hidden[0]), jnp.float32(1.0)), 0.0)
+    mates = hidden[2:2 + MATE_FIELDS * m].reshape(m, MATE_FIELDS)
+    fix, chord, turn, age, status = mates[:, 0:2] - moved, mates[:, 2], mates[:, 3], mates[:, 4] + 1.0, mates[:, 5]
+    known = (status > 0.5) & (age <= MAX_AGE)
+    seen = mask[1:n_agents]
+    obs = tokens[1:n_agents, 0:2] * 1000.0
+    step = obs - fix
+    new_chord = jnp.arctan2(step[:, 1], step[:, 0])
+    consecutive = (status > 1.5) & (age < 1.5)
+    max_turn = heading_gain * max(spaces.RUDDER_ACTIONS)
+    new_turn = jnp.where(consecutive, jnp.clip(_wrap(new_chord - chord), -max_turn, max_turn), 0.0)
+    new_status = jnp.where(known, jnp.where(consecutive, 3.0, 2.0), 1.0)
+    chord = jnp.where(seen & known, new_chord, chord)
+    turn = jnp.where(seen, new_turn, turn)
+    status = jnp.where(seen, new_status, jnp.where(known, status, 0.0))
+    fix = jnp.where(seen[:, None], obs, fix)
+    age = jnp.where(seen, 0.0, age)
+    return jnp.concatenate([fix, chord[:, None], turn[:, None], age[:, None], status[:, None]], axis=1)
+
+
+def _pack(heading, mates):
+    mates = mates.reshape(-1)
+    head = jnp.stack([heading, jnp.float32(1.0)])
+    return jnp.concatenate([head, mates, jnp.zeros(HIDDEN_DIM - 2 - mates.shape[0])])
+
+
+def mate_forecast(mates, heading_gain):
+    """Each mate's position now (relative to the agent), its heading now, and which (heading
+    offset, rudder notch) pairs of `HEADING_OFFSETS` x the five notches it may follow next
+    ([M, 2], [M], [M, O, N_ACTIONS] bool). A mate whose turn was measured at this step's fix keeps
+    within a notch of it and within `SPREAD_TURNING` of the heading that turn implies; any other
+    may turn any way from within `SPREAD_COURSE` of its course (a lost one is dead-reckoned
+    straight on); a mate seen once is handled in `plan_clearance`."""
+    fix, chord, turn, age, status = mates[:, 0:2], mates[:, 2], mates[:, 3], mates[:, 4], mates[:, 5]
+    course = chord + 0.5 * turn  # heading at the fix
+    pos = jnp.where(status[:, None] > 1.5, fix + _arc(course, jnp.zeros_like(turn), age), fix)
+    head = course
+    rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
+    notch = jnp.argmin(jnp.abs(turn[:, None] / heading_gain - rudder[None, :]), axis=1)
+    near = jnp.abs(jnp.arange(rudder.shape[0])[None, :] - notch[:, None]) <= 1
+    offsets = jnp.abs(jnp.asarray(HEADING_OFFSETS))
+    turning = ((status > 2.5) & (age < 0.5))[:, None, None]  # a lost mate may have changed its turn
+    any_notch = jnp.ones_like(near)
+    plausible = jnp.where(turning, near[:, None, :] & (offsets[None, :, None] <= SPREAD_TURNING),
+                          any_notch[:, None, :] & (offsets[None, :, None] <= SPREAD_COURSE))
+    return pos, head, plausible & (status > 1.5)[:, None, None]
+
+
+def plan_clearance(heading, mates, heading_gain):
+    """[N_ACTIONS, N_ACTIONS] smallest predicted distance to any known mate over the look-ahead
+    when taking action a0 now and a1 (held) afterwards, the worst over each mate's plausible
+    headings and rudders (inf where no mate is known)."""
+    pos, head, plausible = mate_forecast(mates, heading_gain)
+    rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
+    n = rudder.shape[0]
+    a0, a1 = jnp.meshgrid(jnp.arange(n), jnp.arange(n), indexing="ij")
+    s = jnp.arange(1, SAMPLES + 1) / SAMPLES  # [S]
+    t = (jnp.arange(HORIZON)[:, None] + s[None, :]).reshape(-1)  # [K*S] in steps
+    h0 = head[:, None, None, None] + jnp.asarray(HEADING_OFFSETS)[None, :, None, None]
+    mate_pts = pos[:, None, None, None, :] + _arc(h0, heading_gain * rudder[None, None, :, None], t)  # [M, O, n, KS, 2]
+    own, psi, pts = jnp.zeros(a0.shape + (2,)), jnp.broadcast_to(heading, a0.shape), []
+    for k in range(HORIZON):
+        dpsi = heading_gain * rudder[a0 if k == 0 else a1]  # [n, n]
+        points = own[..., None, :] + _arc(psi[..., None], dpsi[..., None], s)  # [n, n, S, 2]
+        pts.append(points)
+        own, psi = points[..., -1, :], psi + dpsi
+    own_pts = jnp.concatenate(pts, axis=-2)  # [n, n, K*S, 2]
+    gap = jnp.linalg.norm(own_pts[:, :, None, None, None] - mate_pts[None, None], axis=-1).min(-1)
+    clear = jnp.where(plausible[None, None], gap, jnp.inf).min(axis=(-1, -2, -3))
+    # the likeliest motion: the estimated heading, and the estimated turn (else straight on)
+    status = mates[:, 5]
+    notch = jnp.argmin(jnp.abs(mates[:, 3:4] / heading_gain - rudder[None, :]), axis=1)
+    likely = gap[:, :, jnp.arange(gap.shape[2]), len(HEADING_OFFSETS) // 2, notch]  # [n, n, M]
+    likely = jnp.where((status > 1.5)[None, None], likely, jnp.inf).min(-1)
+    # A mate seen once may be anywhere within one step's travel of where it was.
+    once = (mates[:, 5] > 0.5) & (mates[:, 5] < 1.5)
+    reach = SPEED * STEP_S * t[:SAMPLES * UNSEEN_STEPS]
+    first = jnp.linalg.norm(own_pts[:, :, None, :SAMPLES * UNSEEN_STEPS] - pos[None, None, :, None], axis=-1) - reach
+    first = jnp.where(once[None, None, :, None], first, jnp.inf).min(axis=(-1, -2))
+    return jnp.minimum(clear, first), jnp.minimum(likely, first)
+
+
+def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, heading_gain):
+    """One agent: tokens [E, D], mask [E], action_mask [N_ACTIONS], hidden [HIDDEN_DIM] ->
+    (action index, new hidden)."""
+    preferred = _preferred_action(tokens, mask, action_mask, agent_index, n_agents, heading_gain)
+    heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
+    if n_agents == 1:
+        return preferred, hidden.at[0].set(heading).at[1].set(1.0)
+    mates = update_mates(tokens, mask, hidden, n_agents, heading_gain)
+    worst, likely = plan_clearance(heading, mates, heading_gain)  # [a0, a1]
+    idx = jnp.arange(spaces.N_ACTIONS)
+    reachable = jnp.abs(idx[:, None] - idx[None, :]) <= 1
+    worst = jnp.minimum(jnp.where(reachable, worst, -jnp.inf).max(axis=1), 1e4)  # best continuation of each a0
+    likely = jnp.minimum(jnp.where(reachable, likely, -jnp.inf).max(axis=1), 1e4)
+    deviation = jnp.abs(idx - preferred)
+    cost = jnp.where(worst >= MARGIN, deviation - 1e-6 * worst,
+                     jnp.where(likely >= MARGIN, 10.0 + deviation - 1e-6 * likely, 100.0 - likely))
+    action = jnp.argmin(jnp.where(action_mask, cost, jnp.inf)).astype(jnp.int32)
+    return action, _pack(heading, mates)
+
+
 def circle_act(heading_gain: float):
-    """The circle baseline; `heading_gain` is the heading model's rad of turn per rad of rudder per step."""
+    """The circle baseline; `heading_gain` is the heading model's rad of turn per rad of rudder per
+    step. The hidden state must be HIDDEN_DIM wide (zeros at the episode start)."""
 
     def act(obs, hidden, key):
         del key
         n_agents = obs.tokens.shape[-3]
-        per_env = jax.vmap(_agent_action, in_axes=(0, 0, 0, 0, None, None))
-        fn = lambda t, m, a: per_env(t, m, a, jnp.arange(n_agents), n_agents, heading_gain)  # noqa: E731
-        return jax.vmap(fn)(obs.tokens, obs.token_mask, obs.action_mask), hidden
+        if n_agents > MAX_AGENTS:
+            raise ValueError(f"the circle baseline remembers at most {MAX_AGENTS} agents, got {n_agents}")
+        if hidden.shape[-1] != HIDDEN_DIM:
+            raise ValueError(f"the circle baseline needs a hidden state of {HIDDEN_DIM}, got {hidden.shape[-1]}")
+        per_env = jax.vmap(_agent_action, in_axes=(0, 0, 0, 0, 0, None, None))
+        fn = lambda t, m, a, h: per_env(t, m, a, h, jnp.arange(n_agents), n_agents, heading_gain)  # noqa: E731
+        return jax.vmap(fn)(obs.tokens, obs.token_mask, obs.action_mask, hidden)
 
     return act
 
 
 BASELINES = {"circle": circle_act, "random": lambda heading_gain: random_act}
+HIDDEN_DIMS = {"circle": HIDDEN_DIM, "random": 1}

@@ -21,7 +21,7 @@ import time
 import jax
 import numpy as np
 
-from eval.baselines import BASELINES
+from eval.baselines import BASELINES, HIDDEN_DIMS
 from eval.configs import CONFIGS, PAPER, get_config
 from eval.plot import trajectories_png
 from eval.runner import evaluate_world, make_env
@@ -48,7 +48,7 @@ def heading_gain() -> float:
 def load_policy(spec: str | None, config_name: str):
     """(act_fn, hidden_dim, description) for a checkpoint path or a baseline name."""
     if spec in BASELINES:
-        return BASELINES[spec](heading_gain()), 1, spec
+        return BASELINES[spec](heading_gain()), HIDDEN_DIMS[spec], spec
     from rl.checkpoint import CheckpointError
     from rl.evaluate import policy_act
     from rl.policy import Policy
@@ -57,7 +57,7 @@ def load_policy(spec: str | None, config_name: str):
     if spec is None and not os.path.exists(path):
         print(f"note: no shipped policy for {config_name} at {os.path.relpath(path, ROOT)}; "
               f"using the circle baseline", file=sys.stderr)
-        return BASELINES["circle"](heading_gain()), 1, "circle"
+        return BASELINES["circle"](heading_gain()), HIDDEN_DIMS["circle"], "circle"
     if not os.path.exists(path):
         raise SystemExit(f"error: policy file not found: {path} (give a checkpoint path or one of "
                          f"{', '.join(BASELINES)})")

@@ -1,0 +1,104 @@
+"""The circle baseline: keeping clear of teammates (synthetic encounters, no MJX) and its memory."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from eval import baselines
+from eval.configs import get_config
+from eval.gazebo_like import heading_gain, load_policy
+from eval.runner import make_env, rollout
+from rl import observations, spaces
+from rl.surrogate import SurrogateDynamics
+
+GAIN = heading_gain()
+ACT = jax.jit(baselines.circle_act(GAIN))  # one compile for the two-agent tests
+
+
+def observe(pos, heading, last_action, comm_ok=None):
+    """A one-env Observation of agents at pos [A, 2] (surface) hearing each other where comm_ok
+    [A, A], and one target nobody has a track of yet."""
+    return _observe(jnp.asarray(pos, jnp.float32), jnp.asarray(heading, jnp.float32),
+                    jnp.asarray(last_action, jnp.int32),
+                    jnp.ones((len(pos),) * 2, bool) if comm_ok is None else jnp.asarray(comm_ok))
+
+
+@jax.jit
+def _observe(pos, heading, last_action, comm_ok):
+    n, n_targets = pos.shape[0], 1
+    pos3 = jnp.concatenate([pos, jnp.zeros((n, 1))], axis=1)
+    est3 = jnp.zeros((n, n_targets, 3))
+    est_ok = jnp.zeros((n, n_targets), bool)
+    tokens, mask = observations.actor_tokens(
+        pos3, heading, last_action, jnp.broadcast_to(pos3, (n, n, 3)), comm_ok,
+        est3, est_ok, jnp.full(n_targets, -10.0))
+    return spaces.Observation(tokens=tokens[None], token_mask=mask[None],
+                              action_mask=observations.action_mask(last_action)[None],
+                              world_tokens=jnp.zeros(tokens.shape[:2] + (spaces.WORLD_TOKEN_DIM,))[None])
+
+
+def move(pos, heading, action, pieces=30):
+    """The surrogate's motion over one step (constant-rate arcs), sampled: (end pos, end heading, path)."""
+    dpsi = GAIN * np.asarray(spaces.RUDDER_ACTIONS)[np.asarray(action)]
+    s = np.arange(1, pieces + 1) / pieces
+    length = baselines.SPEED * baselines.STEP_S * s[None] * np.sinc(dpsi[:, None] * s[None] / (2 * np.pi))
+    mid = heading[:, None] + 0.5 * dpsi[:, None] * s[None]
+    path = pos[:, None] + length[..., None] * np.stack([np.cos(mid), np.sin(mid)], -1)
+    return path[:, -1], heading + dpsi, path
+
+
+def test_head_on_agents_turn_apart():
+    """Two agents without tracks (the orbit rule would hold course) meet head-on: both turn to the
+    same side of their own course, so they pass apart instead of colliding."""
+    act = ACT
+    pos = np.array([[0.0, 0.0], [200.0, 0.0]])
+    heading = np.array([0.0, np.pi])
+    last = np.array([2, 2])
+    hidden = jnp.zeros((1, 2, baselines.HIDDEN_DIM))
+    closest, turned = np.inf, False
+    for _ in range(8):
+        action, hidden = act(observe(pos, heading, last), hidden, None)
+        action = np.asarray(action[0])
+        turned |= bool(np.any(action != 2))
+        pos, heading, path = move(pos, heading, action)
+        closest = min(closest, float(np.linalg.norm(path[0] - path[1], axis=-1).min()))
+        last = action
+    assert turned
+    assert closest > 20.0, closest
+    # point symmetry: each agent went to its own right (or each to its left), i.e. apart
+    assert pos[0, 1] * pos[1, 1] < 0
+
+
+def test_memory_dead_reckons_a_mate_whose_link_is_lost():
+    """A mate seen on two steps and then lost is kept at its dead-reckoned position."""
+    act = ACT
+    pos = np.array([[0.0, 0.0], [150.0, 120.0]])
+    heading = np.array([0.0, -0.5 * np.pi])  # agent 1 heads south, across agent 0's bow
+    hidden = jnp.zeros((1, 2, baselines.HIDDEN_DIM))
+    last = np.array([2, 2])
+    for step in range(3):
+        comm_ok = np.ones((2, 2), bool)
+        if step == 2:
+            comm_ok[0, 1] = False  # agent 0 does not hear agent 1 this step
+        obs = observe(pos, heading, last, comm_ok=comm_ok)
+        assert bool(obs.token_mask[0, 0, 1]) == (step < 2)
+        action, hidden = act(obs, hidden, None)
+        if step == 2:
+            break
+        pos, heading, _ = move(pos, heading, np.array([2, 2]))  # both straight, whatever they chose
+        last = np.array([2, 2])
+    mates = hidden[0, 0, 2:2 + baselines.MATE_FIELDS].reshape(1, baselines.MATE_FIELDS)
+    est, est_heading, _ = baselines.mate_forecast(mates, GAIN)
+    assert float(mates[0, 4]) == 1.0  # one step since the last fix
+    np.testing.assert_allclose(np.asarray(est[0]), pos[1] - pos[0], atol=1.0)
+    assert abs(float(est_heading[0]) + 0.5 * np.pi) < 0.05
+
+
+def test_short_surrogate_run_keeps_agents_apart():
+    """3v3 in the surrogate: the agents never come within 10 m of each other (the collision
+    distance), spawn encounters included."""
+    cfg = get_config("3v3")
+    act, hidden_dim, name = load_policy("circle", "3v3")
+    assert name == "circle" and hidden_dim == baselines.HIDDEN_DIM
+    env, params = make_env(cfg, SurrogateDynamics(), n_particles=32)
+    infos, _, _ = rollout(env, params, act, hidden_dim, n_episodes=4, n_steps=40, seed=1)
+    assert float(np.min(infos["min_agent_distance"])) > 10.0
