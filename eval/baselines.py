@@ -30,7 +30,7 @@ unchanged in both worlds. Every step:
    meeting head-on turn to the same side of their own courses and pass apart.
 
 The other baseline, `random`, takes a uniformly random allowed action. `BASELINES[name]` builds the
-act function from the heading gain; `HIDDEN_DIMS[name]` is the hidden size it needs (zeros at the
+act function from the heading gain and the agents' speed; `HIDDEN_DIMS[name]` is the hidden size it needs (zeros at the
 start of an episode).
 """
 from __future__ import annotations
@@ -44,7 +44,6 @@ from rl.task import TaskConfig
 
 ORBIT_RADIUS = 80.0  # m: just above the tightest turn (about 73 m at 0.24 rad and 1 m/s)
 CORRECTION_GAIN = 1.5  # radians of heading correction per orbit radius of distance error
-SPEED = 0.97  # m/s: the agents' speed at the task's propeller speed (speed law)
 STEP_S = TaskConfig.step_s  # s per task step
 HORIZON = 3  # task steps of look-ahead
 SAMPLES = 6  # points per step at which the clearance is checked
@@ -63,9 +62,10 @@ def _wrap(angle):
     return jnp.arctan2(jnp.sin(angle), jnp.cos(angle))
 
 
-def _arc(heading, dpsi, s):
-    """Displacement after a fraction s of a step turning by dpsi at constant rate (m, [..., 2])."""
-    length = SPEED * STEP_S * s * jnp.sinc(dpsi * s / (2 * jnp.pi))
+def _arc(heading, dpsi, s, speed):
+    """Displacement after a fraction s of a step turning by dpsi at constant rate at `speed` m/s
+    (m, [..., 2])."""
+    length = speed * STEP_S * s * jnp.sinc(dpsi * s / (2 * jnp.pi))
     mid = heading + 0.5 * dpsi * s
     return length[..., None] * jnp.stack([jnp.cos(mid), jnp.sin(mid)], -1)
 
@@ -90,7 +90,7 @@ def _preferred_action(tokens, mask, action_mask, agent_index, n_agents, heading_
     return jnp.argmin(jnp.where(action_mask, cost, jnp.inf)).astype(jnp.int32)
 
 
-def update_mates(tokens, mask, hidden, n_agents, heading_gain):
+def update_mates(tokens, mask, hidden, n_agents, heading_gain, speed):
     """The mates' memory after this step's observation, [M, MATE_FIELDS] (M = n_agents - 1): the
     last fix (m, relative to the agent now), the direction of the mate's last chord between two
     fixes (rad), its turn per step (rad), the steps since the fix, and a status: 0 unknown,
@@ -98,7 +98,7 @@ def update_mates(tokens, mask, hidden, n_agents, heading_gain):
     m = n_agents - 1
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
     started = hidden[1] > 0.5
-    moved = jnp.where(started, _arc(hidden[0], _wrap(heading - hidden[0]), jnp.float32(1.0)), 0.0)
+    moved = jnp.where(started, _arc(hidden[0], _wrap(heading - hidden[0]), jnp.float32(1.0), speed), 0.0)
     mates = hidden[2:2 + MATE_FIELDS * m].reshape(m, MATE_FIELDS)
     fix, chord, turn, age, status = mates[:, 0:2] - moved, mates[:, 2], mates[:, 3], mates[:, 4] + 1.0, mates[:, 5]
     known = (status > 0.5) & (age <= MAX_AGE)
@@ -124,7 +124,7 @@ def _pack(heading, mates):
     return jnp.concatenate([head, mates, jnp.zeros(HIDDEN_DIM - 2 - mates.shape[0])])
 
 
-def mate_forecast(mates, heading_gain):
+def mate_forecast(mates, heading_gain, speed):
     """Each mate's position now (relative to the agent), its heading now, and which (heading
     offset, rudder notch) pairs of `HEADING_OFFSETS` x the five notches it may follow next
     ([M, 2], [M], [M, O, N_ACTIONS] bool). A mate whose turn was measured at this step's fix keeps
@@ -133,7 +133,7 @@ def mate_forecast(mates, heading_gain):
     straight on); a mate seen once is handled in `plan_clearance`."""
     fix, chord, turn, age, status = mates[:, 0:2], mates[:, 2], mates[:, 3], mates[:, 4], mates[:, 5]
     course = chord + 0.5 * turn  # heading at the fix
-    pos = jnp.where(status[:, None] > 1.5, fix + _arc(course, jnp.zeros_like(turn), age), fix)
+    pos = jnp.where(status[:, None] > 1.5, fix + _arc(course, jnp.zeros_like(turn), age, speed), fix)
     head = course
     rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
     notch = jnp.argmin(jnp.abs(turn[:, None] / heading_gain - rudder[None, :]), axis=1)
@@ -146,22 +146,22 @@ def mate_forecast(mates, heading_gain):
     return pos, head, plausible & (status > 1.5)[:, None, None]
 
 
-def plan_clearance(heading, mates, heading_gain):
+def plan_clearance(heading, mates, heading_gain, speed):
     """[N_ACTIONS, N_ACTIONS] smallest predicted distance to any known mate over the look-ahead
     when taking action a0 now and a1 (held) afterwards, the worst over each mate's plausible
     headings and rudders (inf where no mate is known)."""
-    pos, head, plausible = mate_forecast(mates, heading_gain)
+    pos, head, plausible = mate_forecast(mates, heading_gain, speed)
     rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
     n = rudder.shape[0]
     a0, a1 = jnp.meshgrid(jnp.arange(n), jnp.arange(n), indexing="ij")
     s = jnp.arange(1, SAMPLES + 1) / SAMPLES  # [S]
     t = (jnp.arange(HORIZON)[:, None] + s[None, :]).reshape(-1)  # [K*S] in steps
     h0 = head[:, None, None, None] + jnp.asarray(HEADING_OFFSETS)[None, :, None, None]
-    mate_pts = pos[:, None, None, None, :] + _arc(h0, heading_gain * rudder[None, None, :, None], t)  # [M, O, n, KS, 2]
+    mate_pts = pos[:, None, None, None, :] + _arc(h0, heading_gain * rudder[None, None, :, None], t, speed)  # [M, O, n, KS, 2]
     own, psi, pts = jnp.zeros(a0.shape + (2,)), jnp.broadcast_to(heading, a0.shape), []
     for k in range(HORIZON):
         dpsi = heading_gain * rudder[a0 if k == 0 else a1]  # [n, n]
-        points = own[..., None, :] + _arc(psi[..., None], dpsi[..., None], s)  # [n, n, S, 2]
+        points = own[..., None, :] + _arc(psi[..., None], dpsi[..., None], s, speed)  # [n, n, S, 2]
         pts.append(points)
         own, psi = points[..., -1, :], psi + dpsi
     own_pts = jnp.concatenate(pts, axis=-2)  # [n, n, K*S, 2]
@@ -174,21 +174,21 @@ def plan_clearance(heading, mates, heading_gain):
     likely = jnp.where((status > 1.5)[None, None], likely, jnp.inf).min(-1)
     # A mate seen once may be anywhere within one step's travel of where it was.
     once = (mates[:, 5] > 0.5) & (mates[:, 5] < 1.5)
-    reach = SPEED * STEP_S * t[:SAMPLES * UNSEEN_STEPS]
+    reach = speed * STEP_S * t[:SAMPLES * UNSEEN_STEPS]
     first = jnp.linalg.norm(own_pts[:, :, None, :SAMPLES * UNSEEN_STEPS] - pos[None, None, :, None], axis=-1) - reach
     first = jnp.where(once[None, None, :, None], first, jnp.inf).min(axis=(-1, -2))
     return jnp.minimum(clear, first), jnp.minimum(likely, first)
 
 
-def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, heading_gain):
+def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, heading_gain, speed):
     """One agent: tokens [E, D], mask [E], action_mask [N_ACTIONS], hidden [HIDDEN_DIM] ->
     (action index, new hidden)."""
     preferred = _preferred_action(tokens, mask, action_mask, agent_index, n_agents, heading_gain)
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
     if n_agents == 1:
         return preferred, hidden.at[0].set(heading).at[1].set(1.0)
-    mates = update_mates(tokens, mask, hidden, n_agents, heading_gain)
-    worst, likely = plan_clearance(heading, mates, heading_gain)  # [a0, a1]
+    mates = update_mates(tokens, mask, hidden, n_agents, heading_gain, speed)
+    worst, likely = plan_clearance(heading, mates, heading_gain, speed)  # [a0, a1]
     idx = jnp.arange(spaces.N_ACTIONS)
     reachable = jnp.abs(idx[:, None] - idx[None, :]) <= 1
     worst = jnp.minimum(jnp.where(reachable, worst, -jnp.inf).max(axis=1), 1e4)  # best continuation of each a0
@@ -200,9 +200,10 @@ def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, head
     return action, _pack(heading, mates)
 
 
-def circle_act(heading_gain: float):
+def circle_act(heading_gain: float, speed: float):
     """The circle baseline; `heading_gain` is the heading model's rad of turn per rad of rudder per
-    step. The hidden state must be HIDDEN_DIM wide (zeros at the episode start)."""
+    step and `speed` the agents' speed (m/s) from the speed law, both of the fitted coefficients
+    file. The hidden state must be HIDDEN_DIM wide (zeros at the episode start)."""
 
     def act(obs, hidden, key):
         del key
@@ -211,12 +212,12 @@ def circle_act(heading_gain: float):
             raise ValueError(f"the circle baseline remembers at most {MAX_AGENTS} agents, got {n_agents}")
         if hidden.shape[-1] != HIDDEN_DIM:
             raise ValueError(f"the circle baseline needs a hidden state of {HIDDEN_DIM}, got {hidden.shape[-1]}")
-        per_env = jax.vmap(_agent_action, in_axes=(0, 0, 0, 0, 0, None, None))
-        fn = lambda t, m, a, h: per_env(t, m, a, h, jnp.arange(n_agents), n_agents, heading_gain)  # noqa: E731
+        per_env = jax.vmap(_agent_action, in_axes=(0, 0, 0, 0, 0, None, None, None))
+        fn = lambda t, m, a, h: per_env(t, m, a, h, jnp.arange(n_agents), n_agents, heading_gain, speed)  # noqa: E731
         return jax.vmap(fn)(obs.tokens, obs.token_mask, obs.action_mask, hidden)
 
     return act
 
 
-BASELINES = {"circle": circle_act, "random": lambda heading_gain: random_act}
+BASELINES = {"circle": circle_act, "random": lambda heading_gain, speed: random_act}
 HIDDEN_DIMS = {"circle": HIDDEN_DIM, "random": 1}

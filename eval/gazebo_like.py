@@ -41,14 +41,23 @@ def make_dynamics(world: str):
 
 
 def heading_gain() -> float:
+    """The agents' turn per rad of rudder per 30 s step (prop 30), from the coefficients file."""
     from rl import heading_models
     return float(heading_models.load()["heading"]["dt_30"]["prop_30"]["coef"])
+
+
+def agent_speed() -> float:
+    """The agents' speed (m/s) at their propeller speed, from the coefficients file's speed law."""
+    from rl import heading_models
+    from rl.task import TaskConfig
+    law = heading_models.load()["speed"]
+    return float(law["coef"] * TaskConfig.agent_prop + law["intercept"])
 
 
 def load_policy(spec: str | None, config_name: str):
     """(act_fn, hidden_dim, description) for a checkpoint path or a baseline name."""
     if spec in BASELINES:
-        return BASELINES[spec](heading_gain()), HIDDEN_DIMS[spec], spec
+        return BASELINES[spec](heading_gain(), agent_speed()), HIDDEN_DIMS[spec], spec
     from rl.checkpoint import CheckpointError
     from rl.evaluate import policy_act
     from rl.policy import Policy
@@ -57,7 +66,7 @@ def load_policy(spec: str | None, config_name: str):
     if spec is None and not os.path.exists(path):
         print(f"note: no shipped policy for {config_name} at {os.path.relpath(path, ROOT)}; "
               f"using the circle baseline", file=sys.stderr)
-        return BASELINES["circle"](heading_gain()), HIDDEN_DIMS["circle"], "circle"
+        return BASELINES["circle"](heading_gain(), agent_speed()), HIDDEN_DIMS["circle"], "circle"
     if not os.path.exists(path):
         raise SystemExit(f"error: policy file not found: {path} (give a checkpoint path or one of "
                          f"{', '.join(BASELINES)})")

@@ -5,13 +5,14 @@ import numpy as np
 
 from eval import baselines
 from eval.configs import get_config
-from eval.gazebo_like import heading_gain, load_policy
+from eval.gazebo_like import agent_speed, heading_gain, load_policy
 from eval.runner import make_env, rollout
 from rl import observations, spaces
 from rl.surrogate import SurrogateDynamics
 
 GAIN = heading_gain()
-ACT = jax.jit(baselines.circle_act(GAIN))  # one compile for the two-agent tests
+SPEED = agent_speed()
+ACT = jax.jit(baselines.circle_act(GAIN, SPEED))  # one compile for the two-agent tests
 
 
 def observe(pos, heading, last_action, comm_ok=None):
@@ -40,7 +41,7 @@ def move(pos, heading, action, pieces=30):
     """The surrogate's motion over one step (constant-rate arcs), sampled: (end pos, end heading, path)."""
     dpsi = GAIN * np.asarray(spaces.RUDDER_ACTIONS)[np.asarray(action)]
     s = np.arange(1, pieces + 1) / pieces
-    length = baselines.SPEED * baselines.STEP_S * s[None] * np.sinc(dpsi[:, None] * s[None] / (2 * np.pi))
+    length = SPEED * baselines.STEP_S * s[None] * np.sinc(dpsi[:, None] * s[None] / (2 * np.pi))
     mid = heading[:, None] + 0.5 * dpsi[:, None] * s[None]
     path = pos[:, None] + length[..., None] * np.stack([np.cos(mid), np.sin(mid)], -1)
     return path[:, -1], heading + dpsi, path
@@ -87,7 +88,7 @@ def test_memory_dead_reckons_a_mate_whose_link_is_lost():
         pos, heading, _ = move(pos, heading, np.array([2, 2]))  # both straight, whatever they chose
         last = np.array([2, 2])
     mates = hidden[0, 0, 2:2 + baselines.MATE_FIELDS].reshape(1, baselines.MATE_FIELDS)
-    est, est_heading, _ = baselines.mate_forecast(mates, GAIN)
+    est, est_heading, _ = baselines.mate_forecast(mates, GAIN, SPEED)
     assert float(mates[0, 4]) == 1.0  # one step since the last fix
     np.testing.assert_allclose(np.asarray(est[0]), pos[1] - pos[0], atol=1.0)
     assert abs(float(est_heading[0]) + 0.5 * np.pi) < 0.05
