@@ -137,10 +137,9 @@ def _ring(index, seed, center, r_h, m: MotionModel):
 
 
 def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_s,
-                motion: MotionModel | None = None, debug: bool = False):
+                motion: MotionModel | None = None):
     """One filter (one agent, one target). p fields [N]; seed uint32 []; obs [M,3]; r, mask [M];
-    own: index of this agent's own range in the M ranges. Returns (PFState, estimate [3])
-    (and a dict of diagnostics when `debug`)."""
+    own: index of this agent's own range in the M ranges. Returns (PFState, estimate [3])."""
     m = PAPER if motion is None else motion
     n = p.x.shape[0]
     index = jnp.arange(n, dtype=jnp.uint32)
@@ -164,7 +163,7 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
     # No range this step: keep the particles as they are (uniform weights resample to identity).
     w = jnp.where(any_meas & (jnp.sum(w) > 1e-30), w, 1.0)
     rough = m.roughen > 0.0 or m.roughen_v > 0.0
-    if rough or debug:
+    if rough:
         # Weighted moments of the posterior at the ping (for the roughening kernels): plain sums of
         # elementwise terms over the same operands as sum(w), so XLA fuses them into that one
         # reduction pass (variances as E[d^2] - E[d]^2, positions centred on the observer).
@@ -212,10 +211,7 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
     y = y + sp * step_s * jnp.sin(hd)
     ready = p.ready | any_meas
     est = jnp.stack([jnp.mean(x), jnp.mean(y), target_z])
-    new = PFState(x=x, y=y, heading=hd, speed=sp, ready=ready)
-    if debug:
-        return new, est, dict(post=jnp.stack([mx, my]) + obs[m0, :2], reinit=use_ring & p.ready)
-    return new, est
+    return PFState(x=x, y=y, heading=hd, speed=sp, ready=ready), est
 
 
 @dataclass(frozen=True)
