@@ -171,6 +171,14 @@ def training_range(vary: str, policy_spec: str | None, policy_name: str, cfg) ->
     return float(min(values)), float(max(values)), "training"
 
 
+def _spans_decades(data: dict, key: str) -> bool:
+    """Whether the curves of `key` span more than a factor of 20 (then a log axis reads better)."""
+    values = [world[key] for e in data["entries"] for group in ("worlds", "baseline")
+              for world in e.get(group, {}).values()]
+    values = [v for v in values if v > 0]
+    return bool(values) and max(values) > 20 * min(values)
+
+
 def plot(path: str, data: dict) -> None:
     import matplotlib
 
@@ -199,6 +207,9 @@ def plot(path: str, data: dict) -> None:
                                     alpha=0.15 if style == "-" else 0.07)
         if key.startswith("p_"):
             ax.set_ylim(-2.0, max(5.0, ax.get_ylim()[1]))
+        elif _spans_decades(data, key):
+            ax.set_yscale("log")  # a lost target's km errors would flatten the tracked points
+            title += ", log scale"
         else:
             ax.set_ylim(bottom=0.0)
         ax.set_xlabel(VARIES[data["vary"]]["label"])

@@ -6,10 +6,10 @@ horizon extensions '1v1_h256', '1v1_h512', '1v1_h1024'; n-vs-n follow '2v2'..'5v
 fast (0.8x) tracking '2v1', '3v1'. `PARENT[name]` is the stage whose checkpoint a stage is meant to
 start from (`python -m rl.train --preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack
 --reset-critic`); `RESET_CRITIC` lists the stages where the paper resets the critic.
-Defaults are sized for one H100 (not yet measured there: run bench/bench_train.py first);
-'1v1slow' is sized for the 2-minute goal (about 30M env steps, 114 updates of 2048 envs x 128
-steps): `python -m rl.train --preset 1v1slow --minutes 2`. `CPU_OVERRIDES` (--cpu) shrinks a run to
-a laptop.
+Defaults are sized for one H100: TransfMAPPO 1v1 at 2048 envs trains at ~100k env steps/s there
+(BENCHMARKS.md), so '1v1slow' (30M env steps, 114 updates of 2048 envs x 128 steps) takes ~5 min
+and `--minutes 2` stops it after ~12M. One progress line (and a chance to stop) every 2 updates.
+`CPU_OVERRIDES` (--cpu) shrinks a run to a laptop.
 """
 from __future__ import annotations
 
@@ -17,7 +17,8 @@ from rl.config import TrainConfig
 
 # Everything the stages share (GPU-sized).
 BASE = dict(network="transformer", num_envs=2048, num_steps=128, update_epochs=4,
-            num_minibatches=4, actor_lr=5e-4, critic_lr=5e-4, ent_coef=0.01, total_steps=100_000_000)
+            num_minibatches=4, actor_lr=5e-4, critic_lr=5e-4, ent_coef=0.01, total_steps=100_000_000,
+            log_every=2)
 
 # Target speed as a fraction of the agents' speed (SPEC §2).
 SLOW, FAST, VERY_FAST = 0.3, 0.6, 0.8

@@ -131,12 +131,14 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
         t0 = time.time()
         state, stacked = run(state, n)
         stacked = jax.device_get(stacked)
-        chunk_s = time.time() - t0
+        elapsed = time.time() - t0
         first = not metrics
+        # the first chunk's time is mostly compilation: it must not end a --minutes run early
+        chunk_s = 0.0 if first else elapsed
         metrics = {k: float(np.mean(v)) for k, v in stacked.items()}
         update = int(state.update)
         say(progress_line(update, config.num_updates, update * config.steps_per_update,
-                          n * config.steps_per_update / chunk_s, metrics, first))
+                          n * config.steps_per_update / elapsed, metrics, first))
         if bool(sharding.agree(np.asarray(time.time() - last_save > config.checkpoint_every_s))):
             save()
             last_save = time.time()
