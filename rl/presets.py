@@ -2,8 +2,8 @@
 
 Stages (`task` -> `rl.task.TaskConfig`, `task_params` -> `UTracking.default_params`):
 '1v1' (tracking, erratic fast 0.6x target, horizon 128) and '1v1slow' (0.3x target);
-horizon extensions '1v1_h256', '1v1_h512', '1v1_h1024'; n-vs-n follow '2v2'..'5v5'; n-vs-1 very
-fast (0.8x) tracking '2v1', '3v1'. `PARENT[name]` is the stage whose checkpoint a stage is meant to
+horizon extensions '1v1_h256', '1v1_h512', '1v1_h1024'; n-vs-n follow '2v2'..'5v5' (0.5x
+targets, as the 3v3 and 5v5 eval configs); n-vs-1 very fast (0.8x) tracking '2v1', '3v1'. `PARENT[name]` is the stage whose checkpoint a stage is meant to
 start from (`python -m rl.train --preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack
 --reset-critic`); `RESET_CRITIC` lists the stages where the paper resets the critic.
 Defaults are sized for one H100: TransfMAPPO 1v1 at 2048 envs trains at ~100k env steps/s there
@@ -21,7 +21,7 @@ BASE = dict(network="transformer", num_envs=2048, num_steps=128, update_epochs=4
             log_every=2)
 
 # Target speed as a fraction of the agents' speed (SPEC §2).
-SLOW, FAST, VERY_FAST = 0.3, 0.6, 0.8
+SLOW, MODERATE, FAST, VERY_FAST = 0.3, 0.5, 0.6, 0.8
 
 
 def _stage(n_agents, n_targets, reward, speed, horizon=128, **train):
@@ -34,7 +34,8 @@ PRESETS: dict[str, dict] = {
     "1v1slow": _stage(1, 1, "tracking", SLOW, total_steps=30_000_000),
     **{f"1v1_h{h}": _stage(1, 1, "tracking", FAST, h, num_envs=max(512, 2048 * 128 // h))
        for h in (256, 512, 1024)},
-    **{f"{n}v{n}": _stage(n, n, "follow", FAST, 1024, num_envs=envs)
+    # at the speed of the 3v3 / 5v5 eval configs (eval.configs, the paper's Table II)
+    **{f"{n}v{n}": _stage(n, n, "follow", MODERATE, 1024, num_envs=envs)
        for n, envs in ((2, 1024), (3, 640), (4, 512), (5, 384))},
     **{f"{n}v1": _stage(n, 1, "tracking", VERY_FAST, 1024, num_envs=1024) for n in (2, 3)},
 }

@@ -1,0 +1,166 @@
+"""The whole curriculum (SPEC §3) as one resumable job: `python -m rl.curriculum --out DIR`.
+
+    python -m rl.curriculum --out runs/curriculum --minutes 9     # one device call; run it again to go on
+    python -m rl.curriculum --out runs/curriculum --export policies   # ship the finished stages
+    python -m rl.curriculum --out runs/c --cpu --only 1v1 1v1_h256 --steps 1v1=2048 1v1_h256=2048
+
+Every stage of `STAGES` trains in DIR/<stage>/ (an `rl.train` run folder) from its parent's final
+checkpoint (`rl.presets.PARENT`; the critic reset where `RESET_CRITIC` says) for `STEPS[stage]`
+env steps. A finished stage is skipped and an unfinished one resumes, so a sequence of
+time-limited jobs (--minutes bounds each one over all its stages) runs the curriculum once.
+Each stage appends its record to DIR/results.jsonl (see rl.train); DIR/curriculum.json keeps the
+latest record of every stage. `--export DEST` copies the checkpoint of the stage behind each eval
+config (`EXPORT`) to DEST/<config>.msgpack, atomically, and prints its row for policies/README.md.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+from rl import atomic, checkpoint
+from rl.presets import PARENT, RESET_CRITIC, get_preset
+from rl.train import CHECKPOINT, device_name, parse_set, train
+
+# Both branches of SPEC §3 in an order where every stage comes after its parent.
+STAGES = ("1v1", "1v1_h256", "1v1_h512", "1v1_h1024", "2v2", "3v3", "4v4", "5v5", "2v1", "3v1")
+
+# Env steps per stage (whole updates of each preset), sized for three 10-minute device calls on
+# one H100: ~13 minutes of training if the stages between the two measured rates (TransfMAPPO
+# ~100k env steps/s at 1v1 with 2048 envs, ~14k at 5v5 with 384; BENCHMARKS.md) interpolate,
+# plus ~30 s of compilation per stage.
+STEPS = {"1v1": 12_058_624, "1v1_h256": 3_932_160, "1v1_h512": 3_932_160, "1v1_h1024": 3_670_016,
+         "2v2": 3_014_656, "3v3": 2_457_600, "4v4": 1_310_720, "5v5": 1_572_864,
+         "2v1": 3_014_656, "3v1": 3_014_656}
+
+# The stage whose policy each eval config (eval.configs) ships.
+EXPORT = {"1v1fast": "1v1_h1024", "3v1": "3v1", "3v3": "3v3", "5v5": "5v5"}
+
+# A stage is not started with less wall time than this left (its compilation alone is ~30 s).
+MIN_STAGE_MINUTES = 1.0
+
+
+def stage_config(stage: str, steps: dict, cpu: bool, overrides: dict):
+    # Checkpoints without the env batch: small enough to carry between machines; a resumed stage
+    # restarts its episodes (the weights, optimiser, RNG and update count are exact).
+    values = {"checkpoint_env_state": False, **overrides, "total_steps": steps[stage]}
+    return get_preset(stage, cpu=cpu, **values)
+
+
+def stage_done(out: str, stage: str, config) -> bool:
+    path = os.path.join(out, stage, CHECKPOINT)
+    return os.path.exists(path) and checkpoint.load(path).update >= config.num_updates
+
+
+def latest_records(out: str) -> dict:
+    """The last results.jsonl record of every stage, by stage name."""
+    path = os.path.join(out, "results.jsonl")
+    records = {}
+    if os.path.exists(path):
+        with open(path) as f:
+            for line in f:
+                if line.strip():
+                    record = json.loads(line)
+                    records[record["preset"]] = record
+    return records
+
+
+def run(out: str, stages=STAGES, steps: dict | None = None, minutes: float | None = None,
+        cpu: bool = False, overrides: dict | None = None, eval_envs: int = 256,
+        quiet: bool = False) -> dict:
+    """Train `stages` in order (each after its parent); returns {stage: status} where status is
+    'done' (finished before this call), 'trained' (finished now), 'partial' or 'not started'."""
+    steps = {**STEPS, **(steps or {})}
+    unknown = [s for s in stages if s not in STEPS]
+    if unknown:
+        raise ValueError(f"unknown curriculum stages {unknown}; stages: {list(STAGES)}")
+    say = (lambda s: None) if quiet else (lambda s: print(s, flush=True))
+    deadline = None if minutes is None else time.time() + 60.0 * minutes
+    status = {}
+    for stage in stages:
+        config = stage_config(stage, steps, cpu, overrides or {})
+        if stage_done(out, stage, config):
+            status[stage] = "done"
+            continue
+        parent = PARENT[stage]
+        init = None
+        if parent is not None:
+            parent_config = stage_config(parent, steps, cpu, overrides or {})
+            if not stage_done(out, parent, parent_config):
+                raise RuntimeError(f"stage {stage} needs its parent {parent} finished first "
+                                   f"(in {os.path.join(out, parent)}); run it in the same job")
+            init = os.path.join(out, parent, CHECKPOINT)
+        left = None if deadline is None else (deadline - time.time()) / 60.0
+        if left is not None and left < MIN_STAGE_MINUTES:
+            status[stage] = "not started"
+            say(f"curriculum: {left:.1f} min left, stopping before {stage}")
+            break
+        say(f"curriculum: {stage} <- {parent or 'scratch'}"
+            f"{' (critic reset)' if stage in RESET_CRITIC else ''}, {config.total_steps:,} env steps")
+        train(config, os.path.join(out, stage), left, init, stage in RESET_CRITIC,
+              os.path.join(out, "results.jsonl"), eval_envs=eval_envs, quiet=quiet)
+        status[stage] = "trained" if stage_done(out, stage, config) else "partial"
+        if status[stage] == "partial":
+            break
+    atomic.write_json(os.path.join(out, "curriculum.json"),
+                      {"stages": latest_records(out), "status": status, "device": device_name()})
+    return status
+
+
+def export(out: str, dest: str, mapping: dict = EXPORT) -> list[str]:
+    """Copy each eval config's finished stage to dest/<config>.msgpack; returns README rows."""
+    records = latest_records(out)
+    rows = []
+    for config_name, stage in mapping.items():
+        path = os.path.join(out, stage, CHECKPOINT)
+        ckpt = checkpoint.load(path)  # a missing or corrupt stage is named here
+        if ckpt.update < ckpt.config.num_updates:
+            raise RuntimeError(f"stage {stage} ({path}) is not finished: update {ckpt.update} of "
+                               f"{ckpt.config.num_updates}; run the curriculum on first")
+        with open(path, "rb") as f:
+            atomic.write_bytes(os.path.join(dest, f"{config_name}.msgpack"), f.read())
+        record = records.get(stage, {})
+        greedy = record.get("greedy_eval", {})
+        rows.append(f"| {config_name}.msgpack | {stage} | {PARENT[stage] or 'none'} | "
+                    f"{ckpt.update * ckpt.config.steps_per_update:,} | "
+                    f"{ckpt.meta.get('wall_s', float('nan')):.0f} s | {record.get('device', '?')} | "
+                    f"greedy tracking error {greedy.get('tracking_error', float('nan')):.2f} m, "
+                    f"collisions {100 * greedy.get('collision_rate', float('nan')):.2f} % |")
+    return rows
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m rl.curriculum", description=__doc__.split("\n")[0])
+    p.add_argument("--out", required=True, help="curriculum folder (one rl.train run per stage)")
+    p.add_argument("--only", nargs="+", choices=STAGES, metavar="STAGE",
+                   help=f"train only these stages, in curriculum order (default all: {' '.join(STAGES)})")
+    p.add_argument("--steps", nargs="+", default=[], metavar="STAGE=N",
+                   help="env steps of a stage instead of rl.curriculum.STEPS")
+    p.add_argument("--minutes", type=float, help="wall-time budget of this job over all its stages")
+    p.add_argument("--cpu", action="store_true", help="CPU-sized stages (rl.presets.CPU_OVERRIDES)")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="TrainConfig fields for every stage, value as JSON")
+    p.add_argument("--eval-envs", type=int, default=256,
+                   help="greedy evaluation envs at the end of each stage (0: skip)")
+    p.add_argument("--export", metavar="DEST",
+                   help="copy the finished stages behind each eval config to DEST and stop")
+    args = p.parse_args(argv)
+    if args.export:
+        for row in export(args.out, args.export):
+            print(row)
+        return
+    steps = {}
+    for item in args.steps:
+        stage, _, n = item.partition("=")
+        if stage not in STEPS or not n.isdigit():
+            p.error(f"--steps takes STAGE=N with STAGE one of {list(STAGES)}, got {item!r}")
+        steps[stage] = int(n)
+    stages = [s for s in STAGES if args.only is None or s in args.only]
+    status = run(args.out, stages, steps, args.minutes, args.cpu, parse_set(args.set),
+                 args.eval_envs)
+    print("curriculum:", ", ".join(f"{s} {v}" for s, v in status.items()))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,83 @@
+"""The curriculum driver: stages run after their parents from the parent's weights, a finished
+stage is skipped on the next job, a stage whose parent is unfinished is refused, the wall-time
+budget is honoured, and export ships a loadable policy (refusing unfinished stages)."""
+import json
+import os
+
+import pytest
+
+from rl import curriculum
+from rl.checkpoint import CheckpointError
+from rl.policy import Policy
+from rl.presets import PARENT, PRESETS, get_preset
+from rl.train import CHECKPOINT
+
+# Tiny networks and batches: one or two CPU updates of 8 envs x 16 steps per stage.
+TINY = dict(embed_dim=16, n_heads=2, ff_dim=32, num_envs=8, num_steps=16, num_minibatches=1,
+            update_epochs=1, log_every=1)
+STEPS = {"1v1": 128, "1v1_h256": 256}
+
+
+def lines(path):
+    with open(path) as f:
+        return [line for line in f if line.strip()]
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("curriculum"))
+    status = curriculum.run(out, ("1v1", "1v1_h256"), STEPS, cpu=True, overrides=TINY,
+                            eval_envs=0, quiet=True)
+    return out, status
+
+
+def test_stages_in_order_from_the_parent(trained):
+    out, status = trained
+    assert status == {"1v1": "trained", "1v1_h256": "trained"}
+    child = curriculum.checkpoint.load(os.path.join(out, "1v1_h256", CHECKPOINT))
+    assert child.update == 2 and child.config.preset == "1v1_h256"
+    assert child.meta["init"] == os.path.join(out, "1v1", CHECKPOINT)
+    assert child.meta["reset_critic"] is False
+    summary = json.load(open(os.path.join(out, "curriculum.json")))
+    assert set(summary["stages"]) == {"1v1", "1v1_h256"}
+    assert summary["stages"]["1v1_h256"]["steps"] == 256
+
+
+def test_finished_stages_are_skipped(trained):
+    out, _ = trained
+    before = lines(os.path.join(out, "results.jsonl"))
+    status = curriculum.run(out, ("1v1", "1v1_h256"), STEPS, cpu=True, overrides=TINY,
+                            eval_envs=0, quiet=True)
+    assert status == {"1v1": "done", "1v1_h256": "done"}
+    assert lines(os.path.join(out, "results.jsonl")) == before
+
+
+def test_a_stage_needs_its_finished_parent(tmp_path):
+    with pytest.raises(RuntimeError, match="parent 1v1"):
+        curriculum.run(str(tmp_path), ("1v1_h256",), STEPS, cpu=True, overrides=TINY, quiet=True)
+
+
+def test_no_stage_starts_without_time(tmp_path):
+    status = curriculum.run(str(tmp_path), ("1v1",), STEPS, minutes=0.5, cpu=True,
+                            overrides=TINY, quiet=True)
+    assert status == {"1v1": "not started"}
+    assert not os.path.exists(os.path.join(tmp_path, "1v1", CHECKPOINT))
+
+
+def test_export_ships_a_loadable_policy(trained, tmp_path):
+    out, _ = trained
+    rows = curriculum.export(out, str(tmp_path), {"1v1fast": "1v1_h256"})
+    assert len(rows) == 1 and rows[0].startswith("| 1v1fast.msgpack | 1v1_h256 | 1v1 | 256 |")
+    assert Policy.load(os.path.join(tmp_path, "1v1fast.msgpack")) is not None
+    with pytest.raises(CheckpointError, match="not found"):
+        curriculum.export(out, str(tmp_path), {"3v3": "3v3"})
+
+
+def test_stage_budgets_are_whole_updates_of_each_preset():
+    assert set(curriculum.STAGES) == set(curriculum.STEPS) == {s for s in PRESETS if s != "1v1slow"}
+    for stage in curriculum.STAGES:
+        config = get_preset(stage, total_steps=curriculum.STEPS[stage])
+        assert curriculum.STEPS[stage] % config.steps_per_update == 0, stage
+        parent = PARENT[stage]
+        assert parent is None or curriculum.STAGES.index(parent) < curriculum.STAGES.index(stage)
+    assert set(curriculum.EXPORT.values()) <= set(curriculum.STAGES)
