@@ -37,6 +37,10 @@ STEPS = {"1v1": 12_058_624, "1v1_h256": 3_932_160, "1v1_h512": 3_932_160, "1v1_h
 # The stage whose policy each eval config (eval.configs) ships.
 EXPORT = {"1v1fast": "1v1_h1024", "3v1": "3v1", "3v3": "3v3", "5v5": "5v5"}
 
+class CurriculumError(RuntimeError):
+    """A stage cannot run or be exported yet (its parent, or itself, is unfinished)."""
+
+
 # A stage is not started with less wall time than this left (its compilation alone is ~30 s).
 MIN_STAGE_MINUTES = 1.0
 
@@ -88,7 +92,7 @@ def run(out: str, stages=STAGES, steps: dict | None = None, minutes: float | Non
         if parent is not None:
             parent_config = stage_config(parent, steps, cpu, overrides or {})
             if not stage_done(out, parent, parent_config):
-                raise RuntimeError(f"stage {stage} needs its parent {parent} finished first "
+                raise CurriculumError(f"stage {stage} needs its parent {parent} finished first "
                                    f"(in {os.path.join(out, parent)}); run it in the same job")
             init = os.path.join(out, parent, CHECKPOINT)
         left = None if deadline is None else (deadline - time.time()) / 60.0
@@ -116,17 +120,18 @@ def export(out: str, dest: str, mapping: dict = EXPORT) -> list[str]:
         path = os.path.join(out, stage, CHECKPOINT)
         ckpt = checkpoint.load(path)  # a missing or corrupt stage is named here
         if ckpt.update < ckpt.config.num_updates:
-            raise RuntimeError(f"stage {stage} ({path}) is not finished: update {ckpt.update} of "
+            raise CurriculumError(f"stage {stage} ({path}) is not finished: update {ckpt.update} of "
                                f"{ckpt.config.num_updates}; run the curriculum on first")
         with open(path, "rb") as f:
             atomic.write_bytes(os.path.join(dest, f"{config_name}.msgpack"), f.read())
         record = records.get(stage, {})
-        greedy = record.get("greedy_eval", {})
+        greedy = record.get("greedy_eval") or {}
+        evaluation = (f"greedy tracking error {greedy['tracking_error']:.2f} m, collisions "
+                      f"{100 * greedy['collision_rate']:.2f} %" if greedy else "not evaluated in training")
         rows.append(f"| {config_name}.msgpack | {stage} | {PARENT[stage] or 'none'} | "
                     f"{ckpt.update * ckpt.config.steps_per_update:,} | "
                     f"{ckpt.meta.get('wall_s', float('nan')):.0f} s | {record.get('device', '?')} | "
-                    f"greedy tracking error {greedy.get('tracking_error', float('nan')):.2f} m, "
-                    f"collisions {100 * greedy.get('collision_rate', float('nan')):.2f} % |")
+                    f"{evaluation} |")
     return rows
 
 
@@ -142,13 +147,17 @@ def main(argv=None):
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                    help="TrainConfig fields for every stage, value as JSON")
     p.add_argument("--eval-envs", type=int, default=256,
-                   help="greedy evaluation envs at the end of each stage (0: skip)")
+                   help="greedy evaluation envs at the end of each stage (0: skip; one horizon-long "
+                        "episode each, so on a GPU tens of seconds per stage)")
     p.add_argument("--export", metavar="DEST",
                    help="copy the finished stages behind each eval config to DEST and stop")
     args = p.parse_args(argv)
     if args.export:
-        for row in export(args.out, args.export):
-            print(row)
+        try:
+            rows = export(args.out, args.export)
+        except (CurriculumError, checkpoint.CheckpointError) as e:
+            raise SystemExit(f"rl.curriculum --export: {e}") from None
+        print("\n".join(rows))
         return
     steps = {}
     for item in args.steps:
@@ -157,8 +166,11 @@ def main(argv=None):
             p.error(f"--steps takes STAGE=N with STAGE one of {list(STAGES)}, got {item!r}")
         steps[stage] = int(n)
     stages = [s for s in STAGES if args.only is None or s in args.only]
-    status = run(args.out, stages, steps, args.minutes, args.cpu, parse_set(args.set),
-                 args.eval_envs)
+    try:
+        status = run(args.out, stages, steps, args.minutes, args.cpu, parse_set(args.set),
+                     args.eval_envs)
+    except (CurriculumError, checkpoint.CheckpointError) as e:  # an unfinished parent, a bad file
+        raise SystemExit(f"rl.curriculum: {e}") from None
     print("curriculum:", ", ".join(f"{s} {v}" for s, v in status.items()))
 
 

@@ -53,7 +53,7 @@ def test_finished_stages_are_skipped(trained):
 
 
 def test_a_stage_needs_its_finished_parent(tmp_path):
-    with pytest.raises(RuntimeError, match="parent 1v1"):
+    with pytest.raises(curriculum.CurriculumError, match="parent 1v1"):
         curriculum.run(str(tmp_path), ("1v1_h256",), STEPS, cpu=True, overrides=TINY, quiet=True)
 
 
