@@ -137,6 +137,11 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
         chunk_s = 0.0 if first else elapsed
         metrics = {k: float(np.mean(v)) for k, v in stacked.items()}
         update = int(state.update)
+        bad = sorted(k for k, v in metrics.items() if not np.isfinite(v))
+        if bad:  # stop before a NaN state can overwrite the last good checkpoint
+            raise FloatingPointError(
+                f"{config.preset}: non-finite {', '.join(bad)} by update {update}; the last "
+                f"checkpoint ({ckpt_path}, if any) is kept. Lower the learning rates or check the env")
         say(progress_line(update, config.num_updates, update * config.steps_per_update,
                           n * config.steps_per_update / elapsed, metrics, first))
         if bool(sharding.agree(np.asarray(time.time() - last_save > config.checkpoint_every_s))):

@@ -135,3 +135,12 @@ def test_restore_into_other_shapes_is_refused(uninterrupted):
                               jax.random.PRNGKey(0))
     with pytest.raises(CheckpointError, match="shapes"):
         checkpoint.restore(ckpt, template)
+
+
+def test_non_finite_training_stops_without_writing(tmp_path):
+    """A run whose losses turn NaN stops with an error naming them and writes no checkpoint."""
+    env, params = env_for()
+    with pytest.raises(FloatingPointError, match="non-finite .*policy_loss"):
+        train(config_for(actor_lr=float("nan")), str(tmp_path), env=env, env_params=params,
+              quiet=True)
+    assert not os.path.exists(os.path.join(tmp_path, CHECKPOINT))
