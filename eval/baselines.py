@@ -42,7 +42,10 @@ from rl import spaces
 from rl.evaluate import random_act
 from rl.task import TaskConfig
 
-ORBIT_RADIUS = 80.0  # m: just above the tightest turn (about 73 m at 0.24 rad and 1 m/s)
+# m. The tightest turn is ~18 m (0.24 rad held at 1 m/s, surrogate), but the rudder moves one notch
+# (0.12 rad) per 30 s step, so a tight orbit only oscillates: set to 30 m the baseline holds ~60 m
+# and tracks no better (1v1slow, surrogate, 8 episodes: 15.75 m against 15.08 m at 80 m).
+ORBIT_RADIUS = 80.0
 CORRECTION_GAIN = 1.5  # radians of heading correction per orbit radius of distance error
 STEP_S = TaskConfig.step_s  # s per task step
 HORIZON = 3  # task steps of look-ahead
