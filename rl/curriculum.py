@@ -21,7 +21,7 @@ import time
 
 from rl import atomic, checkpoint
 from rl.presets import PARENT, RESET_CRITIC, get_preset
-from rl.train import CHECKPOINT, device_name, parse_set, train
+from rl.train import CHECKPOINT, device_name, enable_compile_cache, parse_set, train
 
 # Both branches of SPEC §3 in an order where every stage comes after its parent.
 STAGES = ("1v1", "1v1_h256", "1v1_h512", "1v1_h1024", "2v2", "3v3", "4v4", "5v5", "2v1", "3v1")
@@ -149,6 +149,9 @@ def main(argv=None):
     p.add_argument("--eval-envs", type=int, default=256,
                    help="greedy evaluation envs at the end of each stage (0: skip; one horizon-long "
                         "episode each, so on a GPU tens of seconds per stage)")
+    p.add_argument("--compile-cache", metavar="DIR",
+                   help="keep compiled programs in DIR (carry it to the next job to skip compiling "
+                        "the stage it resumes)")
     p.add_argument("--export", metavar="DEST",
                    help="copy the finished stages behind each eval config to DEST and stop")
     args = p.parse_args(argv)
@@ -159,6 +162,7 @@ def main(argv=None):
             raise SystemExit(f"rl.curriculum --export: {e}") from None
         print("\n".join(rows))
         return
+    enable_compile_cache(args.compile_cache)
     steps = {}
     for item in args.steps:
         stage, _, n = item.partition("=")

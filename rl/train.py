@@ -40,6 +40,15 @@ NETWORK_FIELDS = ("network", "embed_dim", "n_heads", "n_blocks", "ff_dim", "rnn_
                   "rnn_mlp_features")
 
 
+def enable_compile_cache(path: str | None) -> None:
+    """Keep compiled programs in `path` (JAX's persistent compilation cache), so a job that
+    resumes a run on the same kind of device and JAX version skips recompiling it."""
+    if path:
+        os.makedirs(path, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", os.path.abspath(path))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
 def device_name() -> str:
     d, n = jax.devices()[0], jax.device_count()
     return f"{d.platform}:{getattr(d, 'device_kind', '')}" + (f" x{n}" if n > 1 else "")
@@ -202,8 +211,11 @@ def main(argv=None):
     p.add_argument("--distributed", action="store_true",
                    help="join a multi-host run through jax.distributed.initialize() (also: "
                         f"{sharding.DISTRIBUTED_ENV}=1; see rl.sharding)")
+    p.add_argument("--compile-cache", metavar="DIR",
+                   help="keep compiled programs in DIR, so resuming the run skips compiling")
     args = p.parse_args(argv)
     sharding.initialize_distributed(args.distributed or None)
+    enable_compile_cache(args.compile_cache)
     overrides = {"seed": args.seed, **parse_set(args.set)}
     for key, value in (("total_steps", args.steps), ("network", args.network),
                        ("num_envs", args.num_envs)):

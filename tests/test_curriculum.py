@@ -81,3 +81,21 @@ def test_stage_budgets_are_whole_updates_of_each_preset():
         parent = PARENT[stage]
         assert parent is None or curriculum.STAGES.index(parent) < curriculum.STAGES.index(stage)
     assert set(curriculum.EXPORT.values()) <= set(curriculum.STAGES)
+
+
+def test_cli_with_a_compile_cache(tmp_path):
+    """The CLI end to end in a fresh process: a one-stage curriculum, its summary, and compiled
+    programs left in the --compile-cache folder for the next job."""
+    import subprocess
+    import sys
+
+    tiny = [f"{k}={v}" for k, v in TINY.items()]
+    cache = tmp_path / "cache"
+    cmd = [sys.executable, "-m", "rl.curriculum", "--out", str(tmp_path / "c"), "--cpu", "--only",
+           "1v1", "--steps", "1v1=128", "--eval-envs", "0", "--compile-cache", str(cache),
+           "--set", *tiny]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "curriculum: 1v1 trained" in done.stdout
+    assert json.load(open(tmp_path / "c" / "curriculum.json"))["status"] == {"1v1": "trained"}
+    assert any(cache.iterdir()), "no compiled program was cached"
