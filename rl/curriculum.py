@@ -37,6 +37,7 @@ STEPS = {"1v1": 12_058_624, "1v1_h256": 3_932_160, "1v1_h512": 3_932_160, "1v1_h
 # The stage whose policy each eval config (eval.configs) ships.
 EXPORT = {"1v1fast": "1v1_h1024", "3v1": "3v1", "3v3": "3v3", "5v5": "5v5"}
 
+
 class CurriculumError(RuntimeError):
     """A stage cannot run or be exported yet (its parent, or itself, is unfinished)."""
 
@@ -93,7 +94,7 @@ def run(out: str, stages=STAGES, steps: dict | None = None, minutes: float | Non
             parent_config = stage_config(parent, steps, cpu, overrides or {})
             if not stage_done(out, parent, parent_config):
                 raise CurriculumError(f"stage {stage} needs its parent {parent} finished first "
-                                   f"(in {os.path.join(out, parent)}); run it in the same job")
+                                      f"(in {os.path.join(out, parent)}); run it in the same job")
             init = os.path.join(out, parent, CHECKPOINT)
         left = None if deadline is None else (deadline - time.time()) / 60.0
         if left is not None and left < MIN_STAGE_MINUTES:
@@ -120,8 +121,8 @@ def export(out: str, dest: str, mapping: dict = EXPORT) -> list[str]:
         path = os.path.join(out, stage, CHECKPOINT)
         ckpt = checkpoint.load(path)  # a missing or corrupt stage is named here
         if ckpt.update < ckpt.config.num_updates:
-            raise CurriculumError(f"stage {stage} ({path}) is not finished: update {ckpt.update} of "
-                               f"{ckpt.config.num_updates}; run the curriculum on first")
+            raise CurriculumError(f"stage {stage} ({path}) is not finished: update {ckpt.update} "
+                                  f"of {ckpt.config.num_updates}; run the curriculum on first")
         with open(path, "rb") as f:
             atomic.write_bytes(os.path.join(dest, f"{config_name}.msgpack"), f.read())
         record = records.get(stage, {})
