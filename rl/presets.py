@@ -3,9 +3,10 @@
 Stages (`task` -> `rl.task.TaskConfig`, `task_params` -> `UTracking.default_params`):
 '1v1' (tracking, erratic fast 0.6x target, horizon 128) and '1v1slow' (0.3x target);
 horizon extensions '1v1_h256', '1v1_h512', '1v1_h1024'; n-vs-n follow '2v2'..'5v5' (0.5x
-targets, as the 3v3 and 5v5 eval configs); n-vs-1 very fast (0.8x) tracking '2v1', '3v1'. `PARENT[name]` is the stage whose checkpoint a stage is meant to
-start from (`python -m rl.train --preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack
---reset-critic`); `RESET_CRITIC` lists the stages where the paper resets the critic.
+targets, as the 3v3 and 5v5 eval configs); n-vs-1 very fast (0.8x) tracking '2v1', '3v1'.
+`PARENT[name]` is the stage whose checkpoint a stage is meant to start from (`python -m rl.train
+--preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack --reset-critic`); `RESET_CRITIC` lists the
+stages where the paper resets the critic.
 Defaults are sized for one H100: TransfMAPPO 1v1 at 2048 envs trains at ~100k env steps/s there
 (BENCHMARKS.md), so '1v1slow' (30M env steps, 114 updates of 2048 envs x 128 steps) takes ~5 min
 and `--minutes 2` stops it after ~12M. One progress line (and a chance to stop) every 2 updates.

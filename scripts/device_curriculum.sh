@@ -23,8 +23,9 @@ if [ -d "$cache" ]; then cp -r "$cache"/. "$out/jax_cache"/ && chmod -R u+w "$ou
 python3 -m rl.curriculum --out "$out/curriculum" --minutes "$minutes" --eval-envs 0 \
     --compile-cache "$out/jax_cache" 2>&1 | tee "$out/curriculum.log"
 if python3 -m rl.curriculum --out "$out/curriculum" --export "$out/policies" > "$out/export.md" 2>&1; then
-    for config in 1v1fast 3v1 3v3 5v5; do
-        python3 -m eval.gazebo_like --config "$config" --policy "$out/policies/$config.msgpack" \
+    for policy in "$out"/policies/*.msgpack; do  # one per eval config (rl.curriculum.EXPORT)
+        config=$(basename "$policy" .msgpack)
+        python3 -m eval.gazebo_like --config "$config" --policy "$policy" \
             --episodes 50 --out "$out/eval/$config" 2>&1 | tee "$out/eval_$config.log"
     done
 else
