@@ -1,33 +1,35 @@
 #!/usr/bin/env bash
 # One time-limited GPU job of the curriculum, for machines whose files do not persist between jobs
-# (each job starts with an empty $OUT and brings back what it wrote there):
+# (each job starts with an empty $OUT and brings back only a few files from it):
 #
-#     bash scripts/device_curriculum.sh [CARRIED_DIR] [MINUTES] [CARRIED_CACHE]
+#     bash scripts/device_curriculum.sh [CARRIED_TAR] [MINUTES] [EVAL_EPISODES]
 #
-# copies CARRIED_DIR (default runs/curriculum: the previous job's $OUT/curriculum, brought back) to
-# $OUT/curriculum, trains the curriculum for MINUTES (default 8.5) from where it stopped (without the
-# greedy evaluation per stage: the evaluation at the end covers it), and once every stage is finished
-# exports the policies to $OUT/policies (README rows in $OUT/export.md) and evaluates each exported
-# config, 50 episodes per world, into $OUT/eval/<config>/. Compiled programs go to $OUT/jax_cache;
-# carry it back as CARRIED_CACHE (default runs/jax_cache) and the resumed stage skips compiling.
+# unpacks CARRIED_TAR (default runs/curriculum.tar: the previous job's $OUT/curriculum.tar, brought
+# back) into a work folder, trains the curriculum for MINUTES (default 8.5) from where it stopped
+# (without the greedy evaluation per stage: the evaluation at the end covers it), and once every
+# stage is finished exports the policies (README rows in export.md) and evaluates each exported
+# config, EVAL_EPISODES (default 50) episodes per world. Whatever happened, it leaves the whole work
+# folder as $OUT/curriculum.tar (one file: a device job returns at most 8) and the log as
+# $OUT/curriculum.log.
 set -euo pipefail
-carried=${1:-runs/curriculum}
+carried=${1:-runs/curriculum.tar}
 minutes=${2:-8.5}
-cache=${3:-runs/jax_cache}
+episodes=${3:-50}
 out=${OUT:?set OUT to the folder this job leaves its results in}
-mkdir -p "$out/curriculum"
-# (files brought back from a device job are read-only)
-if [ -d "$carried" ]; then cp -r "$carried"/. "$out/curriculum"/ && chmod -R u+w "$out/curriculum"; fi
-mkdir -p "$out/jax_cache"
-if [ -d "$cache" ]; then cp -r "$cache"/. "$out/jax_cache"/ && chmod -R u+w "$out/jax_cache"; fi
-python3 -m rl.curriculum --out "$out/curriculum" --minutes "$minutes" --eval-envs 0 \
-    --compile-cache "$out/jax_cache" 2>&1 | tee "$out/curriculum.log"
-if python3 -m rl.curriculum --out "$out/curriculum" --export "$out/policies" > "$out/export.md" 2>&1; then
-    for policy in "$out"/policies/*.msgpack; do  # one per eval config (rl.curriculum.EXPORT)
+work=$(mktemp -d)
+mkdir -p "$work/curriculum"
+if [ -f "$carried" ]; then tar -xf "$carried" -C "$work"; fi
+# (a tar is written even if training fails, so a partial stage's checkpoint is never lost)
+trap 'tar -cf "$out/curriculum.tar.part" -C "$work" . && mv "$out/curriculum.tar.part" "$out/curriculum.tar"' EXIT
+python3 -m rl.curriculum --out "$work/curriculum" --minutes "$minutes" --eval-envs 0 \
+    2>&1 | tee -a "$out/curriculum.log"
+if python3 -m rl.curriculum --out "$work/curriculum" --export "$work/policies" > "$work/export.md" 2>&1; then
+    for policy in "$work"/policies/*.msgpack; do  # one per eval config (rl.curriculum.EXPORT)
         config=$(basename "$policy" .msgpack)
         python3 -m eval.gazebo_like --config "$config" --policy "$policy" \
-            --episodes 50 --out "$out/eval/$config" 2>&1 | tee "$out/eval_$config.log"
+            --episodes "$episodes" --out "$work/eval/$config" 2>&1 | tee -a "$out/curriculum.log"
     done
 else
-    echo "curriculum not finished yet; run this job again with $out/curriculum carried back"
+    cat "$work/export.md"
+    echo "curriculum not finished yet; run this job again with $out/curriculum.tar carried back"
 fi
