@@ -10,7 +10,8 @@
 # stage is finished exports the policies (README rows in export.md) and evaluates each exported
 # config, EVAL_EPISODES (default 50) episodes per world. Whatever happened, it leaves the whole work
 # folder as $OUT/curriculum.tar (one file: a device job returns at most 8) and the log as
-# $OUT/curriculum.log.
+# $OUT/curriculum.log. CURRICULUM_ARGS (e.g. "--only 3v3 --steps 3v3=1474560") go to the training
+# command as they are.
 set -euo pipefail
 carried=${1:-runs/curriculum.tar}
 minutes=${2:-8.5}
@@ -21,7 +22,7 @@ mkdir -p "$work/curriculum"
 if [ -f "$carried" ]; then tar -xf "$carried" -C "$work"; fi
 # (a tar is written even if training fails, so a partial stage's checkpoint is never lost)
 trap 'tar -cf "$out/curriculum.tar.part" -C "$work" . && mv "$out/curriculum.tar.part" "$out/curriculum.tar"' EXIT
-python3 -m rl.curriculum --out "$work/curriculum" --minutes "$minutes" --eval-envs 0 \
+python3 -m rl.curriculum --out "$work/curriculum" --minutes "$minutes" --eval-envs 0 ${CURRICULUM_ARGS:-} \
     2>&1 | tee -a "$out/curriculum.log"
 if python3 -m rl.curriculum --out "$work/curriculum" --export "$work/policies" > "$work/export.md" 2>&1; then
     for policy in "$work"/policies/*.msgpack; do  # one per eval config (rl.curriculum.EXPORT)
