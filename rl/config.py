@@ -70,6 +70,10 @@ class TrainConfig:
     """Anneal both learning rates linearly to zero over `total_steps`."""
     reward_scale: float = 0.1
     """Rewards are multiplied by this before GAE and the value loss (returns near unit scale)."""
+    stagger_episodes: bool = True
+    """Start each env's first episode at a random step of the horizon (`env.stagger`). Otherwise
+    every env starts, ends and resets at once, and with rollouts shorter than an episode each update
+    sees one phase of it only (the spawn, or only late steps), which unlearned long-horizon stages."""
 
     log_every: int = 10
     """Updates per jitted chunk; one progress line is printed per chunk."""

@@ -60,10 +60,14 @@ class MAPPO:
         self.hidden_dim = hidden_dim(config)
 
     def reset_envs(self, key) -> EnvCarry:
-        """Fresh episodes in every env, zero hidden states."""
+        """Fresh episodes in every env (at staggered steps, `stagger_episodes`), zero hidden states."""
         c = self.config
+        k_reset, k_stagger = jax.random.split(key)
         obs, env_state = jax.vmap(self.env.reset, in_axes=(0, None))(
-            jax.random.split(key, c.num_envs), self.env_params)
+            jax.random.split(k_reset, c.num_envs), self.env_params)
+        if c.stagger_episodes:
+            obs, env_state = jax.vmap(self.env.stagger, in_axes=(0, 0, None))(
+                jax.random.split(k_stagger, c.num_envs), env_state, self.env_params)
         h = jnp.zeros((c.batch_size, self.hidden_dim))
         return EnvCarry(env_state, obs, jnp.ones((c.batch_size,), bool), h, h,
                         jnp.zeros((c.num_envs,)))

@@ -16,6 +16,9 @@ init, flags), then selected leaf by leaf; the trackers' big buffers (particles) 
 re-drawn: the reset only clears their "track exists" flags, and a filter without a track builds
 itself from its first range inside the normal update (whose ring proposal is computed every step
 anyway, for re-initialisation).
+
+`stagger` moves a fresh state to a random step of its episode: learners start their envs that way,
+so that rollouts shorter than the horizon see every phase of an episode in every update.
 """
 from __future__ import annotations
 
@@ -192,6 +195,12 @@ class UTracking:
     def reset(self, key, params: TaskParams):
         cfg = self.config
         state = self._fresh(key, params, self.tracker.init(cfg.n_agents, cfg.n_targets))
+        return self._observe(state, params), state
+
+    def stagger(self, key, state: TaskState, params: TaskParams):
+        """(obs, state) of a fresh `state` moved to a uniformly random step of the horizon, so its
+        episode ends early: learners start their envs this way to spread the episodes' phases."""
+        state = state.replace(t=jax.random.randint(key, (), 0, params.horizon, jnp.int32))
         return self._observe(state, params), state
 
     def step(self, key, state: TaskState, actions, params: TaskParams):

@@ -81,6 +81,12 @@ class FakeEnv:
         s = self._fresh(k1)
         return Observation(**self._obs(k2, s, params)), s
 
+    def stagger(self, key, s, params):
+        from rl.spaces import Observation
+        k_t, k_obs = jax.random.split(key)
+        s = s.replace(t=jax.random.randint(k_t, (), 0, self.horizon, jnp.int32))
+        return Observation(**self._obs(k_obs, s, params)), s
+
     def step(self, key, s, actions, params):
         from rl.spaces import Observation
         a = self.n_agents
