@@ -73,7 +73,8 @@ class TrainConfig:
     stagger_episodes: bool = True
     """Start each env's first episode at a random step of the horizon (`env.stagger`). Otherwise
     every env starts, ends and resets at once, and with rollouts shorter than an episode each update
-    sees one phase of it only (the spawn, or only late steps), which unlearned long-horizon stages."""
+    sees one phase of it only (the spawn, or only late steps: the 1024-step stages' training error
+    cycled with the episode, 400 m to 3000 m, before this)."""
 
     log_every: int = 10
     """Updates per jitted chunk; one progress line is printed per chunk."""

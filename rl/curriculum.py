@@ -26,10 +26,10 @@ from rl.train import CHECKPOINT, device_name, enable_compile_cache, parse_set, t
 # Both branches of SPEC §3 in an order where every stage comes after its parent.
 STAGES = ("1v1", "1v1_h256", "1v1_h512", "1v1_h1024", "2v2", "3v3", "4v4", "5v5", "2v1", "3v1")
 
-# Env steps per stage (whole updates of each preset), sized for three 10-minute device calls on
-# one H100: ~13 minutes of training if the stages between the two measured rates (TransfMAPPO
-# ~100k env steps/s at 1v1 with 2048 envs, ~14k at 5v5 with 384; BENCHMARKS.md) interpolate,
-# plus ~30 s of compilation per stage.
+# Env steps per stage (whole updates of each preset), first sized for three 10-minute device calls
+# from two measured rates. Measured on one H200 (2026-12-13, BENCHMARKS.md): the stages to 1v1_h1024
+# took 161 / 95 / 148 / 128 s (25-34 s of each compiling), 2v2 ~38k env steps/s, 3v3 ~19k, 4v4
+# ~17k: the whole list is ~20 minutes of device time, more than one session's budget beside an eval.
 STEPS = {"1v1": 12_058_624, "1v1_h256": 3_932_160, "1v1_h512": 3_932_160, "1v1_h1024": 3_670_016,
          "2v2": 3_014_656, "3v3": 2_457_600, "4v4": 1_310_720, "5v5": 1_572_864,
          "2v1": 3_014_656, "3v1": 3_014_656}
