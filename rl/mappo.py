@@ -52,6 +52,10 @@ class MAPPO:
     """PPO with a centralised critic for one (config, env, env_params)."""
 
     def __init__(self, config: TrainConfig, env: Any, env_params: Any, mesh=None):
+        if config.stagger_episodes and not hasattr(env, "stagger"):
+            raise ValueError(f"stagger_episodes needs the env to have stagger(key, state, params); "
+                             f"{type(env).__name__} has none: give it one or set "
+                             f"stagger_episodes=false")
         self.config = config
         self.mesh = mesh  # a 1-D `rl.sharding.env_mesh()` to split the env batch over, or None
         self.env = env

@@ -4,6 +4,7 @@ time-left input says so; with staggering off every env starts at step 0."""
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from rl.config import TrainConfig
 from rl.mappo import MAPPO
@@ -46,3 +47,12 @@ def test_unstaggered_envs_all_start_at_zero():
     state = jax.jit(make_algo(stagger=False).init)(jax.random.PRNGKey(0))
     np.testing.assert_array_equal(np.asarray(state.env.env_state.t), 0)
     assert bool(jnp.all(state.env.obs.world_tokens[..., 12] == 1.0))
+
+
+def test_an_env_without_stagger_is_refused_by_name():
+    class NoStagger:
+        pass
+    config = TrainConfig(task={"n_agents": 1}, num_envs=4, num_minibatches=1)
+    with pytest.raises(ValueError, match="stagger_episodes"):
+        MAPPO(config, NoStagger(), None)
+    MAPPO(config.replace(stagger_episodes=False), NoStagger(), None)  # fine when off
