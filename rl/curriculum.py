@@ -151,8 +151,8 @@ def main(argv=None):
                    help="greedy evaluation envs at the end of each stage (0: skip; one horizon-long "
                         "episode each, so on a GPU tens of seconds per stage)")
     p.add_argument("--compile-cache", metavar="DIR",
-                   help="keep compiled programs in DIR (carry it to the next job to skip compiling "
-                        "the stage it resumes)")
+                   help="keep compiled programs in DIR (on a machine that keeps its files, a "
+                        "resumed stage then skips compiling)")
     p.add_argument("--export", metavar="DEST",
                    help="copy the finished stages behind each eval config to DEST and stop")
     args = p.parse_args(argv)
