@@ -18,6 +18,7 @@ class EvalConfig:
     reward: str  # 'tracking' | 'follow'
     follow_radius: float  # m
     policy: str  # shipped checkpoint, relative to the repository root
+    target_view: str = "all"  # rl.task.TaskConfig.target_view: set from the policy's checkpoint
 
 
 CONFIGS = {

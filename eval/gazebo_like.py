@@ -77,6 +77,20 @@ def load_policy(spec: str | None, config_name: str):
     return policy_act(policy), policy.hidden_dim, os.path.relpath(path, ROOT) if path.startswith(str(ROOT)) else path
 
 
+def with_policy_view(cfg, spec: str | None, config_name: str):
+    """`cfg` with the target view (rl.task.TaskConfig.target_view) the policy was trained with:
+    a checkpoint's own, 'all' for the baselines and for a config without a shipped policy."""
+    path = spec or str(ROOT / get_config(config_name).policy)
+    if spec in BASELINES or not os.path.exists(path):
+        return cfg
+    from rl.checkpoint import CheckpointError, load
+    try:
+        view = load(path).config.task.get("target_view", "all")
+    except CheckpointError as e:
+        raise SystemExit(f"error: {e}")
+    return dataclasses.replace(cfg, target_view=view)
+
+
 def check_layout(act_fn, hidden_dim: int, cfg, policy_name: str) -> None:
     """Fail clearly if the policy cannot read this task's observations (another token layout)."""
     from rl.surrogate import SurrogateDynamics
@@ -169,12 +183,13 @@ def main(argv=None) -> dict:
     out = args.out or str(ROOT / "out" / args.config)
     os.makedirs(out, exist_ok=True)
     act_fn, hidden_dim, policy_name = load_policy(args.policy, args.config)
+    cfg = with_policy_view(cfg, args.policy, args.config)
     check_layout(act_fn, hidden_dim, cfg, policy_name)
     worlds = WORLDS if args.world == "both" else (args.world,)
-    print(f"{args.config}: policy {policy_name}, {episodes} episodes x {cfg.steps} steps per world on "
-          f"{jax.default_backend()} (seed {args.seed})", flush=True)
+    print(f"{args.config}: policy {policy_name} (target view {cfg.target_view}), {episodes} episodes x "
+          f"{cfg.steps} steps per world on {jax.default_backend()} (seed {args.seed})", flush=True)
     results = {"config": args.config, "episodes": episodes, "steps": cfg.steps, "seed": args.seed,
-               "policy": policy_name, "device": jax.devices()[0].device_kind, "worlds": {}}
+               "policy": policy_name, "target_view": cfg.target_view, "device": jax.devices()[0].device_kind, "worlds": {}}
     positions = {}
     t0 = time.perf_counter()
     for world in worlds:

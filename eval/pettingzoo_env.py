@@ -14,6 +14,7 @@ the config's step count. The task logic is rl.task.UTracking itself: this is onl
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import gymnasium
@@ -31,10 +32,10 @@ class UTrackingParallelEnv(ParallelEnv):
     metadata = {"name": "lrauv_utracking_v0", "render_modes": []}
 
     def __init__(self, config: str = "3v3", world: str = "mjx", n_particles: int | None = None,
-                 max_steps: int | None = None):
+                 max_steps: int | None = None, target_view: str = "all"):
         from eval.gazebo_like import make_dynamics
 
-        self.cfg = get_config(config)
+        self.cfg = dataclasses.replace(get_config(config), target_view=target_view)
         self.max_steps = max_steps or self.cfg.steps
         self._env, self._params = make_env(self.cfg, make_dynamics(world), n_particles)
         self.possible_agents = [f"agent_{i}" for i in range(self.cfg.n_agents)]

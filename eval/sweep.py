@@ -35,7 +35,7 @@ from tqdm import tqdm
 
 from eval.baselines import BASELINES
 from eval.configs import CONFIGS, get_config
-from eval.gazebo_like import ROOT, WORLDS, check_layout, load_policy, make_dynamics
+from eval.gazebo_like import ROOT, WORLDS, check_layout, load_policy, make_dynamics, with_policy_view
 from rl import atomic
 from eval.runner import make_env, scan_episodes, summarise
 
@@ -273,12 +273,13 @@ def main(argv=None) -> dict:
     os.makedirs(args.out, exist_ok=True)
 
     act_fn, hidden_dim, policy_name = load_policy(args.policy, args.config)
+    policy_cfg = with_policy_view(cfg, args.policy, args.config)
     if policy_name not in BASELINES:  # a baseline reads any layout
-        check_layout(act_fn, hidden_dim, cfg, policy_name)
-    runs = [("worlds", act_fn, hidden_dim, policy_name)]
+        check_layout(act_fn, hidden_dim, policy_cfg, policy_name)
+    runs = [("worlds", act_fn, hidden_dim, policy_name, policy_cfg)]
     if policy_name != "circle" and not args.no_baseline:
         circle, circle_dim, _ = load_policy("circle", args.config)
-        runs.append(("baseline", circle, circle_dim, "circle"))
+        runs.append(("baseline", circle, circle_dim, "circle", cfg))
     lo, hi, source = training_range(args.vary, args.policy, policy_name, cfg)
     if args.train_range:
         lo, hi, source = *args.train_range, "given"
@@ -294,9 +295,9 @@ def main(argv=None) -> dict:
     t0 = time.perf_counter()
     with tqdm(total=len(grid) * len(worlds) * len(runs), unit="value", dynamic_ncols=True,
               bar_format="{l_bar}{bar}| {n:.1f}/{total} [{elapsed}<{remaining}{postfix}]") as bar:
-        for group, fn, dim, name in runs:
+        for group, fn, dim, name, run_cfg in runs:
             for world in worlds:
-                metrics, wall = run_world(cfg, world, fn, dim, args.vary, grid, episodes, args.seed,
+                metrics, wall = run_world(run_cfg, world, fn, dim, args.vary, grid, episodes, args.seed,
                                           particles, batch, current, bar, name)
                 data["wall_s"][f"{group}/{world}"] = wall
                 for entry, m in zip(data["entries"], metrics):

@@ -19,6 +19,14 @@ def others_index(n_agents: int) -> np.ndarray:
     return np.stack(rows).reshape(n_agents, n_agents - 1)
 
 
+def visible_targets(n_agents: int, n_targets: int) -> np.ndarray:
+    """[A, T] bool of the 'assigned' target view: agent i sees target i mod T, and target j is seen
+    by agent j mod A, so every agent has a target and every target an agent (3v3: the diagonal;
+    3v1: everyone sees the one target)."""
+    i, j = np.arange(n_agents)[:, None], np.arange(n_targets)[None, :]
+    return (i % n_targets == j) | (j % n_agents == i)
+
+
 def action_mask(last_action):
     """[A, N_ACTIONS]: from the last index i only i-1, i, i+1 are allowed."""
     return jnp.abs(jnp.arange(spaces.N_ACTIONS)[None, :] - last_action[:, None]) <= 1

@@ -25,8 +25,8 @@ BASE = dict(network="transformer", num_envs=2048, num_steps=128, update_epochs=4
 SLOW, MODERATE, FAST, VERY_FAST = 0.3, 0.5, 0.6, 0.8
 
 
-def _stage(n_agents, n_targets, reward, speed, horizon=128, **train):
-    return dict(task=dict(n_agents=n_agents, n_targets=n_targets),
+def _stage(n_agents, n_targets, reward, speed, horizon=128, view="all", **train):
+    return dict(task=dict(n_agents=n_agents, n_targets=n_targets, target_view=view),
                 task_params=dict(reward_kind=reward, target_speed=speed, horizon=horizon), **train)
 
 
@@ -35,8 +35,10 @@ PRESETS: dict[str, dict] = {
     "1v1slow": _stage(1, 1, "tracking", SLOW, total_steps=30_000_000),
     **{f"1v1_h{h}": _stage(1, 1, "tracking", FAST, h, num_envs=max(512, 2048 * 128 // h))
        for h in (256, 512, 1024)},
-    # at the speed of the 3v3 / 5v5 eval configs (eval.configs, the paper's Table II)
-    **{f"{n}v{n}": _stage(n, n, "follow", MODERATE, 1024, num_envs=envs)
+    # at the speed of the 3v3 / 5v5 eval configs (eval.configs, the paper's Table II); each agent is
+    # shown only its assigned target (rl.task.TaskConfig.target_view; BENCHMARKS.md "Curriculum":
+    # with every target shown, 2v2-4v4 learned to flee, while the 1v1 policy tracks one assigned target)
+    **{f"{n}v{n}": _stage(n, n, "follow", MODERATE, 1024, "assigned", num_envs=envs)
        for n, envs in ((2, 1024), (3, 640), (4, 512), (5, 384))},
     **{f"{n}v1": _stage(n, 1, "tracking", VERY_FAST, 1024, num_envs=1024) for n in (2, 3)},
 }

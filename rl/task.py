@@ -35,6 +35,7 @@ from rl.spawn import spawn
 from rl.trackers import make_tracker
 
 REWARD_KINDS = {"tracking": rewards.TRACKING, "follow": rewards.FOLLOW}
+TARGET_VIEWS = ("all", "assigned")
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,10 @@ class TaskConfig:
     n_particles: int = 2000  # as accurate as 5000 (tests/test_trackers.py::test_particle_count)
     tracker: str = "pf"  # 'pf' | 'ls'
     pf_motion: str = "tuned"  # particle filter motion model: 'tuned' | 'paper' (SPEC's exactly)
+    # Which targets an agent's observation shows: 'all' (SPEC) or 'assigned' (only its own, target
+    # i mod T for agent i; observations.visible_targets), so that n-vs-n teams need not learn to split
+    # the targets among themselves. Trackers, critic and rewards are the same in both.
+    target_view: str = "all"
     step_s: float = 30.0
     agent_prop: float = 30.0  # rad/s
 
@@ -109,6 +114,8 @@ class UTracking:
     def __init__(self, config: TaskConfig, dynamics: Dynamics):
         if config.n_agents < 1 or config.n_targets < 1:
             raise ValueError("UTracking needs at least one agent and one target")
+        if config.target_view not in TARGET_VIEWS:
+            raise ValueError(f"unknown target_view {config.target_view!r}; valid: {', '.join(TARGET_VIEWS)}")
         self.config = config
         self.dynamics = dynamics
         self.tracker = make_tracker(config.tracker, config.n_particles, config.pf_motion)
@@ -178,11 +185,15 @@ class UTracking:
                          system_error=system_error, t=jnp.int32(0))
 
     def _observe(self, state: TaskState, params: TaskParams) -> spaces.Observation:
-        n_agents = self.config.n_agents
+        cfg = self.config
+        n_agents = cfg.n_agents
         kin = self.dynamics.kinematics(state.dyn)
+        shown = state.est_ok
+        if cfg.target_view == "assigned":  # the other targets' tokens read as "no track"
+            shown = shown & observations.visible_targets(n_agents, cfg.n_targets)
         tokens, token_mask = observations.actor_tokens(
             kin.pos[:n_agents], kin.heading[:n_agents], state.last_action, state.comm_pos,
-            state.comm_ok, state.est, state.est_ok, state.target_z)
+            state.comm_ok, state.est, shown, state.target_z)
         time_left = 1.0 - state.t.astype(jnp.float32) / params.horizon.astype(jnp.float32)
         world = observations.world_tokens(kin.pos, kin.vel, kin.heading, n_agents,
                                           state.system_error, time_left)

@@ -124,3 +124,17 @@ def test_pettingzoo_parallel_api():
 
     env = UTrackingParallelEnv("3v3", world="mjx", n_particles=64, max_steps=4)
     parallel_api_test(env, num_cycles=8)
+
+
+def test_the_eval_world_takes_the_policys_target_view(tmp_path):
+    from types import SimpleNamespace
+
+    from rl import checkpoint
+    from rl.presets import get_preset
+
+    path = str(tmp_path / "assigned.msgpack")
+    state = SimpleNamespace(actor={}, critic={}, key=np.zeros(2, np.uint32), update=0)
+    checkpoint.save(path, state, get_preset("3v3", cpu=True, checkpoint_env_state=False))
+    cfg = gazebo_like.with_policy_view(CONFIGS["3v3"], path, "3v3")
+    assert cfg.target_view == "assigned"
+    assert gazebo_like.with_policy_view(CONFIGS["3v3"], "circle", "3v3").target_view == "all"
