@@ -15,12 +15,14 @@ config (`EXPORT`) to DEST/<config>.msgpack, atomically, and prints its row for p
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import time
 
 from rl import atomic, checkpoint
 from rl.presets import PARENT, RESET_CRITIC, get_preset
+from rl.task import TaskConfig
 from rl.train import CHECKPOINT, device_name, enable_compile_cache, parse_set, train
 
 # Both branches of SPEC §3 in an order where every stage comes after its parent.
@@ -53,9 +55,22 @@ def stage_config(stage: str, steps: dict, cpu: bool, overrides: dict):
     return get_preset(stage, cpu=cpu, **values)
 
 
+def _scenario(config) -> dict:
+    """Every TaskConfig field of a TrainConfig's task, defaults filled in (older checkpoints omit some)."""
+    return dataclasses.asdict(TaskConfig(**config.task))
+
+
 def stage_done(out: str, stage: str, config) -> bool:
+    """Whether the stage's checkpoint has all its updates; one trained for another scenario (e.g.
+    before the n-vs-n presets took the assigned target view) is refused rather than reused."""
     path = os.path.join(out, stage, CHECKPOINT)
-    return os.path.exists(path) and checkpoint.load(path).update >= config.num_updates
+    if not os.path.exists(path):
+        return False
+    ckpt = checkpoint.load(path)
+    if _scenario(ckpt.config) != _scenario(config):
+        raise CurriculumError(f"{path} was trained for task {ckpt.config.task}, stage {stage} is now "
+                              f"{config.task}; move that folder away to train the stage again")
+    return ckpt.update >= config.num_updates
 
 
 def latest_records(out: str) -> dict:

@@ -52,6 +52,13 @@ def test_finished_stages_are_skipped(trained):
     assert lines(os.path.join(out, "results.jsonl")) == before
 
 
+def test_a_finished_stage_of_another_scenario_is_refused(trained):
+    out, _ = trained
+    other = {**TINY, "task": {"n_agents": 1, "n_targets": 1, "target_view": "assigned"}}
+    with pytest.raises(curriculum.CurriculumError, match="1v1.*was trained for task.*move that folder away"):
+        curriculum.run(out, ("1v1",), STEPS, cpu=True, overrides=other, eval_envs=0, quiet=True)
+
+
 def test_a_stage_needs_its_finished_parent(tmp_path):
     with pytest.raises(curriculum.CurriculumError, match="parent 1v1"):
         curriculum.run(str(tmp_path), ("1v1_h256",), STEPS, cpu=True, overrides=TINY, quiet=True)
