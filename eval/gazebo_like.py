@@ -189,7 +189,8 @@ def main(argv=None) -> dict:
     print(f"{args.config}: policy {policy_name} (target view {cfg.target_view}), {episodes} episodes x "
           f"{cfg.steps} steps per world on {jax.default_backend()} (seed {args.seed})", flush=True)
     results = {"config": args.config, "episodes": episodes, "steps": cfg.steps, "seed": args.seed,
-               "policy": policy_name, "target_view": cfg.target_view, "device": jax.devices()[0].device_kind, "worlds": {}}
+               "policy": policy_name, "target_view": cfg.target_view,
+               "device": jax.devices()[0].device_kind, "worlds": {}}
     positions = {}
     t0 = time.perf_counter()
     for world in worlds:
