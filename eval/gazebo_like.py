@@ -54,6 +54,15 @@ def agent_speed() -> float:
     return float(law["coef"] * TaskConfig.agent_prop + law["intercept"])
 
 
+def checkpoint_path(spec: str | None, config_name: str) -> str | None:
+    """The checkpoint a --policy value names: None for a baseline name, and for no value where the
+    config has no shipped policy (the circle baseline runs then); else the given or shipped path."""
+    if spec in BASELINES:
+        return None
+    path = spec or str(ROOT / get_config(config_name).policy)
+    return None if spec is None and not os.path.exists(path) else path
+
+
 def load_policy(spec: str | None, config_name: str):
     """(act_fn, hidden_dim, description) for a checkpoint path or a baseline name."""
     if spec in BASELINES:
@@ -62,10 +71,11 @@ def load_policy(spec: str | None, config_name: str):
     from rl.evaluate import policy_act
     from rl.policy import Policy
 
-    path = spec or str(ROOT / get_config(config_name).policy)
-    if spec is None and not os.path.exists(path):
-        print(f"note: no shipped policy for {config_name} at {os.path.relpath(path, ROOT)}; "
-              f"using the circle baseline", file=sys.stderr)
+    path = checkpoint_path(spec, config_name)
+    if path is None:
+        shipped = os.path.relpath(ROOT / get_config(config_name).policy, ROOT)
+        print(f"note: no shipped policy for {config_name} at {shipped}; using the circle baseline",
+              file=sys.stderr)
         return BASELINES["circle"](heading_gain(), agent_speed()), HIDDEN_DIMS["circle"], "circle"
     if not os.path.exists(path):
         raise SystemExit(f"error: policy file not found: {path} (give a checkpoint path or one of "
@@ -79,9 +89,9 @@ def load_policy(spec: str | None, config_name: str):
 
 def with_policy_view(cfg, spec: str | None, config_name: str):
     """`cfg` with the target view (rl.task.TaskConfig.target_view) the policy was trained with:
-    a checkpoint's own, 'all' for the baselines and for a config without a shipped policy."""
-    path = spec or str(ROOT / get_config(config_name).policy)
-    if spec in BASELINES or not os.path.exists(path):
+    a checkpoint's own, 'all' for the baselines (and where the circle stands in for a policy)."""
+    path = checkpoint_path(spec, config_name)
+    if path is None:
         return cfg
     from rl.checkpoint import CheckpointError, load
     try:
