@@ -38,7 +38,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from rl import spaces
+from rl import observations, spaces
 from rl.evaluate import random_act
 from rl.task import TaskConfig
 
@@ -81,7 +81,7 @@ def _preferred_action(tokens, mask, action_mask, agent_index, n_agents, heading_
     n_targets = tokens.shape[0] - n_agents
     is_target = jnp.arange(tokens.shape[0]) >= n_agents
     has_track = is_target & mask
-    assigned = n_agents + agent_index % n_targets
+    assigned = n_agents + observations.assigned_target(agent_index, n_targets)
     nearest = jnp.argmin(jnp.where(has_track, dist, jnp.inf))
     goal = jnp.where(mask[assigned], assigned, nearest)
     bearing = jnp.arctan2(rel[goal, 1], rel[goal, 0])

@@ -19,12 +19,17 @@ def others_index(n_agents: int) -> np.ndarray:
     return np.stack(rows).reshape(n_agents, n_agents - 1)
 
 
+def assigned_target(agent_index, n_targets: int):
+    """The target agent i is assigned to: i mod T (the 'assigned' view, the circle baseline)."""
+    return agent_index % n_targets
+
+
 def visible_targets(n_agents: int, n_targets: int) -> np.ndarray:
-    """[A, T] bool of the 'assigned' target view: agent i sees target i mod T, and target j is seen
-    by agent j mod A, so every agent has a target and every target an agent (3v3: the diagonal;
-    3v1: everyone sees the one target)."""
+    """[A, T] bool of the 'assigned' target view: agent i sees its assigned target, and target j is
+    seen by agent j mod A, so every agent has a target and every target an agent (3v3: the
+    diagonal; 3v1: everyone sees the one target)."""
     i, j = np.arange(n_agents)[:, None], np.arange(n_targets)[None, :]
-    return (i % n_targets == j) | (j % n_agents == i)
+    return (assigned_target(i, n_targets) == j) | (j % n_agents == i)
 
 
 def action_mask(last_action):
