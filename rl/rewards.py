@@ -3,7 +3,9 @@
 tracking: per target 1 if e < 10 m, exp(-2t/(1-t)) with t = (e-10)/40 for 10 <= e <= 50, 0 above.
 follow:   per target 1 if its nearest agent is within the follow radius.
 Both are averaged over targets (so in [0, 1]) and shared by the team; an agent that came closer than
-d_safe to any other agent at any time during the step gets -1 instead.
+`keep_clear` to any other agent at any time during the step gets -`penalty` instead (SPEC: -1 below
+d_safe = 10 m; training may ask for a margin and a harder penalty, since at -1 a collision is worth
+giving up two steps of following, and the n-vs-n policies took that trade in 40 % of episodes).
 """
 from __future__ import annotations
 
@@ -24,9 +26,10 @@ def follow_score(nearest_distance, radius):
     return (nearest_distance <= radius).astype(jnp.float32)
 
 
-def team_reward(kind, tracking_error, nearest_distance, follow_radius, min_dist_per_agent, d_safe):
+def team_reward(kind, tracking_error, nearest_distance, follow_radius, min_dist_per_agent, keep_clear,
+                penalty=1.0):
     """Reward [A] from tracking_error [T], nearest_distance [T], min_dist_per_agent [A]."""
     per_target = jnp.where(kind == FOLLOW, follow_score(nearest_distance, follow_radius),
                            tracking_score(tracking_error))
     team = jnp.mean(per_target)
-    return jnp.where(min_dist_per_agent < d_safe, -1.0, team).astype(jnp.float32)
+    return jnp.where(min_dist_per_agent < keep_clear, -penalty, team).astype(jnp.float32)

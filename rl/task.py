@@ -70,7 +70,9 @@ class TaskParams:
     target_rudder_max: jax.Array
     reward_kind: jax.Array  # int32: rewards.TRACKING | rewards.FOLLOW
     follow_radius: jax.Array  # m (SPEC: 50, or 100 for fast targets)
-    d_safe: jax.Array  # m
+    d_safe: jax.Array  # m: a pair closer than this at any instant is a collision (the metric)
+    keep_clear: jax.Array  # m: closer than this, the reward is -collision_penalty (SPEC: = d_safe)
+    collision_penalty: jax.Array  # SPEC: 1
     lost_distance: jax.Array  # m: a target is lost when its tracking error is above this
     range_sigma: jax.Array
     range_loss: jax.Array
@@ -87,7 +89,8 @@ _DEFAULTS = dict(horizon=(256, jnp.int32), target_speed=(0.6, jnp.float32),
                  dirchange_min=(5, jnp.int32), dirchange_max=(15, jnp.int32),
                  target_rudder_min=(0.10, jnp.float32), target_rudder_max=(0.25, jnp.float32),
                  reward_kind=(rewards.TRACKING, jnp.int32), follow_radius=(50.0, jnp.float32),
-                 d_safe=(10.0, jnp.float32), lost_distance=(50.0, jnp.float32),
+                 d_safe=(10.0, jnp.float32), keep_clear=(10.0, jnp.float32),
+                 collision_penalty=(1.0, jnp.float32), lost_distance=(50.0, jnp.float32),
                  range_sigma=(10.0, jnp.float32), range_loss=(0.1, jnp.float32),
                  range_max=(450.0, jnp.float32), comm_loss=(0.1, jnp.float32),
                  comm_max=(1500.0, jnp.float32), spawn_min=(50.0, jnp.float32),
@@ -244,7 +247,8 @@ class UTracking:
         all_pairs, nearest, error = self._errors(end.pos, est, est_ok)
         follow = nearest <= params.follow_radius
         reward = rewards.team_reward(params.reward_kind, error, nearest, params.follow_radius,
-                                     trace.min_agent_distance_per_agent, params.d_safe)
+                                     trace.min_agent_distance_per_agent, params.keep_clear,
+                                     params.collision_penalty)
         info = dict(tracking_error=error, nearest_distance=nearest, all_pairs_distance=all_pairs,
                     min_agent_distance=trace.min_agent_distance,
                     collision=trace.min_agent_distance < params.d_safe,

@@ -1,8 +1,11 @@
 """Reward values against hand-computed cases (SPEC §2)."""
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from rl import rewards
+from rl.surrogate import SurrogateDynamics
+from rl.task import TaskConfig, UTracking
 
 
 def test_tracking_score_values():
@@ -29,3 +32,28 @@ def test_team_reward_follow():
     np.testing.assert_allclose(r, [0.5])
     r = rewards.team_reward(rewards.FOLLOW, err, nearest, 100.0, jnp.array([100.0]), 10.0)
     np.testing.assert_allclose(r, [1.0])
+
+
+def test_team_reward_keep_clear_margin_and_penalty():
+    # training margin: 15 m counts at keep_clear = 25 m, with the harder penalty; 30 m does not
+    err = jnp.array([5.0])
+    r = rewards.team_reward(rewards.TRACKING, err, jnp.array([10.0]), 50.0,
+                            jnp.array([15.0, 30.0]), 25.0, 5.0)
+    np.testing.assert_allclose(r, [-5.0, 1.0])
+
+
+def test_task_rewards_margin_while_metric_stays_at_d_safe():
+    """keep_clear changes the reward only; the collision metric stays at d_safe (what eval counts)."""
+    env = UTracking(TaskConfig(n_agents=2, n_targets=1, n_particles=32), SurrogateDynamics())
+    key = jax.random.PRNGKey(0)
+    spec = env.default_params(d_safe=10.0)
+    wide = env.default_params(d_safe=10.0, keep_clear=1e5, collision_penalty=3.0)
+    _, state = env.reset(key, spec)
+    actions = jnp.zeros(2, jnp.int32)
+    _, _, r_spec, _, info_spec = env.step(key, state, actions, spec)
+    _, _, r_wide, _, info_wide = env.step(key, state, actions, wide)
+    # every pair is within 1e5 m: every agent gets -3; the metric is the same in both
+    np.testing.assert_allclose(r_wide, [-3.0, -3.0])
+    assert float(info_wide["min_agent_distance"]) > 10.0  # spawned apart: no collision either way
+    assert not bool(info_spec["collision"]) and not bool(info_wide["collision"])
+    assert np.all(np.asarray(r_spec) >= 0.0)
