@@ -183,24 +183,35 @@ def plan_clearance(heading, mates, heading_gain, speed):
     return jnp.minimum(clear, first), jnp.minimum(likely, first)
 
 
-def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, heading_gain, speed):
-    """One agent: tokens [E, D], mask [E], action_mask [N_ACTIONS], hidden [HIDDEN_DIM] ->
-    (action index, new hidden)."""
-    preferred = _preferred_action(tokens, mask, action_mask, agent_index, n_agents, heading_gain)
+def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed):
+    """The keep-clear choice of one agent (steps 2-4 above) and its new memory: among the allowed
+    actions, the one of lowest `rank` ([N_ACTIONS], each below 10; ties go to the larger worst-case
+    clearance) whose plan clears every mate by `MARGIN` in the worst case; failing that, by
+    `MARGIN` for the likeliest motions; failing that, the one with the largest likeliest clearance.
+    Shared by the circle baseline (rank: notches from its orbit action) and eval.shield (rank: the
+    order of a learned policy's logits)."""
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
-    if n_agents == 1:
-        return preferred, hidden.at[0].set(heading).at[1].set(1.0)
     mates = update_mates(tokens, mask, hidden, n_agents, heading_gain, speed)
     worst, likely = plan_clearance(heading, mates, heading_gain, speed)  # [a0, a1]
     idx = jnp.arange(spaces.N_ACTIONS)
     reachable = jnp.abs(idx[:, None] - idx[None, :]) <= 1
     worst = jnp.minimum(jnp.where(reachable, worst, -jnp.inf).max(axis=1), 1e4)  # best continuation of each a0
     likely = jnp.minimum(jnp.where(reachable, likely, -jnp.inf).max(axis=1), 1e4)
-    deviation = jnp.abs(idx - preferred)
-    cost = jnp.where(worst >= MARGIN, deviation - 1e-6 * worst,
-                     jnp.where(likely >= MARGIN, 10.0 + deviation - 1e-6 * likely, 100.0 - likely))
+    cost = jnp.where(worst >= MARGIN, rank - 1e-6 * worst,
+                     jnp.where(likely >= MARGIN, 10.0 + rank - 1e-6 * likely, 100.0 - likely))
     action = jnp.argmin(jnp.where(action_mask, cost, jnp.inf)).astype(jnp.int32)
     return action, _pack(heading, mates)
+
+
+def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, heading_gain, speed):
+    """One agent: tokens [E, D], mask [E], action_mask [N_ACTIONS], hidden [HIDDEN_DIM] ->
+    (action index, new hidden)."""
+    preferred = _preferred_action(tokens, mask, action_mask, agent_index, n_agents, heading_gain)
+    if n_agents == 1:
+        heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
+        return preferred, hidden.at[0].set(heading).at[1].set(1.0)
+    deviation = jnp.abs(jnp.arange(spaces.N_ACTIONS) - preferred).astype(jnp.float32)
+    return keep_clear_action(deviation, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed)
 
 
 def circle_act(heading_gain: float, speed: float):

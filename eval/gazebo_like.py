@@ -2,6 +2,7 @@
 and on full MJX physics, side by side with the paper's Table II (JaxLrauv / Gazebo).
 
     python -m eval.gazebo_like --config 5v5 [--episodes N] [--seed S] [--policy PATH|circle|random]
+                               [--shield | --no-shield]
                                [--world mjx|surrogate|both] [--out DIR] [--steps N]
                                [--video PATH.gif|PATH.mp4 [--video-frames N] [--video-fps F]]
 
@@ -63,9 +64,14 @@ def checkpoint_path(spec: str | None, config_name: str) -> str | None:
     return None if spec is None and not os.path.exists(path) else path
 
 
-def load_policy(spec: str | None, config_name: str):
-    """(act_fn, hidden_dim, description) for a checkpoint path or a baseline name."""
+def load_policy(spec: str | None, config_name: str, shield: bool | None = None):
+    """(act_fn, hidden_dim, description) for a checkpoint path or a baseline name; a checkpoint
+    runs behind the keep-clear shield (eval/shield.py) where `shield` says, by default where the
+    config ships its policy so (`EvalConfig.shield`, for the shipped policy only)."""
     if spec in BASELINES:
+        if shield:
+            raise SystemExit(f"error: the shield wraps a checkpoint; the {spec} baseline runs as it is "
+                             "(the circle keeps clear by itself)")
         return BASELINES[spec](heading_gain(), agent_speed()), HIDDEN_DIMS[spec], spec
     from rl.checkpoint import CheckpointError
     from rl.evaluate import policy_act
@@ -84,7 +90,14 @@ def load_policy(spec: str | None, config_name: str):
         policy = Policy.load(path)
     except CheckpointError as e:
         raise SystemExit(f"error: {e}")
-    return policy_act(policy), policy.hidden_dim, os.path.relpath(path, ROOT) if path.startswith(str(ROOT)) else path
+    name = os.path.relpath(path, ROOT) if path.startswith(str(ROOT)) else path
+    if shield is None:
+        shield = spec is None and get_config(config_name).shield
+    if shield:
+        from eval.shield import shielded
+        act_fn, hidden_dim = shielded(policy, heading_gain(), agent_speed())
+        return act_fn, hidden_dim, f"{name} + shield"
+    return policy_act(policy), policy.hidden_dim, name
 
 
 def with_policy_view(cfg, spec: str | None, config_name: str):
@@ -157,6 +170,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--seed", type=int, default=0, help="seed of spawns, target motion and sensor noise")
     ap.add_argument("--policy", help="checkpoint path, or a baseline: " + ", ".join(BASELINES)
                     + " (default: the shipped policy of the config)")
+    ap.add_argument("--shield", action=argparse.BooleanOptionalAction, default=None,
+                    help="run the checkpoint behind the keep-clear shield (eval/shield.py); default: "
+                         "as the config ships its policy")
     ap.add_argument("--world", default="both", choices=("mjx", "surrogate", "both"), help="which world(s)")
     ap.add_argument("--out", help="output folder (default out/<config>)")
     ap.add_argument("--particles", type=int, help="particles per filter (default: the task's)")
@@ -192,7 +208,7 @@ def main(argv=None) -> dict:
         ap.error("--episodes must be at least 1")
     out = args.out or str(ROOT / "out" / args.config)
     os.makedirs(out, exist_ok=True)
-    act_fn, hidden_dim, policy_name = load_policy(args.policy, args.config)
+    act_fn, hidden_dim, policy_name = load_policy(args.policy, args.config, args.shield)
     cfg = with_policy_view(cfg, args.policy, args.config)
     check_layout(act_fn, hidden_dim, cfg, policy_name)
     worlds = WORLDS if args.world == "both" else (args.world,)

@@ -103,3 +103,45 @@ def test_short_surrogate_run_keeps_agents_apart():
     env, params = make_env(cfg, SurrogateDynamics(), n_particles=32)
     infos, _, _ = rollout(env, params, act, hidden_dim, n_episodes=4, n_steps=40, seed=1)
     assert float(np.min(infos["min_agent_distance"])) > 10.0
+
+
+class HoldCourse:
+    """A stand-in for a learned policy (eval.shield needs `hidden_dim` and `logits`) that always
+    ranks the actions straight ahead first, then by closeness to it."""
+    hidden_dim = 3
+
+    def logits(self, obs, hidden):
+        pref = -jnp.abs(jnp.arange(spaces.N_ACTIONS) - 2.0)
+        logits = jnp.where(obs.action_mask, pref, -jnp.inf)
+        return logits, hidden + 1.0  # the policy's own memory, to check it is passed through
+
+
+def test_shield_keeps_a_head_on_policy_clear_and_defers_to_it_otherwise():
+    from eval.shield import shielded
+    act, hidden_dim = shielded(HoldCourse(), GAIN, SPEED)
+    act = jax.jit(act)
+    assert hidden_dim == HoldCourse.hidden_dim + baselines.HIDDEN_DIM
+    pos = np.array([[0.0, 0.0], [200.0, 0.0]])
+    heading = np.array([0.0, np.pi])
+    last = np.array([2, 2])
+    hidden = jnp.zeros((1, 2, hidden_dim))
+    closest, first = np.inf, None
+    for step in range(8):
+        action, hidden = act(observe(pos, heading, last), hidden, None)
+        action = np.asarray(action[0])
+        if first is None:
+            first = action  # 200 m apart, no course known yet: the policy's choice stands
+        pos, heading, path = move(pos, heading, action)
+        closest = min(closest, float(np.linalg.norm(path[0] - path[1], axis=-1).min()))
+        last = action
+    np.testing.assert_array_equal(first, [2, 2])
+    np.testing.assert_allclose(np.asarray(hidden)[0, :, :3], 8.0)  # the policy's memory, stepped 8 times
+    # unshielded, both hold course along one line and meet (closest approach 0); shielded they pass apart
+    assert closest > 20.0, closest
+
+
+def test_shield_is_the_greedy_policy_for_one_agent():
+    from eval.shield import shielded
+    act, hidden_dim = shielded(HoldCourse(), GAIN, SPEED)
+    action, hidden = act(observe(np.zeros((1, 2)), np.zeros(1), np.array([0])), jnp.zeros((1, 1, hidden_dim)), None)
+    assert int(action[0, 0]) == 1  # the mask allows one notch from the last action (0): 1 is nearest to 2

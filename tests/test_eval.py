@@ -138,3 +138,9 @@ def test_the_eval_world_takes_the_policys_target_view(tmp_path):
     cfg = gazebo_like.with_policy_view(CONFIGS["3v3"], path, "3v3")
     assert cfg.target_view == "assigned"
     assert gazebo_like.with_policy_view(CONFIGS["3v3"], "circle", "3v3").target_view == "all"
+
+
+def test_the_shield_wraps_checkpoints_only(capsys):
+    with pytest.raises(SystemExit) as e:
+        gazebo_like.main(["--config", "3v3", "--policy", "circle", "--shield", "--episodes", "1"])
+    assert "shield wraps a checkpoint" in str(e.value)
