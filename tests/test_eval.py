@@ -144,3 +144,13 @@ def test_the_shield_wraps_checkpoints_only(capsys):
     with pytest.raises(SystemExit) as e:
         gazebo_like.main(["--config", "3v3", "--policy", "circle", "--shield", "--episodes", "1"])
     assert "shield wraps a checkpoint" in str(e.value)
+
+
+def test_the_shipped_3v3_policy_runs_behind_the_shield_unless_told_not_to():
+    from eval.baselines import HIDDEN_DIM
+    _, hidden_dim, name = gazebo_like.load_policy(None, "3v3")
+    assert name == "policies/3v3.msgpack + shield"
+    _, plain_dim, plain = gazebo_like.load_policy(None, "3v3", shield=False)
+    assert plain == "policies/3v3.msgpack" and hidden_dim == plain_dim + HIDDEN_DIM
+    # an explicit checkpoint runs as it is unless --shield is given
+    assert gazebo_like.load_policy("policies/3v3.msgpack", "3v3")[2] == "policies/3v3.msgpack"
