@@ -32,6 +32,8 @@ STAGES = ("1v1", "1v1_h256", "1v1_h512", "1v1_h1024", "2v2", "3v3", "4v4", "5v5"
 # from two measured rates. Measured on one H200 (2026-12-13, BENCHMARKS.md): the stages to 1v1_h1024
 # took 161 / 95 / 148 / 128 s (25-34 s of each compiling), 2v2 ~38k env steps/s, 3v3 ~19k, 4v4
 # ~17k: the whole list is ~20 minutes of device time, more than one session's budget beside an eval.
+# The team stages now take 8 minibatches (rl.presets._team_stage): on an H100, 3v3 at 640 envs
+# measured 5.4 s per update against 4.2 s with 4, so they cost ~30 % more wall time than these rates.
 STEPS = {"1v1": 12_058_624, "1v1_h256": 3_932_160, "1v1_h512": 3_932_160, "1v1_h1024": 3_670_016,
          "2v2": 3_014_656, "3v3": 2_457_600, "4v4": 1_310_720, "5v5": 1_572_864,
          "2v1": 3_014_656, "3v1": 3_014_656}

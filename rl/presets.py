@@ -30,6 +30,19 @@ def _stage(n_agents, n_targets, reward, speed, horizon=128, view="all", **train)
                 task_params=dict(reward_kind=reward, target_speed=speed, horizon=horizon), **train)
 
 
+def _team_stage(n_agents, n_targets, reward, speed, horizon, view, **train):
+    """A stage with teammates. More gradient steps per sample at a constant learning rate: with the
+    base's 4 minibatches, annealed, the GPU 2v2 / 3v3 stages (23 / 30 updates) did not learn where a
+    CPU run of 7.7x the gradient steps on half the samples did (BENCHMARKS.md, "Curriculum, session
+    6"); a gradient step replays 128 sequential steps, ~75 ms on an H100 whatever its width. The
+    reward's keep-clear distance is 25 m (the collision metric stays at d_safe = 10 m), as the
+    shipped 3v3 policy was fine-tuned."""
+    stage = _stage(n_agents, n_targets, reward, speed, horizon, view, num_minibatches=8,
+                   anneal_lr=False, **train)
+    stage["task_params"]["keep_clear"] = 25.0
+    return stage
+
+
 PRESETS: dict[str, dict] = {
     "1v1": _stage(1, 1, "tracking", FAST),
     "1v1slow": _stage(1, 1, "tracking", SLOW, total_steps=30_000_000),
@@ -38,9 +51,9 @@ PRESETS: dict[str, dict] = {
     # at the speed of the 3v3 / 5v5 eval configs (eval.configs, the paper's Table II); each agent is
     # shown only its assigned target (rl.task.TaskConfig.target_view; BENCHMARKS.md "Curriculum":
     # with every target shown, 2v2-4v4 learned to flee, while the 1v1 policy tracks one assigned target)
-    **{f"{n}v{n}": _stage(n, n, "follow", MODERATE, 1024, "assigned", num_envs=envs)
+    **{f"{n}v{n}": _team_stage(n, n, "follow", MODERATE, 1024, "assigned", num_envs=envs)
        for n, envs in ((2, 1024), (3, 640), (4, 512), (5, 384))},
-    **{f"{n}v1": _stage(n, 1, "tracking", VERY_FAST, 1024, num_envs=1024) for n in (2, 3)},
+    **{f"{n}v1": _team_stage(n, 1, "tracking", VERY_FAST, 1024, "all", num_envs=1024) for n in (2, 3)},
 }
 
 PARENT = {"1v1": None, "1v1slow": None, "1v1_h256": "1v1", "1v1_h512": "1v1_h256",
