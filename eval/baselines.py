@@ -214,6 +214,12 @@ def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, head
     return keep_clear_action(deviation, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed)
 
 
+def check_team_size(n_agents: int, who: str) -> None:
+    """The planner's memory (the hidden state) has room for MAX_AGENTS agents."""
+    if n_agents > MAX_AGENTS:
+        raise ValueError(f"{who} remembers at most {MAX_AGENTS} agents, got {n_agents}")
+
+
 def circle_act(heading_gain: float, speed: float):
     """The circle baseline; `heading_gain` is the heading model's rad of turn per rad of rudder per
     step and `speed` the agents' speed (m/s) from the speed law, both of the fitted coefficients
@@ -222,8 +228,7 @@ def circle_act(heading_gain: float, speed: float):
     def act(obs, hidden, key):
         del key
         n_agents = obs.tokens.shape[-3]
-        if n_agents > MAX_AGENTS:
-            raise ValueError(f"the circle baseline remembers at most {MAX_AGENTS} agents, got {n_agents}")
+        check_team_size(n_agents, "the circle baseline")
         if hidden.shape[-1] != HIDDEN_DIM:
             raise ValueError(f"the circle baseline needs a hidden state of {HIDDEN_DIM}, got {hidden.shape[-1]}")
         per_env = jax.vmap(_agent_action, in_axes=(0, 0, 0, 0, 0, None, None, None))

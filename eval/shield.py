@@ -30,8 +30,7 @@ def shielded(policy: Policy, heading_gain: float, speed: float):
         n_agents = obs.tokens.shape[-3]
         if n_agents == 1:
             return jnp.argmax(logits, axis=-1).astype(jnp.int32), hidden.at[..., :inner].set(policy_hidden)
-        if n_agents > baselines.MAX_AGENTS:
-            raise ValueError(f"the shield remembers at most {baselines.MAX_AGENTS} agents, got {n_agents}")
+        baselines.check_team_size(n_agents, "the shield")
         # rank 0 = the policy's first choice; masked actions (-inf logits) are excluded by the mask
         rank = jnp.argsort(jnp.argsort(-logits, axis=-1), axis=-1).astype(jnp.float32)
         per_agent = jax.vmap(baselines.keep_clear_action, in_axes=(0, 0, 0, 0, 0, None, None, None))

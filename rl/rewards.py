@@ -27,7 +27,7 @@ def follow_score(nearest_distance, radius):
 
 
 def team_reward(kind, tracking_error, nearest_distance, follow_radius, min_dist_per_agent, keep_clear,
-                penalty=1.0):
+                penalty):
     """Reward [A] from tracking_error [T], nearest_distance [T], min_dist_per_agent [A]."""
     per_target = jnp.where(kind == FOLLOW, follow_score(nearest_distance, follow_radius),
                            tracking_score(tracking_error))
