@@ -1,0 +1,224 @@
+"""The tracking-error floor of SPEC's sensing model: how well could any tracker do?
+
+A Kalman filter linearised at the true target path, told when the target turns, is run on the
+task's measurements (10 m range noise, 10% ping loss, 10% link loss, one ping per 30 s step, the
+target's depth known) and its covariance is read at each step's end, where the task scores the
+estimate. Between turns the target goes straight at constant speed (no process noise); a turn
+step adds the covariance of the turn's effect (heading change +-g*U(0.10, 0.25) rad at a constant
+rate over the step: velocity rotated, position moved along the arc). This is the standard
+linearised posterior Cramer-Rao benchmark with the manoeuvre noise approximated by a Gaussian of
+the same covariance; a second variant also tells the filter the turn's sign (only the magnitude
+is unknown), which is more than any tracker knows. Geometry is the best one can give: the
+observers are spread evenly round the target and circle it at 1 m/s at `radius`, so their
+directions to it are as different as they can be.
+
+    python bench/tracking_floor.py [--seeds 64] [--steps 300] [--out floor.json]
+
+Prints, per scenario, the mean error over steps 20+ (each step's expected |error| under the
+filter's covariance, averaged over seeds), beside the paper's numbers and ours (docs/tracker.md).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from rl import atomic, heading_models  # noqa: E402
+from rl.targets import SPEED_PRESETS  # noqa: E402
+
+SIGMA = 10.0  # m, range noise (SPEC)
+STEP_S = 30.0
+P_PING_LOST = 0.1
+P_LINK_LOST = 0.1
+AGENT_SPEED = 0.99  # m/s at prop 30 rad/s (SPEC)
+RUDDER_MIN, RUDDER_MAX = 0.10, 0.25
+TURN_EVERY = (5, 15)  # steps, inclusive
+DEPTH = 12.5  # m, mid of the spawn's 5-20 m
+SCORED_FROM = 20  # steps: the first ones are the filter's convergence, as in docs/tracker.md
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    n_agents: int
+    target_speed: float  # fraction of the agents' speed
+    radius: float  # m, observers' orbit round the target
+    turns: bool = True
+
+
+SCENARIOS = (
+    # the five Table II rows at the paper's mean distance (Gazebo column)
+    Scenario("1v1slow", 1, SPEED_PRESETS["slow"], 59.1),
+    Scenario("1v1fast", 1, SPEED_PRESETS["fast"], 121.0),
+    Scenario("3v1", 3, SPEED_PRESETS["very_fast"], 217.6),
+    Scenario("3v3", 3, SPEED_PRESETS["moderate"], 45.3),
+    Scenario("5v5", 5, SPEED_PRESETS["moderate"], 49.2),
+    # docs/tracker.md's scripted cases (our particle filter's numbers there)
+    Scenario("1a 0.3 straight, 50 m", 1, 0.3, 50.0, turns=False),
+    Scenario("1a 0.3 turns, 50 m", 1, 0.3, 50.0),
+    Scenario("3a 0.5 turns, 80 m", 3, 0.5, 80.0),
+    Scenario("5a 0.5 turns, 80 m", 5, 0.5, 80.0),
+)
+
+# Tracking error m, (paper Jax, paper Gazebo, ours in MJX) for the Table II rows; docs/tracker.md's
+# tuned filter (steps 20+) for the scripted ones.
+REFERENCE = {
+    "1v1slow": (5.12, 5.89, 13.54), "1v1fast": (17.40, 20.33, 154.56), "3v1": (2.65, 3.03, 18.47),
+    "3v3": (4.85, 5.29, 20.62), "5v5": (3.80, 4.25, 18.59),
+    "1a 0.3 straight, 50 m": (None, None, 8.4), "1a 0.3 turns, 50 m": (None, None, 11.32),
+    "3a 0.5 turns, 80 m": (None, None, 10.15), "5a 0.5 turns, 80 m": (None, None, 8.75),
+}
+
+
+def heading_gain(speed: float) -> float:
+    """Rad of heading per rad of rudder over a 30 s step at `speed` m/s: the shipped fitted model
+    the targets move by (~7 per m/s of speed)."""
+    params = heading_models.to_params(heading_models.load())
+    gain, _ = heading_models.lookup(params, heading_models.prop_for_speed(params, np.float32(speed)), STEP_S)
+    return float(gain)
+
+
+def turn_effect(heading, speed, dpsi):
+    """Displacement over a step and velocity at its end for a constant-rate turn by dpsi
+    (arrays broadcast), heading and speed at the step's start."""
+    length = speed * STEP_S * np.sinc(dpsi / (2 * np.pi))
+    mid = heading + 0.5 * dpsi
+    disp = length[..., None] * np.stack([np.cos(mid), np.sin(mid)], -1)
+    vel = np.asarray(speed)[..., None] * np.stack([np.cos(heading + dpsi), np.sin(heading + dpsi)], -1)
+    return disp, vel
+
+
+def turn_noise(heading, speed, gain, sign, rng, samples=4096):
+    """Covariance [4, 4] of (position, velocity) after a turn step, over the turn's unknowns: the
+    magnitude always, the sign unless `sign` (+1/-1) is given."""
+    magnitude = gain * rng.uniform(RUDDER_MIN, RUDDER_MAX, samples)
+    signs = np.full(samples, sign) if sign else rng.choice((-1.0, 1.0), samples)
+    disp, vel = turn_effect(np.full(samples, heading), np.full(samples, speed), signs * magnitude)
+    return np.cov(np.concatenate([disp, vel], -1), rowvar=False)
+
+
+def target_path(scenario, steps, rng):
+    """True target states at each step's start [steps + 1, 4] and the turn (rad, 0 if none) of
+    each step [steps]."""
+    speed = scenario.target_speed * AGENT_SPEED
+    gain = heading_gain(speed)
+    heading = rng.uniform(-np.pi, np.pi)
+    pos = np.zeros(2)
+    states, turns = [np.r_[pos, speed * np.cos(heading), speed * np.sin(heading)]], []
+    countdown = rng.integers(TURN_EVERY[0], TURN_EVERY[1] + 1)
+    for _ in range(steps):
+        dpsi = 0.0
+        if scenario.turns and countdown <= 1:
+            dpsi = rng.choice((-1.0, 1.0)) * gain * rng.uniform(RUDDER_MIN, RUDDER_MAX)
+            countdown = rng.integers(TURN_EVERY[0], TURN_EVERY[1] + 1)
+        else:
+            countdown -= 1
+        disp, vel = turn_effect(np.float64(heading), np.float64(speed), np.float64(dpsi))
+        pos, heading = pos + disp, heading + dpsi
+        states.append(np.r_[pos, vel])
+        turns.append(dpsi)
+    return np.array(states), np.array(turns)
+
+
+def range_information(target_xy, observers):
+    """Fisher information [4, 4] about (position, velocity) of one range from each observer
+    ([M, 2] horizontal, at the surface; the target DEPTH below)."""
+    rel = target_xy - observers
+    dist3 = np.sqrt((rel ** 2).sum(-1) + DEPTH ** 2)
+    h = np.zeros((rel.shape[0], 4))
+    h[:, :2] = rel / dist3[:, None]  # d range / d horizontal position
+    return h.T @ h / SIGMA ** 2
+
+
+def transition(dpsi):
+    """Jacobian [4, 4] of (position, velocity) over a step turning by dpsi at a constant rate:
+    the velocity rotates by dpsi, the position moves along the arc."""
+    def rot(a):
+        return np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    f = np.eye(4)
+    f[:2, 2:] = STEP_S * np.sinc(dpsi / (2 * np.pi)) * rot(0.5 * dpsi)
+    f[2:, 2:] = rot(dpsi)
+    return f
+
+
+def expected_norm(cov2, rng, samples=2048):
+    """E|e| for e ~ N(0, cov2) in 2D."""
+    z = rng.standard_normal((samples, 2)) @ np.linalg.cholesky(cov2 + 1e-12 * np.eye(2)).T
+    return float(np.linalg.norm(z, axis=1).mean())
+
+
+def floor_errors(scenario, steps, rng, know_sign=False, at_ping=False):
+    """Expected |error| [steps] of the oracle filter on one random episode, at each step's end (where
+    the task scores it) or, `at_ping`, at the step's start just after that step's ranges."""
+    states, turns = target_path(scenario, steps, rng)
+    speed = scenario.target_speed * AGENT_SPEED
+    gain = heading_gain(speed)
+    cov = np.diag([200.0 ** 2, 200.0 ** 2, 0.5 ** 2, 0.5 ** 2])  # broad prior: any tracker starts lost
+    phase0 = rng.uniform(0, 2 * np.pi)
+    spread = 2 * np.pi * np.arange(scenario.n_agents) / scenario.n_agents
+    omega = AGENT_SPEED * STEP_S / scenario.radius  # rad per step of the orbit
+    errors = []
+    for k in range(steps):
+        target = states[k]
+        angle = phase0 + spread + omega * k
+        observers = target[:2] + scenario.radius * np.stack([np.cos(angle), np.sin(angle)], -1)
+        # ranges the estimating agent (observer 0) has: its own ping, the others' through a link
+        got = rng.random(scenario.n_agents) > P_PING_LOST
+        got[1:] &= rng.random(scenario.n_agents - 1) > P_LINK_LOST
+        info = np.linalg.inv(cov) + range_information(target[:2], observers[got])
+        cov = np.linalg.inv(info)
+        if at_ping:
+            errors.append(expected_norm(cov[:2, :2], rng))
+        cov = transition(turns[k]) @ cov @ transition(turns[k]).T
+        if turns[k] != 0.0:
+            heading = np.arctan2(target[3], target[2])
+            cov = cov + turn_noise(heading, speed, gain, np.sign(turns[k]) if know_sign else 0, rng)
+        cov = 0.5 * (cov + cov.T)
+        if not at_ping:
+            errors.append(expected_norm(cov[:2, :2], rng))
+    return np.array(errors)
+
+
+# (column, the filter is told the turn's sign, scored at the ping time instead of the step's end)
+VARIANTS = (("sign unknown", False, False), ("sign known", True, False), ("sign unknown, at ping", False, True))
+
+
+def run(seeds: int, steps: int):
+    rows = []
+    for scenario in SCENARIOS:
+        row = {"scenario": asdict(scenario)}
+        for column, know_sign, at_ping in VARIANTS:
+            rng = np.random.default_rng(0)  # the same episodes for every variant
+            per_seed = [floor_errors(scenario, steps, rng, know_sign, at_ping)[SCORED_FROM:].mean()
+                        for _ in range(seeds)]
+            row[column] = float(np.mean(per_seed))
+        row["paper_jax"], row["paper_gazebo"], row["ours"] = REFERENCE[scenario.name]
+        rows.append(row)
+    return rows
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", type=int, default=64, help="random episodes per scenario")
+    ap.add_argument("--steps", type=int, default=300, help="steps per episode")
+    ap.add_argument("--out", help="write the rows as JSON here")
+    args = ap.parse_args()
+    rows = run(args.seeds, args.steps)
+    fmt = lambda x: "" if x is None else f"{x:.2f}"  # noqa: E731
+    print("| scenario | " + " | ".join(f"floor m, {c}" for c, _, _ in VARIANTS) + " | paper Jax / Gazebo m | ours m |")
+    print("| --- " * (len(VARIANTS) + 3) + "|")
+    for r in rows:
+        print(f"| {r['scenario']['name']} | " + " | ".join(f"{r[c]:.2f}" for c, _, _ in VARIANTS) +
+              f" | {fmt(r['paper_jax'])} / {fmt(r['paper_gazebo'])} | {fmt(r['ours'])} |")
+    if args.out:
+        atomic.write_json(args.out, rows)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,44 @@
+"""bench/tracking_floor.py: the oracle filter's pieces against hand-derived values."""
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench"))
+
+import tracking_floor as tf  # noqa: E402
+
+
+def test_range_information_of_spread_observers():
+    # N observers spread evenly far away: sum of u u^T = N/2 I, so N / (2 sigma^2) per axis
+    angles = 2 * np.pi * np.arange(4) / 4 + 0.3
+    observers = 1e5 * np.stack([np.cos(angles), np.sin(angles)], -1)
+    info = tf.range_information(np.zeros(2), observers)
+    np.testing.assert_allclose(info[:2, :2], 4 / (2 * tf.SIGMA ** 2) * np.eye(2), atol=1e-9)
+    assert np.all(info[2:] == 0) and np.all(info[:, 2:] == 0)  # ranges say nothing of velocity now
+
+
+def test_transition_matches_the_turn():
+    heading, speed, dpsi = 0.7, 0.5, -0.6
+    disp, vel = tf.turn_effect(np.float64(heading), np.float64(speed), np.float64(dpsi))
+    v0 = speed * np.array([np.cos(heading), np.sin(heading)])
+    moved = tf.transition(dpsi) @ np.r_[0.0, 0.0, v0]
+    np.testing.assert_allclose(moved, np.r_[disp, vel], atol=1e-12)
+    np.testing.assert_allclose(tf.transition(0.0)[:2, 2:], tf.STEP_S * np.eye(2))
+
+
+def test_turn_gain_is_the_fitted_models():
+    # the task's targets turn ~7 rad per rad of rudder per m/s (surrogate_fit's models)
+    assert 6.5 < tf.heading_gain(0.5) / 0.5 < 7.5
+
+
+def test_floor_falls_with_observers_and_knowledge():
+    def floor(n, know_sign=False, turns=True):
+        rng = np.random.default_rng(1)
+        scenario = tf.Scenario("t", n, 0.5, 60.0, turns)
+        return np.mean([tf.floor_errors(scenario, 80, rng, know_sign)[20:].mean() for _ in range(4)])
+
+    one, three, five = floor(1), floor(3), floor(5)
+    assert one > three > five
+    assert floor(3, know_sign=True) < three
+    assert floor(3, turns=False) < 0.6 * three  # the turns are what the floor is made of
