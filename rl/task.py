@@ -46,7 +46,7 @@ class TaskConfig:
     n_targets: int = 1
     n_particles: int = 2000  # as accurate as 5000 (tests/test_trackers.py::test_particle_count)
     tracker: str = "pf"  # 'pf' | 'ls'
-    pf_motion: str = "tuned"  # particle filter motion model: 'tuned' | 'paper' (SPEC's exactly)
+    pf_motion: str = "tuned"  # particle filter motion model: 'tuned' | 'generic' | 'paper' (SPEC's exactly)
     # Which targets an agent's observation shows: 'all' (SPEC) or 'assigned' (only its own, target
     # i mod T for agent i; observations.visible_targets), so that n-vs-n teams need not learn to split
     # the targets among themselves. Trackers, critic and rewards are the same in both.

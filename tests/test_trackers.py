@@ -6,7 +6,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from rl import acoustics
+from rl import heading_models
 from rl.trackers import make_tracker
+from rl.trackers.particle_filter import TARGET_TURN_GAIN, TUNED, PFState, filter_step
 
 TARGET_Z = -10.0
 STEP_S = 30.0
@@ -14,20 +16,24 @@ LIMIT_MOVING = 10.0  # tuned ~7.3 m here, SPEC's parameters ~9.7 m
 
 
 def circling_errors(tracker_name, n_particles, target_speed, n_seeds, n_steps, n_agents=3,
-                    radius=80.0, seed=0, motion="tuned"):
+                    radius=80.0, seed=0, motion="tuned", turns=False):
     """Tracking error [seeds, steps, agents] of each agent's tracker while the agents circle the
-    (possibly moving) target at `radius`, 1 m/s, phases spread; ranges and links as in the task."""
+    (possibly moving) target at `radius`, 1 m/s, phases spread; ranges and links as in the task.
+    `turns`: the target turns as the task's do (every 5-15 steps a constant-rate turn over one step
+    by +-TARGET_TURN_GAIN * speed * U(0.10, 0.25) rad)."""
     tracker = make_tracker(tracker_name, n_particles, motion)
+    gain = TARGET_TURN_GAIN * target_speed
 
     def episode(key):
-        k_head, key = jax.random.split(key)
+        k_head, k_count, key = jax.random.split(key, 3)
         heading = jax.random.uniform(k_head, maxval=2 * jnp.pi)
-        vel = target_speed * jnp.stack([jnp.cos(heading), jnp.sin(heading), 0.0])
+        countdown = jax.random.randint(k_count, (), 5, 16)
 
-        def step(state, inputs):
+        def step(carry, inputs):
+            state, pos, heading, countdown = carry
             t, key = inputs
-            k_r, k_c, k_t = jax.random.split(key, 3)
-            target = jnp.array([0.0, 0.0, TARGET_Z]) + vel * STEP_S * t
+            k_r, k_c, k_t, k_count, k_size, k_side = jax.random.split(key, 6)
+            target = jnp.stack([pos[0], pos[1], TARGET_Z])
             phase = t * STEP_S / radius + jnp.arange(n_agents) * 2 * jnp.pi / n_agents
             agents = target + jnp.stack([radius * jnp.cos(phase), radius * jnp.sin(phase),
                                          jnp.full(n_agents, -TARGET_Z)], -1)
@@ -36,11 +42,19 @@ def circling_errors(tracker_name, n_particles, target_speed, n_seeds, n_steps, n
             mask = received[:, None, :] & ok.T[None, :, :]
             state, est, est_ok = tracker.update(k_t, state, agents, r, mask,
                                                 jnp.array([TARGET_Z]), STEP_S)
-            truth = target + vel * STEP_S  # the estimate is for the step's end
-            return state, jnp.linalg.norm(est[:, 0] - truth, axis=-1)
+            change = turns & (countdown <= 1)
+            side = jnp.where(jax.random.bernoulli(k_side), 1.0, -1.0)
+            dpsi = jnp.where(change, side * gain * jax.random.uniform(k_size, minval=0.10, maxval=0.25), 0.0)
+            countdown = jnp.where(change, jax.random.randint(k_count, (), 5, 16), countdown - 1)
+            chord = target_speed * STEP_S * jnp.sinc(dpsi / (2 * jnp.pi))
+            pos = pos + chord * jnp.stack([jnp.cos(heading + dpsi / 2), jnp.sin(heading + dpsi / 2)])
+            # the estimate is for the step's end
+            err = jnp.linalg.norm(est[:, 0, :2] - pos, axis=-1)
+            return (state, pos, heading + dpsi, countdown), err
 
         keys = jax.random.split(key, n_steps)
-        _, err = jax.lax.scan(step, tracker.init(n_agents, 1), (jnp.arange(n_steps), keys))
+        init = (tracker.init(n_agents, 1), jnp.zeros(2), heading, countdown)
+        _, err = jax.lax.scan(step, init, (jnp.arange(n_steps), keys))
         return err
 
     keys = jax.random.split(jax.random.PRNGKey(seed), n_seeds)
@@ -69,6 +83,49 @@ def test_tuned_beats_paper_parameters_one_agent_slow_target():
     e_paper = circling_errors("pf", 2000, motion="paper", **kw)[:, 30:].mean()
     e_tuned = circling_errors("pf", 2000, motion="tuned", **kw)[:, 30:].mean()
     assert e_tuned < 0.8 * e_paper, (e_tuned, e_paper)
+
+
+def test_tuned_beats_generic_on_turning_targets():
+    """Three agents at 100 m on a 0.8x target turning as the task's do (turns up to 1.4 rad): the
+    manoeuvres matched to the targets' turns against turns of any size under 1 rad (docs/tracker.md:
+    13.1 vs 15.0 m over 32 seeds x 120 steps)."""
+    kw = dict(target_speed=0.8 * 0.99, n_seeds=16, n_steps=100, radius=100.0, turns=True)
+    e_generic = circling_errors("pf", 2000, motion="generic", **kw)[:, 20:].mean()
+    e_tuned = circling_errors("pf", 2000, motion="tuned", **kw)[:, 20:].mean()
+    assert e_tuned < 0.95 * e_generic, (e_tuned, e_generic)
+
+
+def test_target_turn_gain_is_the_fitted_models():
+    """The filter's turn law is the targets': the fitted heading model's rad per rad of rudder per
+    step, per m/s of speed, at the target speeds of the presets (0.3-0.8x)."""
+    params = heading_models.to_params(heading_models.load())
+    for fraction in (0.3, 0.5, 0.6, 0.8):
+        v = fraction * 0.99
+        gain, _ = heading_models.lookup(params, heading_models.prop_for_speed(params, jnp.float32(v)), STEP_S)
+        assert abs(float(gain) / v - TARGET_TURN_GAIN) < 0.03 * TARGET_TURN_GAIN, (fraction, float(gain) / v)
+
+
+def test_manoeuvre_ends_on_the_arc():
+    """With every particle taking the vehicle's manoeuvre and no other noise, each ends on the arc
+    of a constant-rate turn whose size is within the targets' rudder range times gain times speed."""
+    import dataclasses
+    n, speed = 512, 0.5
+    motion = dataclasses.replace(TUNED, heading_noise=0.0, speed_noise=0.0, turn_prob=0.0, match_prob=1.0,
+                                 roughen=0.0, roughen_v=0.0)
+    same = jnp.ones(n)
+    p = PFState(x=100.0 * same, y=0.0 * same, heading=0.3 * same, speed=speed * same, ready=jnp.bool_(True))
+    obs = jnp.array([[0.0, 0.0, 0.0]])
+    new, _ = filter_step(p, jnp.uint32(7), jnp.float32(0.5), obs, jnp.array([100.5]), jnp.array([True]), 0,
+                         jnp.float32(0.0), STEP_S, motion)
+    dpsi = np.asarray(new.heading) - 0.3
+    lo, hi = (TARGET_TURN_GAIN * speed * r for r in TUNED.turn_rudder)
+    assert np.all((np.abs(dpsi) >= lo - 1e-5) & (np.abs(dpsi) <= hi + 1e-5))
+    assert 0.3 < np.mean(dpsi > 0) < 0.7  # both ways
+    chord = speed * STEP_S * np.sinc(dpsi / (2 * np.pi))
+    expect_x = 100.0 + chord * np.cos(0.3 + dpsi / 2)
+    expect_y = chord * np.sin(0.3 + dpsi / 2)
+    np.testing.assert_allclose(np.asarray(new.x), expect_x, atol=1e-3)
+    np.testing.assert_allclose(np.asarray(new.y), expect_y, atol=1e-3)
 
 
 def test_least_squares_static_target():

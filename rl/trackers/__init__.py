@@ -15,8 +15,9 @@ from rl.trackers.particle_filter import MOTION_PRESETS, MotionModel, ParticleFil
 
 
 def make_tracker(name: str, n_particles: int, motion: str | MotionModel = "tuned"):
-    """`motion`: the particle filter's motion model, a preset name ('tuned', the default, or
-    'paper': SPEC's parameters exactly) or a `MotionModel`."""
+    """`motion`: the particle filter's motion model, a preset name ('tuned', the default, matched to
+    the task's target turns; 'generic', turns of any size under 1 rad; 'paper', SPEC's parameters
+    exactly) or a `MotionModel`."""
     if name == "pf":
         if isinstance(motion, str):
             if motion not in MOTION_PRESETS:

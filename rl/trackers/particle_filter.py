@@ -10,8 +10,9 @@ target's depth is known.
 
 The motion model is a `MotionModel` (static). `PAPER` is SPEC's (heading random walk U(+-0.5) rad,
 speed random walk U(+-0.05) m/s per step). `TUNED`, the default, is near-constant velocity (heading
-U(+-0.03) rad, speed U(+-0.005) m/s) with a manoeuvre mixture (5% of the particles turn by
-U(+-1) rad each step) and roughening after resampling (position and velocity jitter proportional to
+U(+-0.03) rad, speed U(+-0.005) m/s) with a manoeuvre mixture (10% of the particles turn each step
+as the task's targets do: a constant-rate turn of a held rudder, scaled by the particle's speed;
+`GENERIC`: 5% turn instantly by U(+-1) rad) and roughening after resampling (position and velocity jitter proportional to
 the weighted posterior spread, Gordon et al. 1993), which keeps the particle cloud from collapsing
 onto a few ancestors with one 10 m range per step. Measurements: docs/tracker.md.
 
@@ -30,6 +31,7 @@ Written for throughput (the filter is most of an environment step):
 from __future__ import annotations
 
 import functools
+import dataclasses
 from dataclasses import dataclass
 
 import jax
@@ -49,7 +51,12 @@ class MotionModel:
     heading_noise: float = 0.5  # per-step heading random walk U(+-heading_noise) rad
     speed_noise: float = 0.05  # per-step speed random walk U(+-speed_noise) m/s
     turn_prob: float = 0.0  # per-step probability that a particle manoeuvres...
-    turn_noise: float = 0.0  # ...by an extra heading change U(+-turn_noise) rad
+    turn_noise: float = 0.0  # ...by an extra heading change U(+-turn_noise) rad at the step's start
+    # per-step probability of a vehicle's manoeuvre instead: a rudder of +-U(turn_rudder) rad held
+    # over the step, a constant-rate turn by turn_gain * speed * rudder that ends on the arc
+    match_prob: float = 0.0
+    turn_gain: float = 0.0  # rad of heading per rad of rudder per m/s over the step
+    turn_rudder: tuple = (0.10, 0.25)
     roughen: float = 0.0  # position jitter after resampling: c * posterior std * N^(-1/4)
     roughen_v: float = 0.0  # velocity jitter after resampling: c * posterior velocity std * N^(-1/4)
 
@@ -57,10 +64,18 @@ class MotionModel:
 # SPEC §2's filter exactly (heading random walk U(+-0.5) rad, speed U(+-0.05) m/s, no roughening).
 PAPER = MotionModel()
 # Near-constant velocity with a manoeuvre mixture and roughening (docs/tracker.md has the
-# measurements): the targets go straight and turn for one step every 5-15 steps.
-TUNED = MotionModel(heading_noise=0.03, speed_noise=0.005, turn_prob=0.05, turn_noise=1.0,
-                    roughen=1.0, roughen_v=0.5)
-MOTION_PRESETS = {"paper": PAPER, "tuned": TUNED}
+# measurements): the targets go straight and turn for one step every 5-15 steps. `GENERIC` assumes
+# nothing of a turn but that it is under 1 rad; `TUNED`, the default, is matched to the task's
+# targets (LRAUVs too): a manoeuvre is a rudder of 0.10-0.25 rad held over one step, turning the
+# vehicle at a constant rate by ~TARGET_TURN_GAIN * speed * rudder, so it is larger for a faster
+# particle (up to 1.4 rad at 0.8x, beyond GENERIC's 1 rad) and ends on the arc, not on a straight
+# line after an instant turn.
+TARGET_TURN_GAIN = 7.06  # rad of heading per rad of rudder per m/s over 30 s: the fitted heading
+#                          models at the targets' speeds (7.03-7.18 for 0.3-0.8x; tests check it)
+GENERIC = MotionModel(heading_noise=0.03, speed_noise=0.005, turn_prob=0.05, turn_noise=1.0,
+                      roughen=1.0, roughen_v=0.5)
+TUNED = dataclasses.replace(GENERIC, match_prob=0.10, turn_gain=TARGET_TURN_GAIN, turn_rudder=(0.10, 0.25))
+MOTION_PRESETS = {"paper": PAPER, "generic": GENERIC, "tuned": TUNED}
 
 
 @struct.dataclass
@@ -189,10 +204,17 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
     dh, ds = _unit(word)
     hd = hd + m.heading_noise * (2 * dh - 1)
     sp = jnp.maximum(sp + m.speed_noise * (2 * ds - 1), 0.0)
-    if m.turn_prob > 0.0:
+    dpsi = jnp.zeros_like(hd)  # heading change along the step (an arc), on top of the instant one
+    if m.turn_prob > 0.0 or m.match_prob > 0.0:
         # Manoeuvre mixture: a few particles take a large heading change this step.
         pick, turn = _unit(_hash(word ^ jnp.uint32(0x27D4EB2F)))
         hd = hd + jnp.where(pick < m.turn_prob, m.turn_noise * (2 * turn - 1), 0.0)
+        if m.match_prob > 0.0:
+            lo, hi = m.turn_rudder
+            side = jnp.where(turn < 0.5, -1.0, 1.0)
+            size = lo + (hi - lo) * jnp.abs(2 * turn - 1)  # |2u-1| is uniform on (0, 1) too
+            matched = (pick >= m.turn_prob) & (pick < m.turn_prob + m.match_prob)
+            dpsi = jnp.where(matched, side * m.turn_gain * sp * size, 0.0)
     # Roughening (Gordon et al. 1993): uniform jitter of std c * (posterior std) * N^(-1/4), d = 4.
     # Only after a real resampling: without a range the cloud is not impoverished, and jitter
     # proportional to its own spread would grow it geometrically while the target is out of reach.
@@ -207,8 +229,11 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
         kv = m.roughen_v * bandwidth * jnp.sqrt(var_v)
         hd = hd + kv * (2 * jh - 1) / jnp.maximum(sp, 0.05)
         sp = jnp.maximum(sp + kv * (2 * js - 1), 0.0)
-    x = x + sp * step_s * jnp.cos(hd)
-    y = y + sp * step_s * jnp.sin(hd)
+    # Along the arc of a constant-rate turn by dpsi (a straight line when dpsi = 0).
+    chord = sp * step_s * jnp.sinc(dpsi / (2 * jnp.pi))
+    x = x + chord * jnp.cos(hd + 0.5 * dpsi)
+    y = y + chord * jnp.sin(hd + 0.5 * dpsi)
+    hd = hd + dpsi
     ready = p.ready | any_meas
     est = jnp.stack([jnp.mean(x), jnp.mean(y), target_z])
     return PFState(x=x, y=y, heading=hd, speed=sp, ready=ready), est
