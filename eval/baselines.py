@@ -5,7 +5,8 @@ nearest one it has a track of) counter-clockwise at a fixed radius, and keeps cl
 It reads only the agent's own observation tokens and its memory (the hidden state), so it runs
 unchanged in both worlds. Every step:
 
-1. Orbit: the heading that circles the target (tangent, corrected towards the orbit radius) gives
+1. Orbit: the heading that circles the target (tangent, corrected towards the orbit radius, which
+   grows by `ORBIT_SPACING` for each further agent assigned the same target) gives
    the preferred rudder through the fitted heading model (turn = `heading_gain` * rudder per
    step), the nearest one the action mask allows. Without teammates this is the whole rule.
 2. Memory (`update_mates`): per mate, the last received relative position (the fix), the
@@ -46,6 +47,10 @@ from rl.task import TaskConfig
 # (0.12 rad) per 30 s step, so a tight orbit only oscillates: set to 30 m the baseline holds ~60 m
 # and tracks no better (1v1slow, surrogate, 8 episodes: 15.75 m against 15.08 m at 80 m).
 ORBIT_RADIUS = 80.0
+# m: agents that share a target (n agents vs fewer targets) orbit it on concentric circles this far
+# apart, the k-th of them at ORBIT_RADIUS + k * ORBIT_SPACING, so they never share one orbit and meet
+# on it (3v1 in MJX: 24% of episodes collided on one orbit, BENCHMARKS.md)
+ORBIT_SPACING = 40.0
 CORRECTION_GAIN = 1.5  # radians of heading correction per orbit radius of distance error
 STEP_S = TaskConfig.step_s  # s per task step
 HORIZON = 3  # task steps of look-ahead
@@ -85,7 +90,8 @@ def _preferred_action(tokens, mask, action_mask, agent_index, n_agents, heading_
     nearest = jnp.argmin(jnp.where(has_track, dist, jnp.inf))
     goal = jnp.where(mask[assigned], assigned, nearest)
     bearing = jnp.arctan2(rel[goal, 1], rel[goal, 0])
-    correction = jnp.clip(CORRECTION_GAIN * (dist[goal] - ORBIT_RADIUS) / ORBIT_RADIUS, -1.4, 1.4)
+    radius = ORBIT_RADIUS + ORBIT_SPACING * (agent_index // n_targets)  # its rank among the target's agents
+    correction = jnp.clip(CORRECTION_GAIN * (dist[goal] - radius) / radius, -1.4, 1.4)
     desired = bearing - jnp.pi / 2 + correction
     desired = jnp.where(jnp.any(has_track), desired, heading)  # no track yet: hold course
     rudder = _wrap(desired - heading) / heading_gain

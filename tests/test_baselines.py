@@ -94,6 +94,23 @@ def test_memory_dead_reckons_a_mate_whose_link_is_lost():
     assert abs(float(est_heading[0]) + 0.5 * np.pi) < 0.05
 
 
+def test_agents_sharing_a_target_orbit_apart():
+    """n agents on one target take concentric orbits ORBIT_SPACING apart: from 200 m out on the
+    tangent, the first steers in hardest (80 m orbit), the second less (120 m), the third least
+    (160 m); with a target each (3v3) two agents steer alike."""
+    def preferred(agent_index, n_agents, n_targets):
+        tokens = jnp.zeros((n_agents + n_targets, spaces.TOKEN_DIM))
+        tokens = tokens.at[0, 7].set(0.0).at[0, 8].set(-1.0)  # heading -pi/2: the orbit's tangent
+        tokens = tokens.at[n_agents:, 0].set(0.2)  # each target 200 m ahead on the x axis
+        mask = jnp.ones(n_agents + n_targets, bool)
+        return int(baselines._preferred_action(tokens, mask, jnp.ones(spaces.N_ACTIONS, bool), agent_index,
+                                               n_agents, GAIN))
+
+    shared = [preferred(i, 3, 1) for i in range(3)]
+    assert shared[0] > shared[1] > shared[2], shared
+    assert preferred(0, 3, 3) == preferred(1, 3, 3) == shared[0]
+
+
 def test_short_surrogate_run_keeps_agents_apart():
     """3v3 in the surrogate: the agents never come within 10 m of each other (the collision
     distance), spawn encounters included."""
