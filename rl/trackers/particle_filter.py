@@ -10,11 +10,12 @@ target's depth is known.
 
 The motion model is a `MotionModel` (static). `PAPER` is SPEC's (heading random walk U(+-0.5) rad,
 speed random walk U(+-0.05) m/s per step). `TUNED`, the default, is near-constant velocity (heading
-U(+-0.03) rad, speed U(+-0.005) m/s) with a manoeuvre mixture (10% of the particles turn each step
-as the task's targets do: a constant-rate turn of a held rudder, scaled by the particle's speed;
-`GENERIC`: 5% turn instantly by U(+-1) rad) and roughening after resampling (position and velocity jitter proportional to
-the weighted posterior spread, Gordon et al. 1993), which keeps the particle cloud from collapsing
-onto a few ancestors with one 10 m range per step. Measurements: docs/tracker.md.
+U(+-0.03) rad, speed U(+-0.005) m/s) with a manoeuvre mixture (each step 5% of the particles turn
+instantly by U(+-1) rad, as in `GENERIC`, and 10% turn as the task's targets do: a constant-rate
+turn of a held rudder, scaled by the particle's speed) and roughening after resampling (position
+and velocity jitter proportional to the weighted posterior spread, Gordon et al. 1993), which keeps
+the particle cloud from collapsing onto a few ancestors with one 10 m range per step.
+Measurements: docs/tracker.md.
 
 Written for throughput (the filter is most of an environment step):
 - per-particle randomness is a counter-based integer hash of (particle index, one 32-bit seed per
@@ -30,8 +31,8 @@ Written for throughput (the filter is most of an environment step):
 """
 from __future__ import annotations
 
-import functools
 import dataclasses
+import functools
 from dataclasses import dataclass
 
 import jax
@@ -55,7 +56,7 @@ class MotionModel:
     # per-step probability of a vehicle's manoeuvre instead: a rudder of +-U(turn_rudder) rad held
     # over the step, a constant-rate turn by turn_gain * speed * rudder that ends on the arc
     match_prob: float = 0.0
-    turn_gain: float = 0.0  # rad of heading per rad of rudder per m/s over the step
+    turn_gain: float = 0.0  # rad of heading per rad of rudder per m/s over a 30 s step (prorated)
     turn_rudder: tuple = (0.10, 0.25)
     roughen: float = 0.0  # position jitter after resampling: c * posterior std * N^(-1/4)
     roughen_v: float = 0.0  # velocity jitter after resampling: c * posterior velocity std * N^(-1/4)
@@ -214,7 +215,8 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
             side = jnp.where(turn < 0.5, -1.0, 1.0)
             size = lo + (hi - lo) * jnp.abs(2 * turn - 1)  # |2u-1| is uniform on (0, 1) too
             matched = (pick >= m.turn_prob) & (pick < m.turn_prob + m.match_prob)
-            dpsi = jnp.where(matched, side * m.turn_gain * sp * size, 0.0)
+            # a held rudder turns at a constant rate: the turn is prorated to the step's length
+            dpsi = jnp.where(matched, side * m.turn_gain * sp * size * (step_s / 30.0), 0.0)
     # Roughening (Gordon et al. 1993): uniform jitter of std c * (posterior std) * N^(-1/4), d = 4.
     # Only after a real resampling: without a range the cloud is not impoverished, and jitter
     # proportional to its own spread would grow it geometrically while the target is out of reach.
