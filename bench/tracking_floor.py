@@ -154,9 +154,12 @@ def expected_norm(cov2, rng, samples=2048):
     return float(np.linalg.norm(z, axis=1).mean())
 
 
-def floor_errors(scenario, steps, rng, know_sign=False, at_ping=False):
-    """Expected |error| [steps] of the oracle filter on one random episode, at each step's end (where
-    the task scores it) or, `at_ping`, at the step's start just after that step's ranges."""
+def floor_errors(scenario, steps, seed, know_sign=False, at_ping=False):
+    """Expected |error| [steps] of the oracle filter on episode `seed`, at each step's end (where the
+    task scores it) or, `at_ping`, at the step's start just after that step's ranges. The episode
+    (path, losses, geometry) depends on the seed alone, so every variant sees the same ones."""
+    rng = np.random.default_rng(seed)
+    mc = np.random.default_rng([seed, 1])  # the Monte Carlo integrals, apart
     states, turns = target_path(scenario, steps, rng)
     speed = scenario.target_speed * AGENT_SPEED
     gain = heading_gain(speed)
@@ -175,14 +178,14 @@ def floor_errors(scenario, steps, rng, know_sign=False, at_ping=False):
         info = np.linalg.inv(cov) + range_information(target[:2], observers[got])
         cov = np.linalg.inv(info)
         if at_ping:
-            errors.append(expected_norm(cov[:2, :2], rng))
+            errors.append(expected_norm(cov[:2, :2], mc))
         cov = transition(turns[k]) @ cov @ transition(turns[k]).T
         if turns[k] != 0.0:
             heading = np.arctan2(target[3], target[2])
-            cov = cov + turn_noise(heading, speed, gain, np.sign(turns[k]) if know_sign else 0, rng)
+            cov = cov + turn_noise(heading, speed, gain, np.sign(turns[k]) if know_sign else 0, mc)
         cov = 0.5 * (cov + cov.T)
         if not at_ping:
-            errors.append(expected_norm(cov[:2, :2], rng))
+            errors.append(expected_norm(cov[:2, :2], mc))
     return np.array(errors)
 
 
@@ -195,9 +198,8 @@ def run(seeds: int, steps: int):
     for scenario in SCENARIOS:
         row = {"scenario": asdict(scenario)}
         for column, know_sign, at_ping in VARIANTS:
-            rng = np.random.default_rng(0)  # the same episodes for every variant
-            per_seed = [floor_errors(scenario, steps, rng, know_sign, at_ping)[SCORED_FROM:].mean()
-                        for _ in range(seeds)]
+            per_seed = [floor_errors(scenario, steps, seed, know_sign, at_ping)[SCORED_FROM:].mean()
+                        for seed in range(seeds)]
             row[column] = float(np.mean(per_seed))
         row["paper_jax"], row["paper_gazebo"], row["ours"] = REFERENCE[scenario.name]
         rows.append(row)

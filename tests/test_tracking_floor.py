@@ -34,9 +34,8 @@ def test_turn_gain_is_the_fitted_models():
 
 def test_floor_falls_with_observers_and_knowledge():
     def floor(n, know_sign=False, turns=True):
-        rng = np.random.default_rng(1)
         scenario = tf.Scenario("t", n, 0.5, 60.0, turns)
-        return np.mean([tf.floor_errors(scenario, 80, rng, know_sign)[20:].mean() for _ in range(4)])
+        return np.mean([tf.floor_errors(scenario, 80, seed, know_sign)[20:].mean() for seed in range(4)])
 
     one, three, five = floor(1), floor(3), floor(5)
     assert one > three > five
