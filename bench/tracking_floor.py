@@ -31,15 +31,21 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from rl import atomic, heading_models  # noqa: E402
 from rl.targets import SPEED_PRESETS  # noqa: E402
+from rl.task import _DEFAULTS, TaskConfig  # noqa: E402  (the task's own defaults, as eval.sweep reads them)
 
-SIGMA = 10.0  # m, range noise (SPEC)
-STEP_S = 30.0
-P_PING_LOST = 0.1
-P_LINK_LOST = 0.1
+
+def _task(name: str) -> float:
+    return float(_DEFAULTS[name][0])
+
+
+SIGMA = _task("range_sigma")  # m, range noise
+STEP_S = TaskConfig.step_s
+P_PING_LOST = _task("range_loss")
+P_LINK_LOST = _task("comm_loss")
 AGENT_SPEED = 0.99  # m/s at prop 30 rad/s (SPEC)
-RUDDER_MIN, RUDDER_MAX = 0.10, 0.25
-TURN_EVERY = (5, 15)  # steps, inclusive
-DEPTH = 12.5  # m, mid of the spawn's 5-20 m
+RUDDER_MIN, RUDDER_MAX = _task("target_rudder_min"), _task("target_rudder_max")
+TURN_EVERY = (int(_task("dirchange_min")), int(_task("dirchange_max")))  # steps, inclusive
+DEPTH = 0.5 * (_task("depth_min") + _task("depth_max"))  # m, mid of the spawn's depths
 SCORED_FROM = 20  # steps: the first ones are the filter's convergence, as in docs/tracker.md
 
 

@@ -1,6 +1,8 @@
 """Trackers on scripted geometry: three agents circling a target (static, or moving at 0.5x), one
 agent circling a 0.3x target (the tuned filter against SPEC's parameters), and the particle count
 that keeps the 5000-particle filter's accuracy. Measurements: docs/tracker.md."""
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -108,7 +110,6 @@ def test_target_turn_gain_is_the_fitted_models():
 def test_manoeuvre_ends_on_the_arc():
     """With every particle taking the vehicle's manoeuvre and no other noise, each ends on the arc
     of a constant-rate turn whose size is within the targets' rudder range times gain times speed."""
-    import dataclasses
     n, speed = 512, 0.5
     motion = dataclasses.replace(TUNED, heading_noise=0.0, speed_noise=0.0, turn_prob=0.0, match_prob=1.0,
                                  roughen=0.0, roughen_v=0.0)

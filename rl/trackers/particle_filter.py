@@ -41,6 +41,7 @@ from flax import struct
 
 SIGMA = 10.0
 ESS_FRACTION = 0.01
+TURN_GAIN_STEP_S = 30.0  # s: the step length `MotionModel.turn_gain` is given for
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,7 @@ class MotionModel:
     # per-step probability of a vehicle's manoeuvre instead: a rudder of +-U(turn_rudder) rad held
     # over the step, a constant-rate turn by turn_gain * speed * rudder that ends on the arc
     match_prob: float = 0.0
-    turn_gain: float = 0.0  # rad of heading per rad of rudder per m/s over a 30 s step (prorated)
+    turn_gain: float = 0.0  # rad of heading per rad of rudder per m/s over TURN_GAIN_STEP_S (prorated)
     turn_rudder: tuple = (0.10, 0.25)
     roughen: float = 0.0  # position jitter after resampling: c * posterior std * N^(-1/4)
     roughen_v: float = 0.0  # velocity jitter after resampling: c * posterior velocity std * N^(-1/4)
@@ -216,7 +217,7 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
             size = lo + (hi - lo) * jnp.abs(2 * turn - 1)  # |2u-1| is uniform on (0, 1) too
             matched = (pick >= m.turn_prob) & (pick < m.turn_prob + m.match_prob)
             # a held rudder turns at a constant rate: the turn is prorated to the step's length
-            dpsi = jnp.where(matched, side * m.turn_gain * sp * size * (step_s / 30.0), 0.0)
+            dpsi = jnp.where(matched, side * m.turn_gain * sp * size * (step_s / TURN_GAIN_STEP_S), 0.0)
     # Roughening (Gordon et al. 1993): uniform jitter of std c * (posterior std) * N^(-1/4), d = 4.
     # Only after a real resampling: without a range the cloud is not impoverished, and jitter
     # proportional to its own spread would grow it geometrically while the target is out of reach.
