@@ -26,6 +26,7 @@ import jax.numpy as jnp  # noqa: E402
 
 from rl import acoustics  # noqa: E402
 from rl import atomic  # noqa: E402
+from rl.presets import TRAIN_PARTICLES  # noqa: E402
 from rl.surrogate import SurrogateDynamics  # noqa: E402
 from rl.task import TaskConfig, UTracking  # noqa: E402
 
@@ -175,8 +176,8 @@ def main(argv=None):
     ap.add_argument("--out", required=True, help="JSON file to write")
     ap.add_argument("--configs", default="1,2,3,4,5", help="n for each nAnT config")
     ap.add_argument("--envs", default="1,128,1024,4096", help="numbers of parallel environments")
-    ap.add_argument("--particles", default=f"{TaskConfig.n_particles},5000",
-                    help="particle counts (the default is TaskConfig's, shown accurate as 5000)")
+    ap.add_argument("--particles", default=f"{TRAIN_PARTICLES},{TaskConfig.n_particles}",
+                    help="particle counts (default: training's 2000 and the task's 5000, SPEC's)")
     ap.add_argument("--tracker", default="pf", choices=("pf", "ls"))
     ap.add_argument("--world", default="surrogate", choices=("surrogate", "mjx"),
                     help="vehicle dynamics: the fitted surrogate (paper: JaxLrauv columns) or the MJX "

@@ -25,8 +25,14 @@ BASE = dict(network="transformer", num_envs=2048, num_steps=128, update_epochs=4
 SLOW, MODERATE, FAST, VERY_FAST = 0.3, 0.5, 0.6, 0.8
 
 
+# Particles per filter in training: the filter's cost is linear in them and 2000 track as well on
+# average as the task's (SPEC's) 5000, which the evaluation keeps for its tails (rl.task.TaskConfig).
+TRAIN_PARTICLES = 2000
+
+
 def _stage(n_agents, n_targets, reward, speed, horizon=128, view="all", **train):
-    return dict(task=dict(n_agents=n_agents, n_targets=n_targets, target_view=view),
+    return dict(task=dict(n_agents=n_agents, n_targets=n_targets, target_view=view,
+                          n_particles=TRAIN_PARTICLES),
                 task_params=dict(reward_kind=reward, target_speed=speed, horizon=horizon), **train)
 
 

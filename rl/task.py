@@ -44,7 +44,10 @@ class TaskConfig:
 
     n_agents: int = 1
     n_targets: int = 1
-    n_particles: int = 2000  # as accurate as 5000 (tests/test_trackers.py::test_particle_count)
+    # SPEC's 5000. Training runs 2000 (rl.presets.TRAIN_PARTICLES): as accurate on average
+    # (tests/test_trackers.py::test_particle_count), but the eval's lost targets are in the tails,
+    # where 5000 lose fewer (3v3, 50 episodes: P(lose) 7.3 -> 2.7 % in MJX; BENCHMARKS.md session 8).
+    n_particles: int = 5000
     tracker: str = "pf"  # 'pf' | 'ls'
     pf_motion: str = "tuned"  # particle filter motion model: 'tuned' | 'generic' | 'paper' (SPEC's exactly)
     # Which targets an agent's observation shows: 'all' (SPEC) or 'assigned' (only its own, target

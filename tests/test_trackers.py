@@ -135,7 +135,7 @@ def test_least_squares_static_target():
 
 
 def test_particle_count_2000_as_accurate_as_5000():
-    """TaskConfig's default (2000 particles) tracks as well as the paper's 5000 in the hardest
+    """The training presets' 2000 particles track as well as the task's (SPEC's) 5000 in the hardest
     scripted case (one agent, a 0.6x target: a single range per step); tuned filter: 9.5 vs 9.0 m."""
     kw = dict(target_speed=0.6, n_seeds=16, n_steps=60, n_agents=1)
     e_ref = circling_errors("pf", 5000, **kw)[:, 20:].mean()
