@@ -1,0 +1,120 @@
+"""The collision floor of SPEC's spawn: in how many episodes can no pair of agents keep clear?
+
+SPEC spawns every pair of entities 50-200 m apart with random headings, and the rudder moves one
+notch (0.12 rad) per 30 s step from amidships, so two agents spawned close and heading at each
+other may be unable to pass 10 m apart whatever they do. For each pair of agents of the task's own
+spawns (`UTracking.reset`, the eval's keys for the seed), every pair of rudder plans over the first
+`HORIZON` steps (one notch of change per step, all 3^HORIZON plans each) is flown with the fitted
+heading model (constant-rate arcs at the speed law's speed, as the surrogate world), and the pair
+is unavoidable when even the jointly best plans come closer than d_safe. Both agents are assumed to
+know everything and to cooperate, and every other agent is ignored, so the share of episodes with
+an unavoidable pair is a lower bound on P(collision) for any policy in the surrogate world (MJX
+turns more slowly on the first step, BENCHMARKS.md "What the linear model misses").
+
+    python bench/collision_floor.py [--episodes 50] [--seed 0] [--configs 3v1,3v3,5v5] [--out F]
+
+Prints per config the floor on the eval's episodes (and which episodes), and on `--many` more.
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import os
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from eval.configs import CONFIGS  # noqa: E402
+from eval.gazebo_like import agent_speed, heading_gain  # noqa: E402
+from eval.runner import make_env  # noqa: E402
+from rl import atomic, spaces  # noqa: E402
+from rl.surrogate import SurrogateDynamics  # noqa: E402
+
+HORIZON = 3  # steps: from the third step on full rudder is reachable and a pair can always part
+SAMPLES = 15  # points per step at which the pair's distance is checked (2 m apart at 1 m/s)
+CHUNK = 1000  # pairs flown at once (each is 27 x 27 plans x 45 points)
+
+
+def rudder_plans(horizon: int = HORIZON) -> np.ndarray:
+    """[3^horizon, horizon] rudder angles (rad): from amidships, one notch of change per step."""
+    mid = spaces.N_ACTIONS // 2
+    plans = []
+    for changes in itertools.product((-1, 0, 1), repeat=horizon):
+        notch = mid + np.cumsum(changes)
+        plans.append(np.asarray(spaces.RUDDER_ACTIONS)[np.clip(notch, 0, spaces.N_ACTIONS - 1)])
+    return np.unique(np.asarray(plans), axis=0)
+
+
+def plan_paths(pos, heading, plans, gain, speed, step_s):
+    """Points along each plan: pos [2], heading [] -> [P, horizon * SAMPLES, 2] (m)."""
+    s = jnp.arange(1, SAMPLES + 1) / SAMPLES
+    points, psi, here = [], jnp.full(plans.shape[0], heading), jnp.broadcast_to(pos, (plans.shape[0], 2))
+    for k in range(plans.shape[1]):
+        dpsi = gain * plans[:, k]
+        length = speed * step_s * s[None, :] * jnp.sinc(dpsi[:, None] * s[None, :] / (2 * jnp.pi))
+        mid = psi[:, None] + 0.5 * dpsi[:, None] * s[None, :]
+        step = here[:, None, :] + length[..., None] * jnp.stack([jnp.cos(mid), jnp.sin(mid)], -1)
+        points.append(step)
+        here, psi = step[:, -1], psi + dpsi
+    return jnp.concatenate(points, axis=1)
+
+
+def best_clearance(pos_a, head_a, pos_b, head_b, plans, gain, speed, step_s):
+    """The largest closest approach two agents can keep over the horizon, each flying any plan (m)."""
+    path_a = plan_paths(pos_a, head_a, plans, gain, speed, step_s)
+    path_b = plan_paths(pos_b, head_b, plans, gain, speed, step_s)
+    return jnp.linalg.norm(path_a[:, None] - path_b[None], axis=-1).min(-1).max()  # the spawn gap is >= 50 m
+
+
+def episode_floor(config: str, n_episodes: int, seed: int):
+    """(bool [n_episodes]: some pair of agents cannot keep d_safe apart, best clearance [E, pairs])
+    on the eval's spawns for `seed` (eval.runner.rollout's reset keys)."""
+    cfg = CONFIGS[config]
+    env, params = make_env(cfg, SurrogateDynamics(), n_particles=16)
+    k_reset, _ = jax.random.split(jax.random.PRNGKey(seed))
+    _, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_reset, n_episodes), params)
+    kin = jax.vmap(env.dynamics.kinematics)(state.dyn)
+    pos, head = kin.pos[:, :cfg.n_agents, :2], kin.heading[:, :cfg.n_agents]
+    pairs = list(itertools.combinations(range(cfg.n_agents), 2))
+    plans = jnp.asarray(rudder_plans())
+    gain, speed, step_s = heading_gain(), agent_speed(), env.config.step_s
+    clear = jax.jit(jax.vmap(lambda pa, ha, pb, hb: best_clearance(pa, ha, pb, hb, plans, gain, speed, step_s)))
+    best = np.stack([np.concatenate([np.asarray(clear(pos[c:c + CHUNK, i], head[c:c + CHUNK, i],
+                                                      pos[c:c + CHUNK, j], head[c:c + CHUNK, j]))
+                                     for c in range(0, n_episodes, CHUNK)]) for i, j in pairs], 1)
+    return (best < float(params.d_safe)).any(axis=1), best
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--episodes", type=int, default=50, help="the eval's episodes (its default count)")
+    ap.add_argument("--seed", type=int, default=0, help="the eval's seed")
+    ap.add_argument("--many", type=int, default=10000, help="episodes for the floor's own estimate")
+    ap.add_argument("--configs", default="3v1,3v3,5v5", help="eval configs with teammates")
+    ap.add_argument("--out", help="write the rows as JSON here")
+    args = ap.parse_args(argv)
+    rows = []
+    for name in args.configs.split(","):
+        if name not in CONFIGS:
+            raise SystemExit(f"error: unknown config {name!r}; choose from {', '.join(CONFIGS)}")
+        if CONFIGS[name].n_agents < 2:
+            raise SystemExit(f"error: {name} has one agent: no pair can collide")
+        eval_hit, _ = episode_floor(name, args.episodes, args.seed)
+        many_hit, _ = episode_floor(name, args.many, args.seed + 1)
+        p = float(many_hit.mean())
+        rows.append(dict(config=name, floor_pct=100 * p, floor_se_pct=100 * np.sqrt(p * (1 - p) / args.many),
+                         eval_episodes=args.episodes, eval_seed=args.seed,
+                         eval_unavoidable=[int(e) for e in np.flatnonzero(eval_hit)]))
+        r = rows[-1]
+        print(f"{name}: P(collision) floor {r['floor_pct']:.2f} +- {r['floor_se_pct']:.2f} % ({args.many} spawns); "
+              f"eval seed {args.seed}: unavoidable in episodes {r['eval_unavoidable']} of {args.episodes}")
+    if args.out:
+        atomic.write_json(args.out, rows)
+
+
+if __name__ == "__main__":
+    main()
