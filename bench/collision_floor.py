@@ -104,13 +104,14 @@ def main(argv=None):
         if CONFIGS[name].n_agents < 2:
             raise SystemExit(f"error: {name} has one agent: no pair can collide")
         eval_hit, _ = episode_floor(name, args.episodes, args.seed)
-        many_hit, _ = episode_floor(name, args.many, args.seed + 1)
+        many_hit, many_best = episode_floor(name, args.many, args.seed + 1)
         p = float(many_hit.mean())
         rows.append(dict(config=name, floor_pct=100 * p, floor_se_pct=100 * np.sqrt(p * (1 - p) / args.many),
-                         eval_episodes=args.episodes, eval_seed=args.seed,
+                         tightest_pair_m=float(many_best.min()), eval_episodes=args.episodes, eval_seed=args.seed,
                          eval_unavoidable=[int(e) for e in np.flatnonzero(eval_hit)]))
         r = rows[-1]
-        print(f"{name}: P(collision) floor {r['floor_pct']:.2f} +- {r['floor_se_pct']:.2f} % ({args.many} spawns); "
+        print(f"{name}: P(collision) floor {r['floor_pct']:.2f} +- {r['floor_se_pct']:.2f} % ({args.many} spawns, the tightest pair "
+              f"parts by {r['tightest_pair_m']:.1f} m at best); "
               f"eval seed {args.seed}: unavoidable in episodes {r['eval_unavoidable']} of {args.episodes}")
     if args.out:
         atomic.write_json(args.out, rows)
