@@ -34,13 +34,15 @@ from eval.runner import make_env  # noqa: E402
 from rl import atomic, spaces  # noqa: E402
 from rl.surrogate import SurrogateDynamics  # noqa: E402
 
-HORIZON = 3  # steps: from the third step on full rudder is reachable and a pair can always part
+HORIZON = 3  # steps: by the third, full rudder is reachable (a collision within it under every plan
+# pair is unavoidable, so the floor is a lower bound whatever comes after)
 SAMPLES = 15  # points per step at which the pair's distance is checked (2 m apart at 1 m/s)
-CHUNK = 1000  # pairs flown at once (each is 27 x 27 plans x 45 points)
+CHUNK = 1000  # pairs flown at once (each is 25 x 25 plans x 45 points)
 
 
 def rudder_plans(horizon: int = HORIZON) -> np.ndarray:
-    """[3^horizon, horizon] rudder angles (rad): from amidships, one notch of change per step."""
+    """[P, horizon] rudder angles (rad): from amidships, one notch of change per step (the 3^horizon
+    change sequences, those that the end stops make equal counted once)."""
     mid = spaces.N_ACTIONS // 2
     plans = []
     for changes in itertools.product((-1, 0, 1), repeat=horizon):
@@ -67,7 +69,8 @@ def best_clearance(pos_a, head_a, pos_b, head_b, plans, gain, speed, step_s):
     """The largest closest approach two agents can keep over the horizon, each flying any plan (m)."""
     path_a = plan_paths(pos_a, head_a, plans, gain, speed, step_s)
     path_b = plan_paths(pos_b, head_b, plans, gain, speed, step_s)
-    return jnp.linalg.norm(path_a[:, None] - path_b[None], axis=-1).min(-1).max()  # the spawn gap is >= 50 m
+    # the points start after the spawn, whose gap (>= 50 m) is never the closest
+    return jnp.linalg.norm(path_a[:, None] - path_b[None], axis=-1).min(-1).max()
 
 
 def episode_floor(config: str, n_episodes: int, seed: int):
@@ -82,7 +85,8 @@ def episode_floor(config: str, n_episodes: int, seed: int):
     pairs = list(itertools.combinations(range(cfg.n_agents), 2))
     plans = jnp.asarray(rudder_plans())
     gain, speed, step_s = heading_gain(), agent_speed(), env.config.step_s
-    clear = jax.jit(jax.vmap(lambda pa, ha, pb, hb: best_clearance(pa, ha, pb, hb, plans, gain, speed, step_s)))
+    clear = jax.jit(jax.vmap(lambda pa, ha, pb, hb: best_clearance(pa, ha, pb, hb, plans, gain, speed,
+                                                                    step_s)))
     best = np.stack([np.concatenate([np.asarray(clear(pos[c:c + CHUNK, i], head[c:c + CHUNK, i],
                                                       pos[c:c + CHUNK, j], head[c:c + CHUNK, j]))
                                      for c in range(0, n_episodes, CHUNK)]) for i, j in pairs], 1)
@@ -93,7 +97,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--episodes", type=int, default=50, help="the eval's episodes (its default count)")
     ap.add_argument("--seed", type=int, default=0, help="the eval's seed")
-    ap.add_argument("--many", type=int, default=10000, help="episodes for the floor's own estimate")
+    ap.add_argument("--many", type=int, default=10000, help="spawns (of seed + 1) for the floor's estimate")
     ap.add_argument("--configs", default="3v1,3v3,5v5", help="eval configs with teammates")
     ap.add_argument("--out", help="write the rows as JSON here")
     args = ap.parse_args(argv)
@@ -107,11 +111,12 @@ def main(argv=None):
         many_hit, many_best = episode_floor(name, args.many, args.seed + 1)
         p = float(many_hit.mean())
         rows.append(dict(config=name, floor_pct=100 * p, floor_se_pct=100 * np.sqrt(p * (1 - p) / args.many),
-                         tightest_pair_m=float(many_best.min()), eval_episodes=args.episodes, eval_seed=args.seed,
+                         tightest_pair_m=float(many_best.min()), eval_episodes=args.episodes,
+                         eval_seed=args.seed,
                          eval_unavoidable=[int(e) for e in np.flatnonzero(eval_hit)]))
         r = rows[-1]
-        print(f"{name}: P(collision) floor {r['floor_pct']:.2f} +- {r['floor_se_pct']:.2f} % ({args.many} spawns, the tightest pair "
-              f"parts by {r['tightest_pair_m']:.1f} m at best); "
+        print(f"{name}: P(collision) floor {r['floor_pct']:.2f} +- {r['floor_se_pct']:.2f} % "
+              f"({args.many} spawns, the tightest pair parts by {r['tightest_pair_m']:.1f} m at best); "
               f"eval seed {args.seed}: unavoidable in episodes {r['eval_unavoidable']} of {args.episodes}")
     if args.out:
         atomic.write_json(args.out, rows)
