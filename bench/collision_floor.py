@@ -28,6 +28,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from eval.baselines import _arc  # noqa: E402  (the keep-clear planner's own motion model)
 from eval.configs import CONFIGS  # noqa: E402
 from eval.gazebo_like import agent_speed, heading_gain  # noqa: E402
 from eval.runner import make_env  # noqa: E402
@@ -51,24 +52,23 @@ def rudder_plans(horizon: int = HORIZON) -> np.ndarray:
     return np.unique(np.asarray(plans), axis=0)
 
 
-def plan_paths(pos, heading, plans, gain, speed, step_s):
-    """Points along each plan: pos [2], heading [] -> [P, horizon * SAMPLES, 2] (m)."""
+def plan_paths(pos, heading, plans, gain, speed):
+    """Points along each plan, on the circle baseline's arcs: pos [2], heading [] ->
+    [P, horizon * SAMPLES, 2] (m)."""
     s = jnp.arange(1, SAMPLES + 1) / SAMPLES
     points, psi, here = [], jnp.full(plans.shape[0], heading), jnp.broadcast_to(pos, (plans.shape[0], 2))
     for k in range(plans.shape[1]):
         dpsi = gain * plans[:, k]
-        length = speed * step_s * s[None, :] * jnp.sinc(dpsi[:, None] * s[None, :] / (2 * jnp.pi))
-        mid = psi[:, None] + 0.5 * dpsi[:, None] * s[None, :]
-        step = here[:, None, :] + length[..., None] * jnp.stack([jnp.cos(mid), jnp.sin(mid)], -1)
+        step = here[:, None, :] + _arc(psi[:, None], dpsi[:, None], s[None, :], speed)
         points.append(step)
         here, psi = step[:, -1], psi + dpsi
     return jnp.concatenate(points, axis=1)
 
 
-def best_clearance(pos_a, head_a, pos_b, head_b, plans, gain, speed, step_s):
+def best_clearance(pos_a, head_a, pos_b, head_b, plans, gain, speed):
     """The largest closest approach two agents can keep over the horizon, each flying any plan (m)."""
-    path_a = plan_paths(pos_a, head_a, plans, gain, speed, step_s)
-    path_b = plan_paths(pos_b, head_b, plans, gain, speed, step_s)
+    path_a = plan_paths(pos_a, head_a, plans, gain, speed)
+    path_b = plan_paths(pos_b, head_b, plans, gain, speed)
     # the points start after the spawn, whose gap (>= 50 m) is never the closest
     return jnp.linalg.norm(path_a[:, None] - path_b[None], axis=-1).min(-1).max()
 
@@ -84,9 +84,8 @@ def episode_floor(config: str, n_episodes: int, seed: int):
     pos, head = kin.pos[:, :cfg.n_agents, :2], kin.heading[:, :cfg.n_agents]
     pairs = list(itertools.combinations(range(cfg.n_agents), 2))
     plans = jnp.asarray(rudder_plans())
-    gain, speed, step_s = heading_gain(), agent_speed(), env.config.step_s
-    clear = jax.jit(jax.vmap(lambda pa, ha, pb, hb: best_clearance(pa, ha, pb, hb, plans, gain, speed,
-                                                                    step_s)))
+    gain, speed = heading_gain(), agent_speed()
+    clear = jax.jit(jax.vmap(lambda pa, ha, pb, hb: best_clearance(pa, ha, pb, hb, plans, gain, speed)))
     best = np.stack([np.concatenate([np.asarray(clear(pos[c:c + CHUNK, i], head[c:c + CHUNK, i],
                                                       pos[c:c + CHUNK, j], head[c:c + CHUNK, j]))
                                      for c in range(0, n_episodes, CHUNK)]) for i, j in pairs], 1)

@@ -17,7 +17,7 @@ PLANS = jnp.asarray(cf.rudder_plans())
 
 def clearance(b_pos, b_heading):
     return float(cf.best_clearance(jnp.zeros(2), 0.0, jnp.asarray(b_pos, jnp.float32), b_heading,
-                                   PLANS, GAIN, SPEED, STEP_S))
+                                   PLANS, GAIN, SPEED))
 
 
 def test_plans_start_amidships_and_move_one_notch_a_step():
