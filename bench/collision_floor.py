@@ -28,10 +28,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from eval.baselines import _arc  # noqa: E402  (the keep-clear planner's own motion model)
+from eval.baselines import arc  # noqa: E402  (the keep-clear planner's own motion model)
 from eval.configs import CONFIGS  # noqa: E402
 from eval.gazebo_like import agent_speed, heading_gain  # noqa: E402
-from eval.runner import make_env  # noqa: E402
+from eval.runner import make_env, seed_keys  # noqa: E402
 from rl import atomic, spaces  # noqa: E402
 from rl.surrogate import SurrogateDynamics  # noqa: E402
 
@@ -59,7 +59,7 @@ def plan_paths(pos, heading, plans, gain, speed):
     points, psi, here = [], jnp.full(plans.shape[0], heading), jnp.broadcast_to(pos, (plans.shape[0], 2))
     for k in range(plans.shape[1]):
         dpsi = gain * plans[:, k]
-        step = here[:, None, :] + _arc(psi[:, None], dpsi[:, None], s[None, :], speed)
+        step = here[:, None, :] + arc(psi[:, None], dpsi[:, None], s[None, :], speed)
         points.append(step)
         here, psi = step[:, -1], psi + dpsi
     return jnp.concatenate(points, axis=1)
@@ -78,7 +78,7 @@ def episode_floor(config: str, n_episodes: int, seed: int):
     on the eval's spawns for `seed` (eval.runner.rollout's reset keys)."""
     cfg = CONFIGS[config]
     env, params = make_env(cfg, SurrogateDynamics(), n_particles=16)
-    k_reset, _ = jax.random.split(jax.random.PRNGKey(seed))
+    k_reset, _ = seed_keys(seed)
     _, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_reset, n_episodes), params)
     kin = jax.vmap(env.dynamics.kinematics)(state.dyn)
     pos, head = kin.pos[:, :cfg.n_agents, :2], kin.heading[:, :cfg.n_agents]

@@ -70,7 +70,7 @@ def _wrap(angle):
     return jnp.arctan2(jnp.sin(angle), jnp.cos(angle))
 
 
-def _arc(heading, dpsi, s, speed):
+def arc(heading, dpsi, s, speed):
     """Displacement after a fraction s of a step turning by dpsi at constant rate at `speed` m/s
     (m, [..., 2])."""
     length = speed * STEP_S * s * jnp.sinc(dpsi * s / (2 * jnp.pi))
@@ -107,7 +107,7 @@ def update_mates(tokens, mask, hidden, n_agents, heading_gain, speed):
     m = n_agents - 1
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
     started = hidden[1] > 0.5
-    moved = jnp.where(started, _arc(hidden[0], _wrap(heading - hidden[0]), jnp.float32(1.0), speed), 0.0)
+    moved = jnp.where(started, arc(hidden[0], _wrap(heading - hidden[0]), jnp.float32(1.0), speed), 0.0)
     mates = hidden[2:2 + MATE_FIELDS * m].reshape(m, MATE_FIELDS)
     fix, chord, turn, age, status = mates[:, 0:2] - moved, mates[:, 2], mates[:, 3], mates[:, 4] + 1.0, mates[:, 5]
     known = (status > 0.5) & (age <= MAX_AGE)
@@ -142,7 +142,7 @@ def mate_forecast(mates, heading_gain, speed):
     straight on); a mate seen once is handled in `plan_clearance`."""
     fix, chord, turn, age, status = mates[:, 0:2], mates[:, 2], mates[:, 3], mates[:, 4], mates[:, 5]
     course = chord + 0.5 * turn  # heading at the fix
-    pos = jnp.where(status[:, None] > 1.5, fix + _arc(course, jnp.zeros_like(turn), age, speed), fix)
+    pos = jnp.where(status[:, None] > 1.5, fix + arc(course, jnp.zeros_like(turn), age, speed), fix)
     head = course
     rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
     notch = jnp.argmin(jnp.abs(turn[:, None] / heading_gain - rudder[None, :]), axis=1)
@@ -166,11 +166,11 @@ def plan_clearance(heading, mates, heading_gain, speed):
     s = jnp.arange(1, SAMPLES + 1) / SAMPLES  # [S]
     t = (jnp.arange(HORIZON)[:, None] + s[None, :]).reshape(-1)  # [K*S] in steps
     h0 = head[:, None, None, None] + jnp.asarray(HEADING_OFFSETS)[None, :, None, None]
-    mate_pts = pos[:, None, None, None, :] + _arc(h0, heading_gain * rudder[None, None, :, None], t, speed)  # [M, O, n, KS, 2]
+    mate_pts = pos[:, None, None, None, :] + arc(h0, heading_gain * rudder[None, None, :, None], t, speed)  # [M, O, n, KS, 2]
     own, psi, pts = jnp.zeros(a0.shape + (2,)), jnp.broadcast_to(heading, a0.shape), []
     for k in range(HORIZON):
         dpsi = heading_gain * rudder[a0 if k == 0 else a1]  # [n, n]
-        points = own[..., None, :] + _arc(psi[..., None], dpsi[..., None], s, speed)  # [n, n, S, 2]
+        points = own[..., None, :] + arc(psi[..., None], dpsi[..., None], s, speed)  # [n, n, S, 2]
         pts.append(points)
         own, psi = points[..., -1, :], psi + dpsi
     own_pts = jnp.concatenate(pts, axis=-2)  # [n, n, K*S, 2]

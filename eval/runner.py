@@ -56,6 +56,12 @@ def scan_episodes(env, params, act_fn, hidden_dim: int, reset_keys, xs, keys_of,
     return shard(out, axis=1)
 
 
+def seed_keys(seed: int):
+    """(spawn key, run key) of an eval seed: episode i of `rollout` resets with
+    `jax.random.split(spawn key, n_episodes)[i]` (also how bench/collision_floor.py finds its spawns)."""
+    return jax.random.split(jax.random.PRNGKey(seed))
+
+
 def rollout(env, params, act_fn, hidden_dim: int, n_episodes: int, n_steps: int, seed: int,
             mesh=None):
     """(per-step infos [S, N, ...], the vehicles' positions at each step's start [S, N, V, 3],
@@ -63,8 +69,7 @@ def rollout(env, params, act_fn, hidden_dim: int, n_episodes: int, n_steps: int,
     (default `rl.sharding.env_mesh()`: all of them)."""
     mesh = sharding.env_mesh() if mesh is None else mesh
     n_run = sharding.padded_size(n_episodes, mesh)
-    key = jax.random.PRNGKey(seed)
-    k_reset, k_run = jax.random.split(key)
+    k_reset, k_run = seed_keys(seed)
 
     def episode_keys(key):
         """n_episodes keys, then copies of the last up to n_run: the same keys for every device count."""
