@@ -18,7 +18,7 @@ unchanged in both worlds. Every step:
    and holds one rudder notch. Which (heading error, notch) hypotheses count: within one notch of
    its measured turn and `SPREAD_TURNING` of its heading when the turn is known and fresh; any
    notch within `SPREAD_COURSE` of its chord otherwise; a mate seen only once may be anywhere
-   within its travel for `UNSEEN_STEPS` steps (the spawn, a reacquired link).
+   within its travel for `UNSEEN_STEPS_CIRCLE` steps (the spawn, a reacquired link).
 4. Keep clear (`plan_clearance`): for each action the mask allows now and each one-notch change
    after it (all the mask allows), held for the rest of `HORIZON` steps, the agent's own arc is
    simulated with the heading model; the closest approach to any mate, worst over the hypotheses,
@@ -59,7 +59,15 @@ MARGIN = 25.0  # m: the clearance a plan must keep to every mate
 HEADING_OFFSETS = (-0.8, -0.4, 0.0, 0.4, 0.8)  # rad: hypotheses about a mate's heading error
 SPREAD_TURNING = 0.4  # rad: heading error of a mate whose turn is known
 SPREAD_COURSE = 0.8  # rad: of one whose turn is not (half the largest turn in a step)
-UNSEEN_STEPS = 2  # steps over which a mate seen once may be anywhere within its travel
+# Steps over which a mate seen once may be anywhere within its travel, for the circle and for the
+# shield. Circle: one; by the next step the mate has a second fix and a course, and the plan is made
+# again. Over two, every mate within ~60 m of a spawn blocked every plan, the agents fled the mates'
+# start points, and pairs that fled to the same side met (5v5, 50 MJX episodes: P(coll) 14 % at
+# two, 2 % at one). Shield: two; the policy it guards steers at its mates' side of the spawn, and
+# at one step the 3v3 row collided in 4 % of episodes in both worlds, against none at two
+# (BENCHMARKS.md "Session 9").
+UNSEEN_STEPS_CIRCLE = 1
+UNSEEN_STEPS_SHIELD = 2
 MAX_AGE = 3  # steps: a mate not heard from for longer is forgotten
 MAX_AGENTS = 16  # the hidden state has room for this many agents
 MATE_FIELDS = 6  # per mate: fix x, y (m, from the agent now), chord direction, turn, age, status
@@ -155,10 +163,11 @@ def mate_forecast(mates, heading_gain, speed):
     return pos, head, plausible & (status > 1.5)[:, None, None]
 
 
-def plan_clearance(heading, mates, heading_gain, speed):
+def plan_clearance(heading, mates, heading_gain, speed, unseen_steps):
     """[N_ACTIONS, N_ACTIONS] smallest predicted distance to any known mate over the look-ahead
     when taking action a0 now and a1 (held) afterwards, the worst over each mate's plausible
-    headings and rudders (inf where no mate is known)."""
+    headings and rudders (inf where no mate is known); a mate seen once may be anywhere within its
+    travel over the first `unseen_steps` steps."""
     pos, head, plausible = mate_forecast(mates, heading_gain, speed)
     rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
     n = rudder.shape[0]
@@ -183,22 +192,22 @@ def plan_clearance(heading, mates, heading_gain, speed):
     likely = jnp.where((status > 1.5)[None, None], likely, jnp.inf).min(-1)
     # A mate seen once may be anywhere within one step's travel of where it was.
     once = (mates[:, 5] > 0.5) & (mates[:, 5] < 1.5)
-    reach = speed * STEP_S * t[:SAMPLES * UNSEEN_STEPS]
-    first = jnp.linalg.norm(own_pts[:, :, None, :SAMPLES * UNSEEN_STEPS] - pos[None, None, :, None], axis=-1) - reach
+    reach = speed * STEP_S * t[:SAMPLES * unseen_steps]
+    first = jnp.linalg.norm(own_pts[:, :, None, :SAMPLES * unseen_steps] - pos[None, None, :, None], axis=-1) - reach
     first = jnp.where(once[None, None, :, None], first, jnp.inf).min(axis=(-1, -2))
     return jnp.minimum(clear, first), jnp.minimum(likely, first)
 
 
-def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed):
+def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed, unseen_steps):
     """The keep-clear choice of one agent (steps 2-4 above) and its new memory: among the allowed
     actions, the one of lowest `rank` ([N_ACTIONS], each below 10; ties go to the larger worst-case
     clearance) whose plan clears every mate by `MARGIN` in the worst case; failing that, by
     `MARGIN` for the likeliest motions; failing that, the one with the largest likeliest clearance.
     Shared by the circle baseline (rank: notches from its orbit action) and eval.shield (rank: the
-    order of a learned policy's logits)."""
+    order of a learned policy's logits), each with its `unseen_steps` (UNSEEN_STEPS_*)."""
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
     mates = update_mates(tokens, mask, hidden, n_agents, heading_gain, speed)
-    worst, likely = plan_clearance(heading, mates, heading_gain, speed)  # [a0, a1]
+    worst, likely = plan_clearance(heading, mates, heading_gain, speed, unseen_steps)  # [a0, a1]
     idx = jnp.arange(spaces.N_ACTIONS)
     reachable = jnp.abs(idx[:, None] - idx[None, :]) <= 1
     worst = jnp.minimum(jnp.where(reachable, worst, -jnp.inf).max(axis=1), 1e4)  # best continuation of each a0
@@ -217,7 +226,8 @@ def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, head
         heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
         return preferred, hidden.at[0].set(heading).at[1].set(1.0)
     deviation = jnp.abs(jnp.arange(spaces.N_ACTIONS) - preferred).astype(jnp.float32)
-    return keep_clear_action(deviation, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed)
+    return keep_clear_action(deviation, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed,
+                             UNSEEN_STEPS_CIRCLE)
 
 
 def check_team_size(n_agents: int, who: str) -> None:

@@ -69,6 +69,25 @@ def test_head_on_agents_turn_apart():
     assert pos[0, 1] * pos[1, 1] < 0
 
 
+def test_spawn_pair_heading_at_each_other_with_a_mate_beside_passes_clear():
+    """Five agents as spawned in the 5v5 eval's episode 28 (seed 0), without tracks: agents 2 and 4
+    start 55 m apart heading at each other, agent 0 beside them. With a once-seen mate taken to be
+    anywhere within its travel for two steps, every plan was blocked, the pair fled each other's
+    start points to the same side and met at 4.8 m; over one step they pass clear."""
+    pos = np.array([[45.4, -34.1], [96.6, -2.7], [-9.0, -45.5], [41.1, 38.6], [9.7, -96.9]])
+    heading = np.array([1.89, 0.3, -1.49, 1.77, 1.88])
+    last = np.full(5, 2)
+    hidden = jnp.zeros((1, 5, baselines.HIDDEN_DIM))
+    closest = np.inf
+    for _ in range(5):
+        action, hidden = ACT(observe(pos, heading, last), hidden, None)
+        last = np.asarray(action[0])
+        pos, heading, path = move(pos, heading, last)
+        gap = np.linalg.norm(path[:, None] - path[None], axis=-1).min(-1)
+        closest = min(closest, gap[~np.eye(5, dtype=bool)].min())
+    assert closest > 20.0, closest
+
+
 def test_memory_dead_reckons_a_mate_whose_link_is_lost():
     """A mate seen on two steps and then lost is kept at its dead-reckoned position."""
     act = ACT
