@@ -62,8 +62,8 @@ SPREAD_COURSE = 0.8  # rad: of one whose turn is not (half the largest turn in a
 # Steps over which a mate seen once may be anywhere within its travel, for the circle and for the
 # shield. Circle: one; by the next step the mate has a second fix and a course, and the plan is made
 # again. Over two, every mate within ~60 m of a spawn blocked every plan, the agents fled the mates'
-# start points, and pairs that fled to the same side met (5v5, 50 MJX episodes: P(coll) 14 % at
-# two, 2 % at one). Shield: two; behind the 3v3 policy, one step collided in 4 % of the 3v3
+# start points, and pairs that fled to the same side met (5v5, the eval's 100 MJX episodes of seeds
+# 0 and 1: P(coll) 16 % at two, 6 % at one). Shield: two; behind the 3v3 policy, one step collided in 4 % of the 3v3
 # episodes in both worlds, against none at two (BENCHMARKS.md "Session 9").
 UNSEEN_STEPS_CIRCLE = 1
 UNSEEN_STEPS_SHIELD = 2
