@@ -63,8 +63,8 @@ SPREAD_COURSE = 0.8  # rad: of one whose turn is not (half the largest turn in a
 # shield. Circle: one; by the next step the mate has a second fix and a course, and the plan is made
 # again. Over two, every mate within ~60 m of a spawn blocked every plan, the agents fled the mates'
 # start points, and pairs that fled to the same side met (5v5, the eval's 100 MJX episodes of seeds
-# 0 and 1: P(coll) 16 % at two, 6 % at one). Shield: two; behind the 3v3 policy, one step collided in 4 % of the 3v3
-# episodes in both worlds, against none at two (BENCHMARKS.md "Session 9").
+# 0 and 1: P(coll) 16 % at two, 6 % at one). Shield: two; behind the 3v3 policy, one step collided
+# in 4 % of the 3v3 episodes in both worlds, against none at two (BENCHMARKS.md "Session 9").
 UNSEEN_STEPS_CIRCLE = 1
 UNSEEN_STEPS_SHIELD = 2
 MAX_AGE = 3  # steps: a mate not heard from for longer is forgotten
@@ -189,7 +189,7 @@ def plan_clearance(heading, mates, heading_gain, speed, unseen_steps):
     notch = jnp.argmin(jnp.abs(mates[:, 3:4] / heading_gain - rudder[None, :]), axis=1)
     likely = gap[:, :, jnp.arange(gap.shape[2]), len(HEADING_OFFSETS) // 2, notch]  # [n, n, M]
     likely = jnp.where((status > 1.5)[None, None], likely, jnp.inf).min(-1)
-    # A mate seen once may be anywhere within one step's travel of where it was.
+    # A mate seen once may be anywhere within its travel of where it was, for `unseen_steps` steps.
     once = (mates[:, 5] > 0.5) & (mates[:, 5] < 1.5)
     reach = speed * STEP_S * t[:SAMPLES * unseen_steps]
     first = jnp.linalg.norm(own_pts[:, :, None, :SAMPLES * unseen_steps] - pos[None, None, :, None], axis=-1) - reach
@@ -197,7 +197,8 @@ def plan_clearance(heading, mates, heading_gain, speed, unseen_steps):
     return jnp.minimum(clear, first), jnp.minimum(likely, first)
 
 
-def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed, unseen_steps):
+def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed,
+                      unseen_steps):
     """The keep-clear choice of one agent (steps 2-4 above) and its new memory: among the allowed
     actions, the one of lowest `rank` ([N_ACTIONS], each below 10; ties go to the larger worst-case
     clearance) whose plan clears every mate by `MARGIN` in the worst case; failing that, by
