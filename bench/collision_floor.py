@@ -8,8 +8,9 @@ spawns (`UTracking.reset`, the eval's keys for the seed), every pair of rudder p
 heading model (constant-rate arcs at the speed law's speed, as the surrogate world), and the pair
 is unavoidable when even the jointly best plans come closer than d_safe. Both agents are assumed to
 know everything and to cooperate, and every other agent is ignored, so the share of episodes with
-an unavoidable pair is a lower bound on P(collision) for any policy in the surrogate world (MJX
-turns more slowly on the first step, BENCHMARKS.md "What the linear model misses").
+an unavoidable pair is a lower bound on P(collision) for any policy in the surrogate world (in MJX
+a turn also depends on the previous rudder and comes late within the step, BENCHMARKS.md "What the
+linear model misses").
 
     python bench/collision_floor.py [--episodes 50] [--seed 0] [--configs 3v1,3v3,5v5] [--out F]
 

@@ -73,11 +73,12 @@ SCENARIOS = (
 )
 
 # Tracking error m, (paper Jax, paper Gazebo, ours in MJX) for the Table II rows (BENCHMARKS.md,
-# session 8: the default policies, 50 episodes, 5000 particles); for the scripted ones, our default ('tuned')
+# session 9: the default policies, 50 episodes, 5000 particles; one H200, the circle's 3v1 and 5v5
+# rows on the CPU after its planner changed); for the scripted ones, our default ('tuned')
 # particle filter in tests/test_trackers.py's circling_errors, steps 20+ (docs/tracker.md).
 REFERENCE = {
-    "1v1slow": (5.12, 5.89, 13.06), "1v1fast": (17.40, 20.33, 23.91), "3v1": (2.65, 3.03, 15.90),
-    "3v3": (4.85, 5.29, 18.40), "5v5": (3.80, 4.25, 16.92),
+    "1v1slow": (5.12, 5.89, 12.97), "1v1fast": (17.40, 20.33, 24.00), "3v1": (2.65, 3.03, 16.02),
+    "3v3": (4.85, 5.29, 18.28), "5v5": (3.80, 4.25, 16.95),
     "1a 0.3 straight, 50 m": (None, None, 9.77), "1a 0.3 turns, 50 m": (None, None, 11.23),
     "3a 0.5 turns, 80 m": (None, None, 9.68), "5a 0.5 turns, 80 m": (None, None, 8.10),
 }
