@@ -56,21 +56,30 @@ STEP_S = TaskConfig.step_s  # s per task step
 HORIZON = 3  # task steps of look-ahead
 SAMPLES = 6  # points per step at which the clearance is checked
 MARGIN = 25.0  # m: the clearance a plan must keep to every mate
-HEADING_OFFSETS = (-0.8, -0.4, 0.0, 0.4, 0.8)  # rad: hypotheses about a mate's heading error
-SPREAD_TURNING = 0.4  # rad: heading error of a mate whose turn is known
-SPREAD_COURSE = 0.8  # rad: of one whose turn is not (half the largest turn in a step)
-# Steps over which a mate seen once may be anywhere within its travel, for the circle and for the
-# shield. Circle: one; by the next step the mate has a second fix and a course, and the plan is made
-# again. Over two, every mate within ~60 m of a spawn blocked every plan, the agents fled the mates'
-# start points, and pairs that fled to the same side met (5v5, the eval's 100 MJX episodes of seeds
-# 0 and 1: P(coll) 16 % at two, 6 % at one). Shield: two; behind the 3v3 policy, one step collided
-# in 4 % of the 3v3 episodes in both worlds, against none at two (BENCHMARKS.md "Session 9").
-UNSEEN_STEPS_CIRCLE = 1
-UNSEEN_STEPS_SHIELD = 2
+# notches: a fresh mate's last notch is taken to be within this of the mean of its last two (half a
+# notch when they differ, and a quarter for the world's departures from constant-rate arcs)
+LAST_NOTCH_TOLERANCE = 0.75
+# A mate seen once (the spawn, a reacquired link) has a position but no course: it is taken to
+# hold one notch on any of ONCE_HEADINGS headings, and a plan's risk from it is the mean over those
+# hypotheses of how far inside RISK_DIST they come within RISK_STEPS steps (0 clear, 1 contact),
+# summed over such mates; RISK_WEIGHT per unit of risk outweighs any rank. This replaced "anywhere
+# within its travel" (a disk), under which every mate near a spawn blocked every plan and agents
+# fled the mates' start points into each other (1000 fresh 5v5 spawns, seed 7, surrogate, first 6
+# steps: P(coll) 7.3 % with the disk, 4.7 % with the risk; BENCHMARKS.md "Session 10").
+ONCE_HEADINGS = 16
+RISK_DIST = 30.0  # m
+RISK_STEPS = 2
+RISK_WEIGHT = 1000.0
+# At the spawn an agent with a mate nearly dead ahead (within HEAD_ON_BEARING of its bow, closer
+# than HEAD_ON_DIST) turns one notch to starboard, as both vessels do head-on at sea: each sees the
+# other ahead, so both turn and pass port to port, where planning alone may turn one each way
+# (5v5 spawns as above: 4.7 -> 3.7 %).
+HEAD_ON_DIST = 70.0  # m
+HEAD_ON_BEARING = 0.3  # rad
 MAX_AGE = 3  # steps: a mate not heard from for longer is forgotten
 MAX_AGENTS = 16  # the hidden state has room for this many agents
 MATE_FIELDS = 6  # per mate: fix x, y (m, from the agent now), chord direction, turn, age, status
-HIDDEN_DIM = 2 + MATE_FIELDS * (MAX_AGENTS - 1)  # previous heading, started flag, mates
+HIDDEN_DIM = 2 + MATE_FIELDS * (MAX_AGENTS - 1)  # previous heading, steps flown, mates
 
 
 def _wrap(angle):
@@ -134,47 +143,54 @@ def update_mates(tokens, mask, hidden, n_agents, heading_gain, speed):
     return jnp.concatenate([fix, chord[:, None], turn[:, None], age[:, None], status[:, None]], axis=1)
 
 
-def _pack(heading, mates):
+def _pack(heading, mates, steps):
     mates = mates.reshape(-1)
-    head = jnp.stack([heading, jnp.float32(1.0)])
+    head = jnp.stack([heading, jnp.asarray(steps, jnp.float32)])
     return jnp.concatenate([head, mates, jnp.zeros(HIDDEN_DIM - 2 - mates.shape[0])])
 
 
-def mate_forecast(mates, heading_gain, speed):
-    """Each mate's position now (relative to the agent), its heading now, and which (heading
-    offset, rudder notch) pairs of `HEADING_OFFSETS` x the five notches it may follow next
-    ([M, 2], [M], [M, O, N_ACTIONS] bool). A mate whose turn was measured at this step's fix keeps
-    within a notch of it and within `SPREAD_TURNING` of the heading that turn implies; any other
-    may turn any way from within `SPREAD_COURSE` of its course (a lost one is dead-reckoned
-    straight on); a mate seen once is handled in `plan_clearance`."""
+def mate_forecast(mates, heading_gain, speed, spawn_chord):
+    """Each mate's position now (relative to the agent), its course (the direction of its last
+    chord), which (last notch p, next notch n) pairs it may be on, and the likeliest p, which it
+    is taken to hold ([M, 2], [M], [M, N_ACTIONS, N_ACTIONS] bool, [M] int). A mate that held notch p over its last step heads
+    `p_offset = heading_gain * rudder[p] / 2` off its chord now (the chord of a constant-rate arc
+    halves its turn) and moves to a notch within one of p. Which p: those that fit its measured
+    turn when it is fresh (the chords of two steps differ by the mean of their turns, so p is
+    within half a notch of that mean); any p for one whose turn is not known, and only those within
+    a notch of amidships when its chord is the spawn step's (`spawn_chord`: every rudder starts
+    amidships). A mate whose link was lost is dead-reckoned straight on and may follow any pair;
+    a mate seen once is handled in `plan_clearance`."""
     fix, chord, turn, age, status = mates[:, 0:2], mates[:, 2], mates[:, 3], mates[:, 4], mates[:, 5]
-    course = chord + 0.5 * turn  # heading at the fix
-    pos = jnp.where(status[:, None] > 1.5, fix + arc(course, jnp.zeros_like(turn), age, speed), fix)
-    head = course
     rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
-    notch = jnp.argmin(jnp.abs(turn[:, None] / heading_gain - rudder[None, :]), axis=1)
-    near = jnp.abs(jnp.arange(rudder.shape[0])[None, :] - notch[:, None]) <= 1
-    offsets = jnp.abs(jnp.asarray(HEADING_OFFSETS))
-    turning = ((status > 2.5) & (age < 0.5))[:, None, None]  # a lost mate may have changed its turn
-    any_notch = jnp.ones_like(near)
-    plausible = jnp.where(turning, near[:, None, :] & (offsets[None, :, None] <= SPREAD_TURNING),
-                          any_notch[:, None, :] & (offsets[None, :, None] <= SPREAD_COURSE))
-    return pos, head, plausible & (status > 1.5)[:, None, None]
+    notch = jnp.arange(rudder.shape[0])
+    mid = rudder.shape[0] // 2
+    fresh = age < 0.5
+    # dead reckoning from the fix along the course it had then (lost links: age steps on)
+    pos = jnp.where(status[:, None] > 1.5, fix + arc(chord + 0.5 * turn, jnp.zeros_like(turn), age, speed), fix)
+    mean_notch = mid + turn / (heading_gain * (rudder[1] - rudder[0]))  # the last two steps' mean
+    fits_turn = jnp.abs(notch[None, :] - mean_notch[:, None]) <= LAST_NOTCH_TOLERANCE
+    from_spawn = jnp.abs(notch - mid) <= 1
+    last = jnp.where(((status > 2.5) & fresh)[:, None], fits_turn,
+                     jnp.where(spawn_chord & fresh[:, None], from_spawn[None, :], True))
+    step = jnp.abs(notch[:, None] - notch[None, :]) <= 1  # [p, n]
+    plausible = jnp.where(fresh[:, None, None], last[:, :, None] & step[None], True)
+    likeliest = jnp.where((status > 2.5) & fresh, jnp.clip(jnp.round(mean_notch), 0, notch[-1]), mid)
+    return pos, chord, plausible & (status > 1.5)[:, None, None], likeliest.astype(jnp.int32)
 
 
-def plan_clearance(heading, mates, heading_gain, speed, unseen_steps):
-    """[N_ACTIONS, N_ACTIONS] smallest predicted distance to any known mate over the look-ahead
-    when taking action a0 now and a1 (held) afterwards, the worst over each mate's plausible
-    headings and rudders (inf where no mate is known); a mate seen once may be anywhere within its
-    travel over the first `unseen_steps` steps."""
-    pos, head, plausible = mate_forecast(mates, heading_gain, speed)
+def plan_clearance(heading, mates, heading_gain, speed, steps_flown):
+    """For taking action a0 now and a1 (held) afterwards ([N_ACTIONS, N_ACTIONS] each): the
+    smallest predicted distance to any mate with a course over the look-ahead, the worst over its
+    plausible (last notch, next notch) pairs; the same for each one's likeliest pair (inf where
+    there is none); and the risk from the mates seen once (see RISK_DIST)."""
+    spawn_chord = jnp.abs(steps_flown - 1.0) < 0.5  # one step flown: the chords are of the spawn step
+    pos, chord, plausible, likeliest = mate_forecast(mates, heading_gain, speed, spawn_chord)
     rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
     n = rudder.shape[0]
-    a0, a1 = jnp.meshgrid(jnp.arange(n), jnp.arange(n), indexing="ij")
+    notch = jnp.arange(n)
+    a0, a1 = jnp.meshgrid(notch, notch, indexing="ij")
     s = jnp.arange(1, SAMPLES + 1) / SAMPLES  # [S]
     t = (jnp.arange(HORIZON)[:, None] + s[None, :]).reshape(-1)  # [K*S] in steps
-    h0 = head[:, None, None, None] + jnp.asarray(HEADING_OFFSETS)[None, :, None, None]
-    mate_pts = pos[:, None, None, None, :] + arc(h0, heading_gain * rudder[None, None, :, None], t, speed)  # [M, O, n, KS, 2]
     own, psi, pts = jnp.zeros(a0.shape + (2,)), jnp.broadcast_to(heading, a0.shape), []
     for k in range(HORIZON):
         dpsi = heading_gain * rudder[a0 if k == 0 else a1]  # [n, n]
@@ -182,40 +198,54 @@ def plan_clearance(heading, mates, heading_gain, speed, unseen_steps):
         pts.append(points)
         own, psi = points[..., -1, :], psi + dpsi
     own_pts = jnp.concatenate(pts, axis=-2)  # [n, n, K*S, 2]
+
+    h0 = chord[:, None, None, None] + 0.5 * heading_gain * rudder[None, :, None, None]  # heading now, per last notch
+    mate_pts = pos[:, None, None, None, :] + arc(h0, heading_gain * rudder[None, None, :, None], t, speed)  # [M, P, N, KS, 2]
     gap = jnp.linalg.norm(own_pts[:, :, None, None, None] - mate_pts[None, None], axis=-1).min(-1)
     clear = jnp.where(plausible[None, None], gap, jnp.inf).min(axis=(-1, -2, -3))
-    # the likeliest motion: the estimated heading, and the estimated turn (else straight on)
     status = mates[:, 5]
-    notch = jnp.argmin(jnp.abs(mates[:, 3:4] / heading_gain - rudder[None, :]), axis=1)
-    likely = gap[:, :, jnp.arange(gap.shape[2]), len(HEADING_OFFSETS) // 2, notch]  # [n, n, M]
+    likely = gap[:, :, jnp.arange(gap.shape[2]), likeliest, likeliest]  # [n, n, M]: it holds its notch
     likely = jnp.where((status > 1.5)[None, None], likely, jnp.inf).min(-1)
-    # A mate seen once may be anywhere within its travel of where it was, for `unseen_steps` steps.
-    once = (mates[:, 5] > 0.5) & (mates[:, 5] < 1.5)
-    reach = speed * STEP_S * t[:SAMPLES * unseen_steps]
-    first = jnp.linalg.norm(own_pts[:, :, None, :SAMPLES * unseen_steps] - pos[None, None, :, None], axis=-1) - reach
-    first = jnp.where(once[None, None, :, None], first, jnp.inf).min(axis=(-1, -2))
-    return jnp.minimum(clear, first), jnp.minimum(likely, first)
+
+    once = (status > 0.5) & (status < 1.5)
+    window = SAMPLES * RISK_STEPS
+    theta = 2 * jnp.pi * jnp.arange(ONCE_HEADINGS) / ONCE_HEADINGS
+    once_pts = pos[:, None, None, None, :] + arc(theta[None, :, None, None], heading_gain * rudder[None, None, :, None],
+                                                 t[:window], speed)  # [M, H, N, W, 2]
+    once_gap = jnp.linalg.norm(own_pts[:, :, None, None, None, :window] - once_pts[None, None], axis=-1).min(-1)
+    held = jnp.where(steps_flown < 0.5, jnp.abs(notch - n // 2) <= 1, True)  # every rudder starts amidships
+    depth = jnp.where(held, jnp.clip((RISK_DIST - once_gap) / RISK_DIST, 0.0, 1.0), 0.0)  # [n, n, M, H, N]
+    risk = jnp.where(once[None, None], depth.sum((-1, -2)) / (held.sum() * ONCE_HEADINGS), 0.0).sum(-1)
+    return clear, likely, risk
 
 
-def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed,
-                      unseen_steps):
-    """The keep-clear choice of one agent (steps 2-4 above) and its new memory: among the allowed
-    actions, the one of lowest `rank` ([N_ACTIONS], each below 10; ties go to the larger worst-case
-    clearance) whose plan clears every mate by `MARGIN` in the worst case; failing that, by
-    `MARGIN` for the likeliest motions; failing that, the one with the largest likeliest clearance.
+def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed):
+    """The keep-clear choice of one agent (steps 2-4 above) and its new memory. Each plan (a0 now,
+    a1 after) is tiered: clearing every mate with a course by `MARGIN` in the worst case; else by
+    `MARGIN` for their likeliest motions; else neither (the larger likeliest clearance the better);
+    within a tier the mates seen once add their risk. Each allowed a0 takes its best continuation,
+    plus its `rank` ([N_ACTIONS], each below 10; the lowest wins, ties to the larger worst-case
+    clearance). At the spawn, a mate nearly dead ahead turns the agent to starboard (HEAD_ON_*).
     Shared by the circle baseline (rank: notches from its orbit action) and eval.shield (rank: the
-    order of a learned policy's logits), each with its `unseen_steps` (UNSEEN_STEPS_*)."""
+    order of a learned policy's logits)."""
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
     mates = update_mates(tokens, mask, hidden, n_agents, heading_gain, speed)
-    worst, likely = plan_clearance(heading, mates, heading_gain, speed, unseen_steps)  # [a0, a1]
+    steps_flown = hidden[1]
+    worst, likely, risk = plan_clearance(heading, mates, heading_gain, speed, steps_flown)  # [a0, a1]
     idx = jnp.arange(spaces.N_ACTIONS)
     reachable = jnp.abs(idx[:, None] - idx[None, :]) <= 1
-    worst = jnp.minimum(jnp.where(reachable, worst, -jnp.inf).max(axis=1), 1e4)  # best continuation of each a0
-    likely = jnp.minimum(jnp.where(reachable, likely, -jnp.inf).max(axis=1), 1e4)
-    cost = jnp.where(worst >= MARGIN, rank - 1e-6 * worst,
-                     jnp.where(likely >= MARGIN, 10.0 + rank - 1e-6 * likely, 100.0 - likely))
+    worst, likely = jnp.minimum(worst, 1e4), jnp.minimum(likely, 1e4)
+    plan_cost = (jnp.where(worst >= MARGIN, 0.0, jnp.where(likely >= MARGIN, 1e5, 2e5 - likely))
+                 + RISK_WEIGHT * risk - 1e-6 * worst)
+    cost = jnp.where(reachable, plan_cost, jnp.inf).min(axis=1) + rank  # best continuation of each a0
+    rel = mates[:, 0:2]
+    bearing = _wrap(jnp.arctan2(rel[:, 1], rel[:, 0]) - heading)
+    ahead = ((mates[:, 5] > 0.5) & (jnp.linalg.norm(rel, axis=-1) < HEAD_ON_DIST)
+             & (jnp.abs(bearing) < HEAD_ON_BEARING))
+    starboard = spaces.N_ACTIONS // 2 - 1  # one notch to starboard of amidships
+    cost = jnp.where(jnp.any(ahead) & (steps_flown < 0.5), jnp.where(idx == starboard, -jnp.inf, cost), cost)
     action = jnp.argmin(jnp.where(action_mask, cost, jnp.inf)).astype(jnp.int32)
-    return action, _pack(heading, mates)
+    return action, _pack(heading, mates, steps_flown + 1.0)
 
 
 def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, heading_gain, speed):
@@ -226,8 +256,7 @@ def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, head
         heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
         return preferred, hidden.at[0].set(heading).at[1].set(1.0)
     deviation = jnp.abs(jnp.arange(spaces.N_ACTIONS) - preferred).astype(jnp.float32)
-    return keep_clear_action(deviation, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed,
-                             UNSEEN_STEPS_CIRCLE)
+    return keep_clear_action(deviation, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed)
 
 
 def check_team_size(n_agents: int, who: str) -> None:

@@ -107,7 +107,7 @@ def test_memory_dead_reckons_a_mate_whose_link_is_lost():
         pos, heading, _ = move(pos, heading, np.array([2, 2]))  # both straight, whatever they chose
         last = np.array([2, 2])
     mates = hidden[0, 0, 2:2 + baselines.MATE_FIELDS].reshape(1, baselines.MATE_FIELDS)
-    est, est_heading, _ = baselines.mate_forecast(mates, GAIN, SPEED)
+    est, est_heading, _, _ = baselines.mate_forecast(mates, GAIN, SPEED, False)
     assert float(mates[0, 4]) == 1.0  # one step since the last fix
     np.testing.assert_allclose(np.asarray(est[0]), pos[1] - pos[0], atol=1.0)
     assert abs(float(est_heading[0]) + 0.5 * np.pi) < 0.05
