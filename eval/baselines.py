@@ -14,21 +14,27 @@ unchanged in both worlds. Every step:
    steps since the fix. The agent's own displacement over a step is the arc between its heading
    before and after, so a fix stays put while the agent moves; a mate whose link is lost is
    dead-reckoned straight on from its last fix (`mate_forecast`) and forgotten after `MAX_AGE`.
-3. Forecast of each mate over the look-ahead: it starts from its estimated position and heading
-   and holds one rudder notch. Which (heading error, notch) hypotheses count: within one notch of
-   its measured turn and `SPREAD_TURNING` of its heading when the turn is known and fresh; any
-   notch within `SPREAD_COURSE` of its chord otherwise; a mate seen only once may be anywhere
-   within its travel for `UNSEEN_STEPS_CIRCLE` steps (the spawn, a reacquired link).
-4. Keep clear (`plan_clearance`): for each action the mask allows now and each one-notch change
-   after it (all the mask allows), held for the rest of `HORIZON` steps, the agent's own arc is
-   simulated with the heading model; the closest approach to any mate, worst over the hypotheses,
-   is that plan's clearance (also kept: the clearance for each mate's likeliest motion). The agent
-   takes the allowed action nearest to the preferred one that has a plan clearing every mate by
-   `MARGIN` in the worst case; failing that, by `MARGIN` for the likeliest motions; failing that,
-   the action with the largest likeliest clearance. Planning in notches means a turn the mask
-   cannot undo in time is not started, and full rudder (an ~18 m circle) is held only while it is
-   the preferred or the safest choice. Ties go to the lower notch (starboard), so two agents
-   meeting head-on turn to the same side of their own courses and pass apart.
+3. Forecast of each mate over the look-ahead (`mate_forecast`): it starts from its estimated
+   position and holds one rudder notch. A constant-rate arc's chord halves its turn, so a mate that
+   held notch p over its last step heads `heading_gain * rudder[p] / 2` off its last chord, and the
+   chords of two steps differ by the mean of their turns; the hypotheses are (last notch p, next
+   notch within one of p) pairs, with p within half a notch of the measured mean turn when it is
+   fresh, any p otherwise, and p within one notch of amidships for a chord of the spawn step (every
+   rudder starts amidships). A mate seen only once (the spawn, a reacquired link) has no course:
+   it holds a notch on any of `ONCE_HEADINGS` headings, and counts as a risk, not a bound.
+4. Keep clear (`plan_clearance`, `keep_clear_action`): for each action the mask allows now and
+   each one-notch change after it (all the mask allows), held for the rest of `HORIZON` steps, the
+   agent's own arc is simulated with the heading model; the closest approach to any mate with a
+   course, worst over its hypotheses, is that plan's clearance (also kept: the clearance for each
+   mate's likeliest motion, holding its last notch). The agent takes the allowed action nearest to
+   the preferred one that has a plan clearing every such mate by `MARGIN` in the worst case;
+   failing that, by `MARGIN` for the likeliest motions; failing that, the action with the largest
+   likeliest clearance; within each tier the once-seen mates' risk (how deep their hypotheses come
+   inside `RISK_DIST`) outweighs the preference. Planning in notches means a turn the mask cannot
+   undo in time is not started, and full rudder (an ~18 m circle) is held only while it is the
+   preferred or the safest choice. Ties go to the lower notch (starboard), and at the spawn a mate
+   nearly dead ahead turns the agent to starboard, so two agents meeting head-on turn to the same
+   side of their own courses and pass apart.
 
 The other baseline, `random`, takes a uniformly random allowed action. `BASELINES[name]` builds the
 act function from the heading gain and the agents' speed; `HIDDEN_DIMS[name]` is the hidden size it needs (zeros at the

@@ -73,7 +73,7 @@ def test_spawn_pair_heading_at_each_other_with_a_mate_beside_passes_clear():
     """Five agents as spawned in the 5v5 eval's episode 28 (seed 0), without tracks: agents 2 and 4
     start 55 m apart heading at each other, agent 0 beside them. With a once-seen mate taken to be
     anywhere within its travel for two steps, every plan was blocked, the pair fled each other's
-    start points to the same side and met at 4.8 m; over one step they pass clear."""
+    start points to the same side and met at 4.8 m; they must pass clear."""
     pos = np.array([[45.4, -34.1], [96.6, -2.7], [-9.0, -45.5], [41.1, 38.6], [9.7, -96.9]])
     heading = np.array([1.89, 0.3, -1.49, 1.77, 1.88])
     last = np.full(5, 2)
@@ -86,6 +86,64 @@ def test_spawn_pair_heading_at_each_other_with_a_mate_beside_passes_clear():
         gap = np.linalg.norm(path[:, None] - path[None], axis=-1).min(-1)
         closest = min(closest, gap[~np.eye(5, dtype=bool)].min())
     assert closest > 20.0, closest
+
+
+def _mate(status, turn=0.0, age=0.0):
+    """One mate's memory row: 100 m ahead, chord along +x."""
+    return jnp.asarray([[100.0, 0.0, 0.0, turn, age, status]], jnp.float32)
+
+
+def test_mate_hypotheses_are_last_and_next_notch_pairs():
+    """Hand-derived (last notch p, next notch n) sets: a chord of the spawn step allows p within a
+    notch of amidships (2); a fresh measured mean turn of one notch pins p to 3, half a notch
+    allows 2 and 3; n is within one of p; a mate not heard from allows every pair."""
+    notch_turn = GAIN * (spaces.RUDDER_ACTIONS[1] - spaces.RUDDER_ACTIONS[0])
+    pairs = lambda plausible: {(int(p), int(n)) for p, n in zip(*np.nonzero(np.asarray(plausible[0])))}  # noqa: E731
+    _, chord, spawn, _ = baselines.mate_forecast(_mate(2.0), GAIN, SPEED, True)
+    assert pairs(spawn) == {(p, n) for p in (1, 2, 3) for n in (p - 1, p, p + 1)}
+    assert float(chord[0]) == 0.0
+    _, _, later, _ = baselines.mate_forecast(_mate(2.0), GAIN, SPEED, False)
+    assert pairs(later) == {(p, n) for p in range(5) for n in range(5) if abs(p - n) <= 1}
+    _, _, one, likeliest = baselines.mate_forecast(_mate(3.0, notch_turn), GAIN, SPEED, False)
+    assert pairs(one) == {(3, 2), (3, 3), (3, 4)} and int(likeliest[0]) == 3
+    _, _, half, _ = baselines.mate_forecast(_mate(3.0, 0.5 * notch_turn), GAIN, SPEED, False)
+    assert {p for p, _ in pairs(half)} == {2, 3}
+    _, _, lost, _ = baselines.mate_forecast(_mate(3.0, notch_turn, age=1.0), GAIN, SPEED, False)
+    assert len(pairs(lost)) == 25
+    _, _, unseen, _ = baselines.mate_forecast(_mate(1.0), GAIN, SPEED, True)
+    assert not np.asarray(unseen).any()  # seen once: no course, a risk instead (plan_clearance)
+
+
+def test_once_seen_mate_is_a_risk_not_a_bound_and_head_on_turns_to_starboard():
+    """At the spawn, a mate seen once 60 m dead ahead bounds no plan, carries the same risk for a
+    plan and its mirror image, some for every plan, none from 400 m; and, the risk being no help in
+    choosing a side, the agent turns to starboard (as the mate, seeing it dead ahead too, does);
+    abeam on parallel courses the rule does not fire and both hold course."""
+    mates = jnp.zeros((1, baselines.MATE_FIELDS)).at[0, 0].set(60.0).at[0, 5].set(1.0)
+    worst, _, risk = baselines.plan_clearance(jnp.float32(0.0), mates, GAIN, SPEED, jnp.float32(0.0))
+    risk = np.asarray(risk)
+    assert np.isinf(np.asarray(worst)).all()
+    np.testing.assert_allclose(risk, risk[::-1, ::-1], atol=1e-5)
+    assert risk.min() > 0.0
+    _, _, far = baselines.plan_clearance(jnp.float32(0.0), mates.at[0, 0].set(400.0), GAIN, SPEED, jnp.float32(0.0))
+    assert float(np.asarray(far).max()) == 0.0
+    pos, last = np.array([[0.0, 0.0], [60.0, 0.0]]), np.array([2, 2])
+    action, _ = ACT(observe(pos, np.array([0.0, np.pi]), last), jnp.zeros((1, 2, baselines.HIDDEN_DIM)), None)
+    np.testing.assert_array_equal(np.asarray(action[0]), [1, 1])  # both one notch to starboard
+    action, _ = ACT(observe(pos, np.array([0.5 * np.pi, 0.5 * np.pi]), last), jnp.zeros((1, 2, baselines.HIDDEN_DIM)), None)
+    np.testing.assert_array_equal(np.asarray(action[0]), [2, 2])  # abeam on parallel courses: no rule, both hold
+
+
+def test_fresh_5v5_spawns_rarely_collide():
+    """300 fresh 5v5 spawns in the surrogate (seed 3, the first 4 steps, where the spawn's
+    collisions happen): at most 13 collide. The disk model of a once-seen mate (anywhere within its
+    travel) collided in 18, the risk model 9 (BENCHMARKS.md "Session 10")."""
+    cfg = get_config("5v5")
+    env, params = make_env(cfg, SurrogateDynamics(), n_particles=100)
+    infos, _, _ = rollout(env, params, baselines.circle_act(GAIN, SPEED), baselines.HIDDEN_DIM,
+                          n_episodes=300, n_steps=4, seed=3)
+    collided = int(np.asarray(infos["collision"]).any(axis=0).sum())
+    assert collided <= 13, collided
 
 
 def test_memory_dead_reckons_a_mate_whose_link_is_lost():
