@@ -15,18 +15,16 @@ unchanged in both worlds. Every step:
    before and after, so a fix stays put while the agent moves; a mate whose link is lost is
    dead-reckoned straight on from its last fix (`mate_forecast`) and forgotten after `MAX_AGE`.
 3. Forecast of each mate over the look-ahead (`mate_forecast`): it starts from its estimated
-   position and holds one rudder notch. A constant-rate arc's chord halves its turn, so a mate that
-   held notch p over its last step heads `heading_gain * rudder[p] / 2` off its last chord, and the
-   chords of two steps differ by the mean of their turns; the hypotheses are (last notch p, next
-   notch within one of p) pairs, with p within half a notch of the measured mean turn when it is
-   fresh, any p otherwise, and p within one notch of amidships for a chord of the spawn step (every
-   rudder starts amidships). A mate seen only once (the spawn, a reacquired link) has no course:
-   it holds a notch on any of `ONCE_HEADINGS` headings, and counts as a risk, not a bound.
+   position and heading and holds one rudder notch. Which (heading error, notch) hypotheses count:
+   within one notch of its measured turn and `SPREAD_TURNING` of its heading when the turn is known
+   and fresh; any notch within `SPREAD_COURSE` of its chord otherwise. A mate seen only once (the
+   spawn, a reacquired link) has no course: it holds a notch on any of `ONCE_HEADINGS` headings,
+   and counts as a risk, not a bound.
 4. Keep clear (`plan_clearance`, `keep_clear_action`): for each action the mask allows now and
    each one-notch change after it (all the mask allows), held for the rest of `HORIZON` steps, the
    agent's own arc is simulated with the heading model; the closest approach to any mate with a
    course, worst over its hypotheses, is that plan's clearance (also kept: the clearance for each
-   mate's likeliest motion, holding its last notch). The agent takes the allowed action nearest to
+   mate's likeliest motion: its estimated heading and turn). The agent takes the allowed action nearest to
    the preferred one that has a plan clearing every such mate by `MARGIN` in the worst case;
    failing that, by `MARGIN` for the likeliest motions; failing that, the action with the largest
    likeliest clearance; within each tier the once-seen mates' risk (how deep their hypotheses come
@@ -62,9 +60,9 @@ STEP_S = TaskConfig.step_s  # s per task step
 HORIZON = 3  # task steps of look-ahead
 SAMPLES = 6  # points per step at which the clearance is checked
 MARGIN = 25.0  # m: the clearance a plan must keep to every mate
-# notches: a fresh mate's last notch is taken to be within this of the mean of its last two (half a
-# notch when they differ, and a quarter for the world's departures from constant-rate arcs)
-LAST_NOTCH_TOLERANCE = 0.75
+HEADING_OFFSETS = (-0.8, -0.4, 0.0, 0.4, 0.8)  # rad: hypotheses about a mate's heading error
+SPREAD_TURNING = 0.4  # rad: heading error of a mate whose turn is known
+SPREAD_COURSE = 0.8  # rad: of one whose turn is not (half the largest turn in a step)
 # A mate seen once (the spawn, a reacquired link) has a position but no course: it is taken to
 # hold one notch on any of ONCE_HEADINGS headings, and a plan's risk from it is the mean over those
 # hypotheses of how far inside RISK_DIST they come within RISK_STEPS steps (0 clear, 1 contact),
@@ -155,42 +153,34 @@ def _pack(heading, mates, steps):
     return jnp.concatenate([head, mates, jnp.zeros(HIDDEN_DIM - 2 - mates.shape[0])])
 
 
-def mate_forecast(mates, heading_gain, speed, spawn_chord):
-    """Each mate's position now (relative to the agent), its course (the direction of its last
-    chord), which (last notch p, next notch n) pairs it may be on, and the likeliest p, which it
-    is taken to hold ([M, 2], [M], [M, N_ACTIONS, N_ACTIONS] bool, [M] int). A mate that held notch p over its last step heads
-    `p_offset = heading_gain * rudder[p] / 2` off its chord now (the chord of a constant-rate arc
-    halves its turn) and moves to a notch within one of p. Which p: those that fit its measured
-    turn when it is fresh (the chords of two steps differ by the mean of their turns, so p is
-    within half a notch of that mean); any p for one whose turn is not known, and only those within
-    a notch of amidships when its chord is the spawn step's (`spawn_chord`: every rudder starts
-    amidships). A mate whose link was lost is dead-reckoned straight on and may follow any pair;
-    a mate seen once is handled in `plan_clearance`."""
+def mate_forecast(mates, heading_gain, speed):
+    """Each mate's position now (relative to the agent), its heading now, and which (heading
+    offset, rudder notch) pairs of `HEADING_OFFSETS` x the five notches it may follow next
+    ([M, 2], [M], [M, O, N_ACTIONS] bool). A mate whose turn was measured at this step's fix keeps
+    within a notch of it and within `SPREAD_TURNING` of the heading that turn implies; any other
+    may turn any way from within `SPREAD_COURSE` of its course (a lost one is dead-reckoned
+    straight on); a mate seen once is a risk instead (`plan_clearance`)."""
     fix, chord, turn, age, status = mates[:, 0:2], mates[:, 2], mates[:, 3], mates[:, 4], mates[:, 5]
+    course = chord + 0.5 * turn  # heading at the fix
+    pos = jnp.where(status[:, None] > 1.5, fix + arc(course, jnp.zeros_like(turn), age, speed), fix)
+    head = course
     rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
-    notch = jnp.arange(rudder.shape[0])
-    mid = rudder.shape[0] // 2
-    fresh = age < 0.5
-    # dead reckoning from the fix along the course it had then (lost links: age steps on)
-    pos = jnp.where(status[:, None] > 1.5, fix + arc(chord + 0.5 * turn, jnp.zeros_like(turn), age, speed), fix)
-    mean_notch = mid + turn / (heading_gain * (rudder[1] - rudder[0]))  # the last two steps' mean
-    fits_turn = jnp.abs(notch[None, :] - mean_notch[:, None]) <= LAST_NOTCH_TOLERANCE
-    from_spawn = jnp.abs(notch - mid) <= 1
-    last = jnp.where(((status > 2.5) & fresh)[:, None], fits_turn,
-                     jnp.where(spawn_chord & fresh[:, None], from_spawn[None, :], True))
-    step = jnp.abs(notch[:, None] - notch[None, :]) <= 1  # [p, n]
-    plausible = jnp.where(fresh[:, None, None], last[:, :, None] & step[None], True)
-    likeliest = jnp.where((status > 2.5) & fresh, jnp.clip(jnp.round(mean_notch), 0, notch[-1]), mid)
-    return pos, chord, plausible & (status > 1.5)[:, None, None], likeliest.astype(jnp.int32)
+    notch = jnp.argmin(jnp.abs(turn[:, None] / heading_gain - rudder[None, :]), axis=1)
+    near = jnp.abs(jnp.arange(rudder.shape[0])[None, :] - notch[:, None]) <= 1
+    offsets = jnp.abs(jnp.asarray(HEADING_OFFSETS))
+    turning = ((status > 2.5) & (age < 0.5))[:, None, None]  # a lost mate may have changed its turn
+    any_notch = jnp.ones_like(near)
+    plausible = jnp.where(turning, near[:, None, :] & (offsets[None, :, None] <= SPREAD_TURNING),
+                          any_notch[:, None, :] & (offsets[None, :, None] <= SPREAD_COURSE))
+    return pos, head, plausible & (status > 1.5)[:, None, None]
 
 
 def plan_clearance(heading, mates, heading_gain, speed, steps_flown):
     """For taking action a0 now and a1 (held) afterwards ([N_ACTIONS, N_ACTIONS] each): the
     smallest predicted distance to any mate with a course over the look-ahead, the worst over its
-    plausible (last notch, next notch) pairs; the same for each one's likeliest pair (inf where
-    there is none); and the risk from the mates seen once (see RISK_DIST)."""
-    spawn_chord = jnp.abs(steps_flown - 1.0) < 0.5  # one step flown: the chords are of the spawn step
-    pos, chord, plausible, likeliest = mate_forecast(mates, heading_gain, speed, spawn_chord)
+    plausible headings and rudders; the same for each one's likeliest motion (inf where there is
+    none); and the risk from the mates seen once (see RISK_DIST)."""
+    pos, head, plausible = mate_forecast(mates, heading_gain, speed)
     rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
     n = rudder.shape[0]
     notch = jnp.arange(n)
@@ -205,12 +195,14 @@ def plan_clearance(heading, mates, heading_gain, speed, steps_flown):
         own, psi = points[..., -1, :], psi + dpsi
     own_pts = jnp.concatenate(pts, axis=-2)  # [n, n, K*S, 2]
 
-    h0 = chord[:, None, None, None] + 0.5 * heading_gain * rudder[None, :, None, None]  # heading now, per last notch
-    mate_pts = pos[:, None, None, None, :] + arc(h0, heading_gain * rudder[None, None, :, None], t, speed)  # [M, P, N, KS, 2]
+    h0 = head[:, None, None, None] + jnp.asarray(HEADING_OFFSETS)[None, :, None, None]
+    mate_pts = pos[:, None, None, None, :] + arc(h0, heading_gain * rudder[None, None, :, None], t, speed)  # [M, O, N, KS, 2]
     gap = jnp.linalg.norm(own_pts[:, :, None, None, None] - mate_pts[None, None], axis=-1).min(-1)
     clear = jnp.where(plausible[None, None], gap, jnp.inf).min(axis=(-1, -2, -3))
     status = mates[:, 5]
-    likely = gap[:, :, jnp.arange(gap.shape[2]), likeliest, likeliest]  # [n, n, M]: it holds its notch
+    # the likeliest motion: the estimated heading, and the estimated turn (else straight on)
+    turn_notch = jnp.argmin(jnp.abs(mates[:, 3:4] / heading_gain - rudder[None, :]), axis=1)
+    likely = gap[:, :, jnp.arange(gap.shape[2]), len(HEADING_OFFSETS) // 2, turn_notch]  # [n, n, M]
     likely = jnp.where((status > 1.5)[None, None], likely, jnp.inf).min(-1)
 
     once = (status > 0.5) & (status < 1.5)

@@ -1,4 +1,7 @@
 """The circle baseline: keeping clear of teammates (synthetic encounters, no MJX) and its memory."""
+import os
+import sys
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -93,25 +96,23 @@ def _mate(status, turn=0.0, age=0.0):
     return jnp.asarray([[100.0, 0.0, 0.0, turn, age, status]], jnp.float32)
 
 
-def test_mate_hypotheses_are_last_and_next_notch_pairs():
-    """Hand-derived (last notch p, next notch n) sets: a chord of the spawn step allows p within a
-    notch of amidships (2); a fresh measured mean turn of one notch pins p to 3, half a notch
-    allows 2 and 3; n is within one of p; a mate not heard from allows every pair."""
-    notch_turn = GAIN * (spaces.RUDDER_ACTIONS[1] - spaces.RUDDER_ACTIONS[0])
-    pairs = lambda plausible: {(int(p), int(n)) for p, n in zip(*np.nonzero(np.asarray(plausible[0])))}  # noqa: E731
-    _, chord, spawn, _ = baselines.mate_forecast(_mate(2.0), GAIN, SPEED, True)
-    assert pairs(spawn) == {(p, n) for p in (1, 2, 3) for n in (p - 1, p, p + 1)}
-    assert float(chord[0]) == 0.0
-    _, _, later, _ = baselines.mate_forecast(_mate(2.0), GAIN, SPEED, False)
-    assert pairs(later) == {(p, n) for p in range(5) for n in range(5) if abs(p - n) <= 1}
-    _, _, one, likeliest = baselines.mate_forecast(_mate(3.0, notch_turn), GAIN, SPEED, False)
-    assert pairs(one) == {(3, 2), (3, 3), (3, 4)} and int(likeliest[0]) == 3
-    _, _, half, _ = baselines.mate_forecast(_mate(3.0, 0.5 * notch_turn), GAIN, SPEED, False)
-    assert {p for p, _ in pairs(half)} == {2, 3}
-    _, _, lost, _ = baselines.mate_forecast(_mate(3.0, notch_turn, age=1.0), GAIN, SPEED, False)
-    assert len(pairs(lost)) == 25
-    _, _, unseen, _ = baselines.mate_forecast(_mate(1.0), GAIN, SPEED, True)
-    assert not np.asarray(unseen).any()  # seen once: no course, a risk instead (plan_clearance)
+def test_mate_hypotheses_follow_what_is_known_of_it():
+    """(heading offset, notch) hypotheses: a fresh measured turn of one notch keeps the mate within
+    a notch of it (3, 4, 5 -> indices 2-4) and SPREAD_TURNING of its heading; a course without a
+    turn, or a lost link, allows any notch within SPREAD_COURSE; a mate seen once has none (it is a
+    risk, not a bound)."""
+    notch_turn = GAIN * (spaces.RUDDER_ACTIONS[3] - spaces.RUDDER_ACTIONS[2])
+    offsets = np.abs(np.asarray(baselines.HEADING_OFFSETS))
+    pairs = lambda plausible: {(int(o), int(n)) for o, n in zip(*np.nonzero(np.asarray(plausible[0])))}  # noqa: E731
+    _, head, one = baselines.mate_forecast(_mate(3.0, notch_turn), GAIN, SPEED)
+    assert pairs(one) == {(o, n) for o in np.flatnonzero(offsets <= baselines.SPREAD_TURNING) for n in (2, 3, 4)}
+    assert abs(float(head[0]) - 0.5 * notch_turn) < 1e-6  # the heading at the fix: chord + half the turn
+    _, _, course = baselines.mate_forecast(_mate(2.0), GAIN, SPEED)
+    assert pairs(course) == {(o, n) for o in np.flatnonzero(offsets <= baselines.SPREAD_COURSE) for n in range(5)}
+    _, _, lost = baselines.mate_forecast(_mate(3.0, notch_turn, age=1.0), GAIN, SPEED)
+    assert pairs(lost) == pairs(course)
+    _, _, unseen = baselines.mate_forecast(_mate(1.0), GAIN, SPEED)
+    assert not np.asarray(unseen).any()
 
 
 def test_once_seen_mate_is_a_risk_not_a_bound_and_head_on_turns_to_starboard():
@@ -135,15 +136,14 @@ def test_once_seen_mate_is_a_risk_not_a_bound_and_head_on_turns_to_starboard():
 
 
 def test_fresh_5v5_spawns_rarely_collide():
-    """300 fresh 5v5 spawns in the surrogate (seed 3, the first 4 steps, where the spawn's
-    collisions happen): at most 13 collide. The disk model of a once-seen mate (anywhere within its
-    travel) collided in 18, the risk model 9 (BENCHMARKS.md "Session 10")."""
-    cfg = get_config("5v5")
-    env, params = make_env(cfg, SurrogateDynamics(), n_particles=100)
-    infos, _, _ = rollout(env, params, baselines.circle_act(GAIN, SPEED), baselines.HIDDEN_DIM,
-                          n_episodes=300, n_steps=4, seed=3)
-    collided = int(np.asarray(infos["collision"]).any(axis=0).sum())
-    assert collided <= 13, collided
+    """bench/spawn_collisions.py on 300 fresh 5v5 spawns in the surrogate (seed 3, the first 4
+    steps, where the spawn's collisions happen): at most 13 collide. The disk model of a once-seen
+    mate (anywhere within its travel) collided in 18, the risk model 9 (BENCHMARKS.md "Session 10")."""
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench"))
+    from spawn_collisions import spawn_collisions
+    row = spawn_collisions("5v5", "surrogate", episodes=300, steps=4, seed=3, particles=100)
+    assert len(row["colliding_episodes"]) <= 13, row
+    assert sum(row["first_contact_steps"]) == len(row["colliding_episodes"])
 
 
 def test_memory_dead_reckons_a_mate_whose_link_is_lost():
@@ -165,7 +165,7 @@ def test_memory_dead_reckons_a_mate_whose_link_is_lost():
         pos, heading, _ = move(pos, heading, np.array([2, 2]))  # both straight, whatever they chose
         last = np.array([2, 2])
     mates = hidden[0, 0, 2:2 + baselines.MATE_FIELDS].reshape(1, baselines.MATE_FIELDS)
-    est, est_heading, _, _ = baselines.mate_forecast(mates, GAIN, SPEED, False)
+    est, est_heading, _ = baselines.mate_forecast(mates, GAIN, SPEED)
     assert float(mates[0, 4]) == 1.0  # one step since the last fix
     np.testing.assert_allclose(np.asarray(est[0]), pos[1] - pos[0], atol=1.0)
     assert abs(float(est_heading[0]) + 0.5 * np.pi) < 0.05
