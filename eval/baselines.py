@@ -233,7 +233,9 @@ def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading
     idx = jnp.arange(spaces.N_ACTIONS)
     reachable = jnp.abs(idx[:, None] - idx[None, :]) <= 1
     worst, likely = jnp.minimum(worst, 1e4), jnp.minimum(likely, 1e4)
-    plan_cost = (jnp.where(worst >= MARGIN, 0.0, jnp.where(likely >= MARGIN, 1e5, 2e5 - likely))
+    # with neither clearance kept, the likeliest clearance alone decides (a rank, below 10, is
+    # worth under a centimetre of it)
+    plan_cost = (jnp.where(worst >= MARGIN, 0.0, jnp.where(likely >= MARGIN, 1e5, 2e5 - 1e3 * likely))
                  + RISK_WEIGHT * risk - 1e-6 * worst)
     cost = jnp.where(reachable, plan_cost, jnp.inf).min(axis=1) + rank  # best continuation of each a0
     rel = mates[:, 0:2]
