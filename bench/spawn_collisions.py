@@ -1,6 +1,6 @@
 """How often the circle baseline's agents collide just after the spawn, over many fresh spawns.
 
-Most of the circle's collisions begin in the first steps (BENCHMARKS.md "Session 9"): an agent
+Many of the circle's collisions begin in the first steps (BENCHMARKS.md "Session 9"): an agent
 knows its mates' positions from the spawn but not their headings until a second fix. The eval's 50
 episodes hold a few such spawns at most, so a change to the keep-clear planner is judged here on
 many more: `--episodes` fresh spawns of `--seed` (not the eval's seed 0, to keep the eval's

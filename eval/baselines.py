@@ -14,25 +14,21 @@ unchanged in both worlds. Every step:
    steps since the fix. The agent's own displacement over a step is the arc between its heading
    before and after, so a fix stays put while the agent moves; a mate whose link is lost is
    dead-reckoned straight on from its last fix (`mate_forecast`) and forgotten after `MAX_AGE`.
-3. Forecast of each mate over the look-ahead (`mate_forecast`): it starts from its estimated
-   position and heading and holds one rudder notch. Which (heading error, notch) hypotheses count:
-   within one notch of its measured turn and `SPREAD_TURNING` of its heading when the turn is known
-   and fresh; any notch within `SPREAD_COURSE` of its chord otherwise. A mate seen only once (the
-   spawn, a reacquired link) has no course: it holds a notch on any of `ONCE_HEADINGS` headings,
-   and counts as a risk, not a bound.
-4. Keep clear (`plan_clearance`, `keep_clear_action`): for each action the mask allows now and
-   each one-notch change after it (all the mask allows), held for the rest of `HORIZON` steps, the
-   agent's own arc is simulated with the heading model; the closest approach to any mate with a
-   course, worst over its hypotheses, is that plan's clearance (also kept: the clearance for each
-   mate's likeliest motion: its estimated heading and turn). The agent takes the allowed action nearest to
-   the preferred one that has a plan clearing every such mate by `MARGIN` in the worst case;
-   failing that, by `MARGIN` for the likeliest motions; failing that, the action with the largest
-   likeliest clearance; within each tier the once-seen mates' risk (how deep their hypotheses come
-   inside `RISK_DIST`) outweighs the preference. Planning in notches means a turn the mask cannot
-   undo in time is not started, and full rudder (an ~18 m circle) is held only while it is the
-   preferred or the safest choice. Ties go to the lower notch (starboard), and at the spawn a mate
-   nearly dead ahead turns the agent to starboard, so two agents meeting head-on turn to the same
-   side of their own courses and pass apart.
+3. Forecast of each mate over the look-ahead: it starts from its estimated position and heading
+   and holds one rudder notch. Which (heading error, notch) hypotheses count: within one notch of
+   its measured turn and `SPREAD_TURNING` of its heading when the turn is known and fresh; any
+   notch within `SPREAD_COURSE` of its chord otherwise; a mate seen only once may be anywhere
+   within its travel for `UNSEEN_STEPS_CIRCLE` steps (the spawn, a reacquired link).
+4. Keep clear (`plan_clearance`): for each action the mask allows now and each one-notch change
+   after it (all the mask allows), held for the rest of `HORIZON` steps, the agent's own arc is
+   simulated with the heading model; the closest approach to any mate, worst over the hypotheses,
+   is that plan's clearance (also kept: the clearance for each mate's likeliest motion). The agent
+   takes the allowed action nearest to the preferred one that has a plan clearing every mate by
+   `MARGIN` in the worst case; failing that, by `MARGIN` for the likeliest motions; failing that,
+   the action with the largest likeliest clearance. Planning in notches means a turn the mask
+   cannot undo in time is not started, and full rudder (an ~18 m circle) is held only while it is
+   the preferred or the safest choice. Ties go to the lower notch (starboard), so two agents
+   meeting head-on turn to the same side of their own courses and pass apart.
 
 The other baseline, `random`, takes a uniformly random allowed action. `BASELINES[name]` builds the
 act function from the heading gain and the agents' speed; `HIDDEN_DIMS[name]` is the hidden size it needs (zeros at the
@@ -63,27 +59,18 @@ MARGIN = 25.0  # m: the clearance a plan must keep to every mate
 HEADING_OFFSETS = (-0.8, -0.4, 0.0, 0.4, 0.8)  # rad: hypotheses about a mate's heading error
 SPREAD_TURNING = 0.4  # rad: heading error of a mate whose turn is known
 SPREAD_COURSE = 0.8  # rad: of one whose turn is not (half the largest turn in a step)
-# A mate seen once (the spawn, a reacquired link) has a position but no course: it is taken to
-# hold one notch on any of ONCE_HEADINGS headings, and a plan's risk from it is the mean over those
-# hypotheses of how far inside RISK_DIST they come within RISK_STEPS steps (0 clear, 1 contact),
-# summed over such mates; RISK_WEIGHT per unit of risk outweighs any rank. This replaced "anywhere
-# within its travel" (a disk), under which every mate near a spawn blocked every plan and agents
-# fled the mates' start points into each other (1000 fresh 5v5 spawns, seed 7, surrogate, first 6
-# steps: P(coll) 7.3 % with the disk, 4.7 % with the risk; BENCHMARKS.md "Session 10").
-ONCE_HEADINGS = 16
-RISK_DIST = 30.0  # m
-RISK_STEPS = 2
-RISK_WEIGHT = 1000.0
-# At the spawn an agent with a mate nearly dead ahead (within HEAD_ON_BEARING of its bow, closer
-# than HEAD_ON_DIST) turns one notch to starboard, as both vessels do head-on at sea: each sees the
-# other ahead, so both turn and pass port to port, where planning alone may turn one each way
-# (5v5 spawns as above: 4.7 -> 3.7 %).
-HEAD_ON_DIST = 70.0  # m
-HEAD_ON_BEARING = 0.3  # rad
+# Steps over which a mate seen once may be anywhere within its travel, for the circle and for the
+# shield. Circle: one; by the next step the mate has a second fix and a course, and the plan is made
+# again. Over two, every mate within ~60 m of a spawn blocked every plan, the agents fled the mates'
+# start points, and pairs that fled to the same side met (5v5, the eval's 100 MJX episodes of seeds
+# 0 and 1: P(coll) 16 % at two, 6 % at one). Shield: two; behind the 3v3 policy, one step collided
+# in 4 % of the 3v3 episodes in both worlds, against none at two (BENCHMARKS.md "Session 9").
+UNSEEN_STEPS_CIRCLE = 1
+UNSEEN_STEPS_SHIELD = 2
 MAX_AGE = 3  # steps: a mate not heard from for longer is forgotten
 MAX_AGENTS = 16  # the hidden state has room for this many agents
 MATE_FIELDS = 6  # per mate: fix x, y (m, from the agent now), chord direction, turn, age, status
-HIDDEN_DIM = 2 + MATE_FIELDS * (MAX_AGENTS - 1)  # previous heading, steps flown, mates
+HIDDEN_DIM = 2 + MATE_FIELDS * (MAX_AGENTS - 1)  # previous heading, started flag, mates
 
 
 def _wrap(angle):
@@ -147,9 +134,9 @@ def update_mates(tokens, mask, hidden, n_agents, heading_gain, speed):
     return jnp.concatenate([fix, chord[:, None], turn[:, None], age[:, None], status[:, None]], axis=1)
 
 
-def _pack(heading, mates, steps):
+def _pack(heading, mates):
     mates = mates.reshape(-1)
-    head = jnp.stack([heading, jnp.asarray(steps, jnp.float32)])
+    head = jnp.stack([heading, jnp.float32(1.0)])
     return jnp.concatenate([head, mates, jnp.zeros(HIDDEN_DIM - 2 - mates.shape[0])])
 
 
@@ -159,7 +146,7 @@ def mate_forecast(mates, heading_gain, speed):
     ([M, 2], [M], [M, O, N_ACTIONS] bool). A mate whose turn was measured at this step's fix keeps
     within a notch of it and within `SPREAD_TURNING` of the heading that turn implies; any other
     may turn any way from within `SPREAD_COURSE` of its course (a lost one is dead-reckoned
-    straight on); a mate seen once is a risk instead (`plan_clearance`)."""
+    straight on); a mate seen once is handled in `plan_clearance`."""
     fix, chord, turn, age, status = mates[:, 0:2], mates[:, 2], mates[:, 3], mates[:, 4], mates[:, 5]
     course = chord + 0.5 * turn  # heading at the fix
     pos = jnp.where(status[:, None] > 1.5, fix + arc(course, jnp.zeros_like(turn), age, speed), fix)
@@ -175,18 +162,19 @@ def mate_forecast(mates, heading_gain, speed):
     return pos, head, plausible & (status > 1.5)[:, None, None]
 
 
-def plan_clearance(heading, mates, heading_gain, speed, steps_flown):
-    """For taking action a0 now and a1 (held) afterwards ([N_ACTIONS, N_ACTIONS] each): the
-    smallest predicted distance to any mate with a course over the look-ahead, the worst over its
-    plausible headings and rudders; the same for each one's likeliest motion (inf where there is
-    none); and the risk from the mates seen once (see RISK_DIST)."""
+def plan_clearance(heading, mates, heading_gain, speed, unseen_steps):
+    """[N_ACTIONS, N_ACTIONS] smallest predicted distance to any known mate over the look-ahead
+    when taking action a0 now and a1 (held) afterwards, the worst over each mate's plausible
+    headings and rudders (inf where no mate is known); a mate seen once may be anywhere within its
+    travel over the first `unseen_steps` steps."""
     pos, head, plausible = mate_forecast(mates, heading_gain, speed)
     rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
     n = rudder.shape[0]
-    notch = jnp.arange(n)
-    a0, a1 = jnp.meshgrid(notch, notch, indexing="ij")
+    a0, a1 = jnp.meshgrid(jnp.arange(n), jnp.arange(n), indexing="ij")
     s = jnp.arange(1, SAMPLES + 1) / SAMPLES  # [S]
     t = (jnp.arange(HORIZON)[:, None] + s[None, :]).reshape(-1)  # [K*S] in steps
+    h0 = head[:, None, None, None] + jnp.asarray(HEADING_OFFSETS)[None, :, None, None]
+    mate_pts = pos[:, None, None, None, :] + arc(h0, heading_gain * rudder[None, None, :, None], t, speed)  # [M, O, n, KS, 2]
     own, psi, pts = jnp.zeros(a0.shape + (2,)), jnp.broadcast_to(heading, a0.shape), []
     for k in range(HORIZON):
         dpsi = heading_gain * rudder[a0 if k == 0 else a1]  # [n, n]
@@ -194,58 +182,40 @@ def plan_clearance(heading, mates, heading_gain, speed, steps_flown):
         pts.append(points)
         own, psi = points[..., -1, :], psi + dpsi
     own_pts = jnp.concatenate(pts, axis=-2)  # [n, n, K*S, 2]
-
-    h0 = head[:, None, None, None] + jnp.asarray(HEADING_OFFSETS)[None, :, None, None]
-    mate_pts = pos[:, None, None, None, :] + arc(h0, heading_gain * rudder[None, None, :, None], t, speed)  # [M, O, N, KS, 2]
     gap = jnp.linalg.norm(own_pts[:, :, None, None, None] - mate_pts[None, None], axis=-1).min(-1)
     clear = jnp.where(plausible[None, None], gap, jnp.inf).min(axis=(-1, -2, -3))
-    status = mates[:, 5]
     # the likeliest motion: the estimated heading, and the estimated turn (else straight on)
-    turn_notch = jnp.argmin(jnp.abs(mates[:, 3:4] / heading_gain - rudder[None, :]), axis=1)
-    likely = gap[:, :, jnp.arange(gap.shape[2]), len(HEADING_OFFSETS) // 2, turn_notch]  # [n, n, M]
+    status = mates[:, 5]
+    notch = jnp.argmin(jnp.abs(mates[:, 3:4] / heading_gain - rudder[None, :]), axis=1)
+    likely = gap[:, :, jnp.arange(gap.shape[2]), len(HEADING_OFFSETS) // 2, notch]  # [n, n, M]
     likely = jnp.where((status > 1.5)[None, None], likely, jnp.inf).min(-1)
-
-    once = (status > 0.5) & (status < 1.5)
-    window = SAMPLES * RISK_STEPS
-    theta = 2 * jnp.pi * jnp.arange(ONCE_HEADINGS) / ONCE_HEADINGS
-    once_pts = pos[:, None, None, None, :] + arc(theta[None, :, None, None], heading_gain * rudder[None, None, :, None],
-                                                 t[:window], speed)  # [M, H, N, W, 2]
-    once_gap = jnp.linalg.norm(own_pts[:, :, None, None, None, :window] - once_pts[None, None], axis=-1).min(-1)
-    held = jnp.where(steps_flown < 0.5, jnp.abs(notch - n // 2) <= 1, True)  # every rudder starts amidships
-    depth = jnp.where(held, jnp.clip((RISK_DIST - once_gap) / RISK_DIST, 0.0, 1.0), 0.0)  # [n, n, M, H, N]
-    risk = jnp.where(once[None, None], depth.sum((-1, -2)) / (held.sum() * ONCE_HEADINGS), 0.0).sum(-1)
-    return clear, likely, risk
+    # A mate seen once may be anywhere within its travel of where it was, for `unseen_steps` steps.
+    once = (mates[:, 5] > 0.5) & (mates[:, 5] < 1.5)
+    reach = speed * STEP_S * t[:SAMPLES * unseen_steps]
+    first = jnp.linalg.norm(own_pts[:, :, None, :SAMPLES * unseen_steps] - pos[None, None, :, None], axis=-1) - reach
+    first = jnp.where(once[None, None, :, None], first, jnp.inf).min(axis=(-1, -2))
+    return jnp.minimum(clear, first), jnp.minimum(likely, first)
 
 
-def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed):
-    """The keep-clear choice of one agent (steps 2-4 above) and its new memory. Each plan (a0 now,
-    a1 after) is tiered: clearing every mate with a course by `MARGIN` in the worst case; else by
-    `MARGIN` for their likeliest motions; else neither (the larger likeliest clearance the better);
-    within a tier the mates seen once add their risk. Each allowed a0 takes its best continuation,
-    plus its `rank` ([N_ACTIONS], each below 10; the lowest wins, ties to the larger worst-case
-    clearance). At the spawn, a mate nearly dead ahead turns the agent to starboard (HEAD_ON_*).
+def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed,
+                      unseen_steps):
+    """The keep-clear choice of one agent (steps 2-4 above) and its new memory: among the allowed
+    actions, the one of lowest `rank` ([N_ACTIONS], each below 10; ties go to the larger worst-case
+    clearance) whose plan clears every mate by `MARGIN` in the worst case; failing that, by
+    `MARGIN` for the likeliest motions; failing that, the one with the largest likeliest clearance.
     Shared by the circle baseline (rank: notches from its orbit action) and eval.shield (rank: the
-    order of a learned policy's logits)."""
+    order of a learned policy's logits), each with its `unseen_steps` (UNSEEN_STEPS_*)."""
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
     mates = update_mates(tokens, mask, hidden, n_agents, heading_gain, speed)
-    steps_flown = hidden[1]
-    worst, likely, risk = plan_clearance(heading, mates, heading_gain, speed, steps_flown)  # [a0, a1]
+    worst, likely = plan_clearance(heading, mates, heading_gain, speed, unseen_steps)  # [a0, a1]
     idx = jnp.arange(spaces.N_ACTIONS)
     reachable = jnp.abs(idx[:, None] - idx[None, :]) <= 1
-    worst, likely = jnp.minimum(worst, 1e4), jnp.minimum(likely, 1e4)
-    # with neither clearance kept, the likeliest clearance alone decides (a rank, below 10, is
-    # worth under a centimetre of it)
-    plan_cost = (jnp.where(worst >= MARGIN, 0.0, jnp.where(likely >= MARGIN, 1e5, 2e5 - 1e3 * likely))
-                 + RISK_WEIGHT * risk - 1e-6 * worst)
-    cost = jnp.where(reachable, plan_cost, jnp.inf).min(axis=1) + rank  # best continuation of each a0
-    rel = mates[:, 0:2]
-    bearing = _wrap(jnp.arctan2(rel[:, 1], rel[:, 0]) - heading)
-    ahead = ((mates[:, 5] > 0.5) & (jnp.linalg.norm(rel, axis=-1) < HEAD_ON_DIST)
-             & (jnp.abs(bearing) < HEAD_ON_BEARING))
-    starboard = spaces.N_ACTIONS // 2 - 1  # one notch to starboard of amidships
-    cost = jnp.where(jnp.any(ahead) & (steps_flown < 0.5), jnp.where(idx == starboard, -jnp.inf, cost), cost)
+    worst = jnp.minimum(jnp.where(reachable, worst, -jnp.inf).max(axis=1), 1e4)  # best continuation of each a0
+    likely = jnp.minimum(jnp.where(reachable, likely, -jnp.inf).max(axis=1), 1e4)
+    cost = jnp.where(worst >= MARGIN, rank - 1e-6 * worst,
+                     jnp.where(likely >= MARGIN, 10.0 + rank - 1e-6 * likely, 100.0 - likely))
     action = jnp.argmin(jnp.where(action_mask, cost, jnp.inf)).astype(jnp.int32)
-    return action, _pack(heading, mates, steps_flown + 1.0)
+    return action, _pack(heading, mates)
 
 
 def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, heading_gain, speed):
@@ -256,7 +226,8 @@ def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, head
         heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
         return preferred, hidden.at[0].set(heading).at[1].set(1.0)
     deviation = jnp.abs(jnp.arange(spaces.N_ACTIONS) - preferred).astype(jnp.float32)
-    return keep_clear_action(deviation, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed)
+    return keep_clear_action(deviation, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed,
+                             UNSEEN_STEPS_CIRCLE)
 
 
 def check_team_size(n_agents: int, who: str) -> None:

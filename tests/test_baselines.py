@@ -1,7 +1,4 @@
 """The circle baseline: keeping clear of teammates (synthetic encounters, no MJX) and its memory."""
-import os
-import sys
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -76,7 +73,7 @@ def test_spawn_pair_heading_at_each_other_with_a_mate_beside_passes_clear():
     """Five agents as spawned in the 5v5 eval's episode 28 (seed 0), without tracks: agents 2 and 4
     start 55 m apart heading at each other, agent 0 beside them. With a once-seen mate taken to be
     anywhere within its travel for two steps, every plan was blocked, the pair fled each other's
-    start points to the same side and met at 4.8 m; they must pass clear."""
+    start points to the same side and met at 4.8 m; over one step they pass clear."""
     pos = np.array([[45.4, -34.1], [96.6, -2.7], [-9.0, -45.5], [41.1, 38.6], [9.7, -96.9]])
     heading = np.array([1.89, 0.3, -1.49, 1.77, 1.88])
     last = np.full(5, 2)
@@ -89,61 +86,6 @@ def test_spawn_pair_heading_at_each_other_with_a_mate_beside_passes_clear():
         gap = np.linalg.norm(path[:, None] - path[None], axis=-1).min(-1)
         closest = min(closest, gap[~np.eye(5, dtype=bool)].min())
     assert closest > 20.0, closest
-
-
-def _mate(status, turn=0.0, age=0.0):
-    """One mate's memory row: 100 m ahead, chord along +x."""
-    return jnp.asarray([[100.0, 0.0, 0.0, turn, age, status]], jnp.float32)
-
-
-def test_mate_hypotheses_follow_what_is_known_of_it():
-    """(heading offset, notch) hypotheses: a fresh measured turn of one notch keeps the mate within
-    a notch of it (3, 4, 5 -> indices 2-4) and SPREAD_TURNING of its heading; a course without a
-    turn, or a lost link, allows any notch within SPREAD_COURSE; a mate seen once has none (it is a
-    risk, not a bound)."""
-    notch_turn = GAIN * (spaces.RUDDER_ACTIONS[3] - spaces.RUDDER_ACTIONS[2])
-    offsets = np.abs(np.asarray(baselines.HEADING_OFFSETS))
-    pairs = lambda plausible: {(int(o), int(n)) for o, n in zip(*np.nonzero(np.asarray(plausible[0])))}  # noqa: E731
-    _, head, one = baselines.mate_forecast(_mate(3.0, notch_turn), GAIN, SPEED)
-    assert pairs(one) == {(o, n) for o in np.flatnonzero(offsets <= baselines.SPREAD_TURNING) for n in (2, 3, 4)}
-    assert abs(float(head[0]) - 0.5 * notch_turn) < 1e-6  # the heading at the fix: chord + half the turn
-    _, _, course = baselines.mate_forecast(_mate(2.0), GAIN, SPEED)
-    assert pairs(course) == {(o, n) for o in np.flatnonzero(offsets <= baselines.SPREAD_COURSE) for n in range(5)}
-    _, _, lost = baselines.mate_forecast(_mate(3.0, notch_turn, age=1.0), GAIN, SPEED)
-    assert pairs(lost) == pairs(course)
-    _, _, unseen = baselines.mate_forecast(_mate(1.0), GAIN, SPEED)
-    assert not np.asarray(unseen).any()
-
-
-def test_once_seen_mate_is_a_risk_not_a_bound_and_head_on_turns_to_starboard():
-    """At the spawn, a mate seen once 60 m dead ahead bounds no plan, carries the same risk for a
-    plan and its mirror image, some for every plan, none from 400 m; and, the risk being no help in
-    choosing a side, the agent turns to starboard (as the mate, seeing it dead ahead too, does);
-    abeam on parallel courses the rule does not fire and both hold course."""
-    mates = jnp.zeros((1, baselines.MATE_FIELDS)).at[0, 0].set(60.0).at[0, 5].set(1.0)
-    worst, _, risk = baselines.plan_clearance(jnp.float32(0.0), mates, GAIN, SPEED, jnp.float32(0.0))
-    risk = np.asarray(risk)
-    assert np.isinf(np.asarray(worst)).all()
-    np.testing.assert_allclose(risk, risk[::-1, ::-1], atol=1e-5)
-    assert risk.min() > 0.0
-    _, _, far = baselines.plan_clearance(jnp.float32(0.0), mates.at[0, 0].set(400.0), GAIN, SPEED, jnp.float32(0.0))
-    assert float(np.asarray(far).max()) == 0.0
-    pos, last = np.array([[0.0, 0.0], [60.0, 0.0]]), np.array([2, 2])
-    action, _ = ACT(observe(pos, np.array([0.0, np.pi]), last), jnp.zeros((1, 2, baselines.HIDDEN_DIM)), None)
-    np.testing.assert_array_equal(np.asarray(action[0]), [1, 1])  # both one notch to starboard
-    action, _ = ACT(observe(pos, np.array([0.5 * np.pi, 0.5 * np.pi]), last), jnp.zeros((1, 2, baselines.HIDDEN_DIM)), None)
-    np.testing.assert_array_equal(np.asarray(action[0]), [2, 2])  # abeam on parallel courses: no rule, both hold
-
-
-def test_fresh_5v5_spawns_rarely_collide():
-    """bench/spawn_collisions.py on 300 fresh 5v5 spawns in the surrogate (seed 3, the first 4
-    steps, where the spawn's collisions happen): at most 13 collide. The disk model of a once-seen
-    mate (anywhere within its travel) collided in 18, the risk model 9 (BENCHMARKS.md "Session 10")."""
-    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench"))
-    from spawn_collisions import spawn_collisions
-    row = spawn_collisions("5v5", "surrogate", episodes=300, steps=4, seed=3, particles=100)
-    assert len(row["colliding_episodes"]) <= 13, row
-    assert sum(row["first_contact_steps"]) == len(row["colliding_episodes"])
 
 
 def test_memory_dead_reckons_a_mate_whose_link_is_lost():

@@ -1,0 +1,37 @@
+"""bench/spawn_collisions.py: its counts agree with the distances of the same rollout, and bad
+input is refused."""
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench"))
+
+import spawn_collisions as sc  # noqa: E402
+from eval.baselines import HIDDEN_DIM, circle_act  # noqa: E402
+from eval.configs import CONFIGS  # noqa: E402
+from eval.gazebo_like import agent_speed, heading_gain  # noqa: E402
+from eval.runner import make_env, rollout  # noqa: E402
+from rl.surrogate import SurrogateDynamics  # noqa: E402
+
+
+def test_counts_match_the_rollouts_closest_approaches():
+    """60 fresh 5v5 spawns, 3 steps: an episode counts as colliding exactly when some pair came
+    within d_safe (10 m) along a step, and each is counted once, at its first contact."""
+    row = sc.spawn_collisions("5v5", "surrogate", episodes=60, steps=3, seed=5, particles=32)
+    env, params = make_env(CONFIGS["5v5"], SurrogateDynamics(), n_particles=32)
+    infos, _, _ = rollout(env, params, circle_act(heading_gain(), agent_speed()), HIDDEN_DIM, 60, 3, 5)
+    close = np.flatnonzero((np.asarray(infos["min_agent_distance"]) < 10.0).any(axis=0))
+    assert row["colliding_episodes"] == close.tolist()
+    assert sum(row["first_contact_steps"]) == len(close) and len(row["first_contact_steps"]) == 3
+    p = len(close) / 60
+    assert row["p_collision"] == pytest.approx(100 * p)
+    assert row["p_collision_se"] == pytest.approx(100 * np.sqrt(p * (1 - p) / 60))
+
+
+def test_refuses_a_config_without_teammates_and_an_unknown_one():
+    with pytest.raises(SystemExit, match="one agent"):
+        sc.main(["--config", "1v1slow", "--episodes", "2", "--steps", "1"])
+    with pytest.raises(SystemExit, match="unknown config"):
+        sc.main(["--config", "9v9"])
