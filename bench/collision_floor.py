@@ -30,7 +30,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from eval.baselines import arc  # noqa: E402  (the keep-clear planner's own motion model)
-from eval.configs import CONFIGS  # noqa: E402
+from eval.configs import CONFIGS, get_team_config  # noqa: E402
 from eval.gazebo_like import agent_speed, heading_gain  # noqa: E402
 from eval.runner import make_env, seed_keys  # noqa: E402
 from rl import atomic, spaces  # noqa: E402
@@ -103,10 +103,10 @@ def main(argv=None):
     args = ap.parse_args(argv)
     rows = []
     for name in args.configs.split(","):
-        if name not in CONFIGS:
-            raise SystemExit(f"error: unknown config {name!r}; choose from {', '.join(CONFIGS)}")
-        if CONFIGS[name].n_agents < 2:
-            raise SystemExit(f"error: {name} has one agent: no pair can collide")
+        try:
+            get_team_config(name)
+        except ValueError as err:
+            raise SystemExit(f"error: {err}") from None
         eval_hit, _ = episode_floor(name, args.episodes, args.seed)
         many_hit, many_best = episode_floor(name, args.many, args.seed + 1)
         p = float(many_hit.mean())

@@ -24,7 +24,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from eval.baselines import HIDDEN_DIM, circle_act  # noqa: E402
-from eval.configs import CONFIGS  # noqa: E402
+from eval.configs import CONFIGS, get_team_config  # noqa: E402
 from eval.gazebo_like import WORLDS, agent_speed, heading_gain, make_dynamics  # noqa: E402
 from eval.runner import make_env, rollout  # noqa: E402
 from rl import atomic  # noqa: E402
@@ -56,10 +56,10 @@ def main(argv=None):
     ap.add_argument("--particles", type=int, default=500, help="particles per filter")
     ap.add_argument("--out", help="write the row as JSON here")
     args = ap.parse_args(argv)
-    if args.config not in CONFIGS:
-        raise SystemExit(f"error: unknown config {args.config!r}; choose from {', '.join(CONFIGS)}")
-    if CONFIGS[args.config].n_agents < 2:
-        raise SystemExit(f"error: {args.config} has one agent: no pair can collide")
+    try:
+        get_team_config(args.config)
+    except ValueError as err:
+        raise SystemExit(f"error: {err}") from None
     row = spawn_collisions(args.config, args.world, args.episodes, args.steps, args.seed, args.particles)
     print(f"{row['config']} {row['world']}: P(collision) {row['p_collision']:.2f} +- {row['p_collision_se']:.2f} % "
           f"({len(row['colliding_episodes'])} of {row['episodes']} spawns, {row['steps']} steps, seed {row['seed']}); "

@@ -44,3 +44,11 @@ def get_config(name: str) -> EvalConfig:
     if name not in CONFIGS:
         raise ValueError(f"unknown config {name!r}; valid configs: {', '.join(CONFIGS)}")
     return CONFIGS[name]
+
+
+def get_team_config(name: str) -> EvalConfig:
+    """A config whose agents can collide (two or more of them), for the collision benchmarks."""
+    cfg = get_config(name)
+    if cfg.n_agents < 2:
+        raise ValueError(f"{name} has one agent: no pair can collide")
+    return cfg
