@@ -17,10 +17,8 @@ unchanged in both worlds. Every step:
 3. Forecast of each mate over the look-ahead: it starts from its estimated position and heading
    and holds one rudder notch. Which (heading error, notch) hypotheses count: within one notch of
    its measured turn and `SPREAD_TURNING` of its heading when the turn is known and fresh; any
-   notch within `SPREAD_COURSE` of its chord otherwise. A mate seen only once has no course: after
-   a lost link it may be anywhere within its travel for `UNSEEN_STEPS_CIRCLE` steps (a bound); in
-   the spawn's first `SPAWN_STEPS` it holds a notch on any of `ONCE_HEADINGS` headings and counts
-   as a risk (`SPAWN_*`).
+   notch within `SPREAD_COURSE` of its chord otherwise; a mate seen only once may be anywhere
+   within its travel for `UNSEEN_STEPS_CIRCLE` steps (the spawn, a reacquired link).
 4. Keep clear (`plan_clearance`): for each action the mask allows now and each one-notch change
    after it (all the mask allows), held for the rest of `HORIZON` steps, the agent's own arc is
    simulated with the heading model; the closest approach to any mate, worst over the hypotheses,
@@ -30,9 +28,7 @@ unchanged in both worlds. Every step:
    the action with the largest likeliest clearance. Planning in notches means a turn the mask
    cannot undo in time is not started, and full rudder (an ~18 m circle) is held only while it is
    the preferred or the safest choice. Ties go to the lower notch (starboard), so two agents
-   meeting head-on turn to the same side of their own courses and pass apart; in the spawn's steps
-   the once-seen mates' risk outweighs the preference, and at the spawn a mate nearly dead ahead
-   turns the agent one notch to starboard (`HEAD_ON_*`).
+   meeting head-on turn to the same side of their own courses and pass apart.
 
 The other baseline, `random`, takes a uniformly random allowed action. `BASELINES[name]` builds the
 act function from the heading gain and the agents' speed; `HIDDEN_DIMS[name]` is the hidden size it needs (zeros at the
@@ -71,28 +67,10 @@ SPREAD_COURSE = 0.8  # rad: of one whose turn is not (half the largest turn in a
 # in 4 % of the 3v3 episodes in both worlds, against none at two (BENCHMARKS.md "Session 9").
 UNSEEN_STEPS_CIRCLE = 1
 UNSEEN_STEPS_SHIELD = 2
-# Over the first SPAWN_STEPS steps (the circle only) a mate seen once was seen at the spawn or first
-# heard just after it; it has no course yet, and a disk round it blocks every plan near it. Instead
-# it is taken to hold one notch on any of ONCE_HEADINGS headings, and a plan's risk is the mean over
-# those hypotheses of how far inside SPAWN_RISK_DIST they come within SPAWN_RISK_STEPS steps (0
-# clear, 1 contact), summed over mates and weighted to outweigh any rank. At the spawn an agent with
-# a mate nearly dead ahead (within HEAD_ON_BEARING of its bow, closer than HEAD_ON_DIST) turns one
-# notch to starboard, as vessels meeting head-on do, so both pass port to port. Over 1000 fresh 5v5
-# spawns (seed 7, surrogate, 6 steps, bench/spawn_collisions.py): P(coll) 7.3 % with the disk,
-# 4.7 % with the risk at step 0 alone, 4.0 % over steps 0-1. Session 10's risk planner, which took
-# every once-seen mate as a risk and ranked plans differently, collided more over whole episodes
-# than the disk (BENCHMARKS.md "Session 10"); after the spawn's steps this one is session 9's.
-SPAWN_STEPS = 2
-ONCE_HEADINGS = 16
-SPAWN_RISK_DIST = 30.0  # m
-SPAWN_RISK_STEPS = 2
-SPAWN_RISK_WEIGHT = 1000.0
-HEAD_ON_DIST = 70.0  # m
-HEAD_ON_BEARING = 0.3  # rad
 MAX_AGE = 3  # steps: a mate not heard from for longer is forgotten
 MAX_AGENTS = 16  # the hidden state has room for this many agents
 MATE_FIELDS = 6  # per mate: fix x, y (m, from the agent now), chord direction, turn, age, status
-HIDDEN_DIM = 2 + MATE_FIELDS * (MAX_AGENTS - 1)  # previous heading, steps flown, mates
+HIDDEN_DIM = 2 + MATE_FIELDS * (MAX_AGENTS - 1)  # previous heading, started flag, mates
 
 
 def _wrap(angle):
@@ -156,9 +134,9 @@ def update_mates(tokens, mask, hidden, n_agents, heading_gain, speed):
     return jnp.concatenate([fix, chord[:, None], turn[:, None], age[:, None], status[:, None]], axis=1)
 
 
-def _pack(heading, mates, steps_flown):
+def _pack(heading, mates):
     mates = mates.reshape(-1)
-    head = jnp.stack([heading, jnp.asarray(steps_flown, jnp.float32)])
+    head = jnp.stack([heading, jnp.float32(1.0)])
     return jnp.concatenate([head, mates, jnp.zeros(HIDDEN_DIM - 2 - mates.shape[0])])
 
 
@@ -184,37 +162,26 @@ def mate_forecast(mates, heading_gain, speed):
     return pos, head, plausible & (status > 1.5)[:, None, None]
 
 
-def _look_ahead():
-    """Sample times over the look-ahead, in steps ([HORIZON * SAMPLES]), and within a step ([SAMPLES])."""
-    s = jnp.arange(1, SAMPLES + 1) / SAMPLES
-    return (jnp.arange(HORIZON)[:, None] + s[None, :]).reshape(-1), s
-
-
-def own_paths(heading, heading_gain, speed):
-    """[N_ACTIONS, N_ACTIONS, HORIZON * SAMPLES, 2] the agent's own positions (m, from where it is
-    now) taking action a0 now and a1 (held) afterwards."""
+def plan_clearance(heading, mates, heading_gain, speed, unseen_steps):
+    """[N_ACTIONS, N_ACTIONS] smallest predicted distance to any known mate over the look-ahead
+    when taking action a0 now and a1 (held) afterwards, the worst over each mate's plausible
+    headings and rudders (inf where no mate is known); a mate seen once may be anywhere within its
+    travel over the first `unseen_steps` steps."""
+    pos, head, plausible = mate_forecast(mates, heading_gain, speed)
     rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
-    a0, a1 = jnp.meshgrid(jnp.arange(rudder.shape[0]), jnp.arange(rudder.shape[0]), indexing="ij")
-    _, s = _look_ahead()
+    n = rudder.shape[0]
+    a0, a1 = jnp.meshgrid(jnp.arange(n), jnp.arange(n), indexing="ij")
+    s = jnp.arange(1, SAMPLES + 1) / SAMPLES  # [S]
+    t = (jnp.arange(HORIZON)[:, None] + s[None, :]).reshape(-1)  # [K*S] in steps
+    h0 = head[:, None, None, None] + jnp.asarray(HEADING_OFFSETS)[None, :, None, None]
+    mate_pts = pos[:, None, None, None, :] + arc(h0, heading_gain * rudder[None, None, :, None], t, speed)  # [M, O, n, KS, 2]
     own, psi, pts = jnp.zeros(a0.shape + (2,)), jnp.broadcast_to(heading, a0.shape), []
     for k in range(HORIZON):
         dpsi = heading_gain * rudder[a0 if k == 0 else a1]  # [n, n]
         points = own[..., None, :] + arc(psi[..., None], dpsi[..., None], s, speed)  # [n, n, S, 2]
         pts.append(points)
         own, psi = points[..., -1, :], psi + dpsi
-    return jnp.concatenate(pts, axis=-2)
-
-
-def plan_clearance(own_pts, mates, heading_gain, speed, unseen_steps):
-    """[N_ACTIONS, N_ACTIONS] smallest predicted distance to any known mate over the look-ahead
-    along each plan of `own_paths`, the worst over each mate's plausible headings and rudders (inf
-    where no mate is known), and the same for each mate's likeliest motion; a mate seen once may
-    be anywhere within its travel over the first `unseen_steps` steps (none: 0)."""
-    pos, head, plausible = mate_forecast(mates, heading_gain, speed)
-    rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
-    t, _ = _look_ahead()
-    h0 = head[:, None, None, None] + jnp.asarray(HEADING_OFFSETS)[None, :, None, None]
-    mate_pts = pos[:, None, None, None, :] + arc(h0, heading_gain * rudder[None, None, :, None], t, speed)  # [M, O, n, KS, 2]
+    own_pts = jnp.concatenate(pts, axis=-2)  # [n, n, K*S, 2]
     gap = jnp.linalg.norm(own_pts[:, :, None, None, None] - mate_pts[None, None], axis=-1).min(-1)
     clear = jnp.where(plausible[None, None], gap, jnp.inf).min(axis=(-1, -2, -3))
     # the likeliest motion: the estimated heading, and the estimated turn (else straight on)
@@ -222,79 +189,45 @@ def plan_clearance(own_pts, mates, heading_gain, speed, unseen_steps):
     notch = jnp.argmin(jnp.abs(mates[:, 3:4] / heading_gain - rudder[None, :]), axis=1)
     likely = gap[:, :, jnp.arange(gap.shape[2]), len(HEADING_OFFSETS) // 2, notch]  # [n, n, M]
     likely = jnp.where((status > 1.5)[None, None], likely, jnp.inf).min(-1)
-    once = (status > 0.5) & (status < 1.5)
+    # A mate seen once may be anywhere within its travel of where it was, for `unseen_steps` steps.
+    once = (mates[:, 5] > 0.5) & (mates[:, 5] < 1.5)
     reach = speed * STEP_S * t[:SAMPLES * unseen_steps]
     first = jnp.linalg.norm(own_pts[:, :, None, :SAMPLES * unseen_steps] - pos[None, None, :, None], axis=-1) - reach
-    first = jnp.where(once[None, None, :, None], first, jnp.inf).min(axis=(-1, -2), initial=jnp.inf)
+    first = jnp.where(once[None, None, :, None], first, jnp.inf).min(axis=(-1, -2))
     return jnp.minimum(clear, first), jnp.minimum(likely, first)
 
 
-def spawn_risk(own_pts, mates, heading_gain, speed, steps_flown):
-    """[N_ACTIONS, N_ACTIONS] the once-seen mates' risk to each plan at the spawn (SPAWN_RISK_*):
-    every rudder starts amidships and moves a notch a step at most, which bounds a mate's notch."""
-    rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
-    n = rudder.shape[0]
-    t, _ = _look_ahead()
-    window = SAMPLES * SPAWN_RISK_STEPS
-    theta = 2 * jnp.pi * jnp.arange(ONCE_HEADINGS) / ONCE_HEADINGS
-    held = jnp.abs(jnp.arange(n) - n // 2) <= 1 + steps_flown
-    turns = heading_gain * rudder[None, None, :, None]
-    mate_pts = mates[:, None, None, None, 0:2] + arc(theta[None, :, None, None], turns, t[:window], speed)  # [M, H, n, W, 2]
-    gap = jnp.linalg.norm(own_pts[:, :, None, None, None, :window] - mate_pts[None, None], axis=-1).min(-1)
-    depth = jnp.where(held, jnp.clip((SPAWN_RISK_DIST - gap) / SPAWN_RISK_DIST, 0.0, 1.0), 0.0)  # [n, n, M, H, n]
-    once = (mates[:, 5] > 0.5) & (mates[:, 5] < 1.5)
-    return jnp.where(once[None, None], depth.sum((-1, -2)) / (held.sum() * ONCE_HEADINGS), 0.0).sum(-1)
-
-
 def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed,
-                      unseen_steps, spawn_rule=False):
+                      unseen_steps):
     """The keep-clear choice of one agent (steps 2-4 above) and its new memory: among the allowed
     actions, the one of lowest `rank` ([N_ACTIONS], each below 10; ties go to the larger worst-case
     clearance) whose plan clears every mate by `MARGIN` in the worst case; failing that, by
     `MARGIN` for the likeliest motions; failing that, the one with the largest likeliest clearance.
-    With `spawn_rule`, at the spawn the once-seen mates are a risk, not a disk, and a mate dead
-    ahead turns the agent to starboard (SPAWN_*, HEAD_ON_*). Shared by the circle baseline (rank:
-    notches from its orbit action; the spawn rule) and eval.shield (rank: the order of a learned
-    policy's logits), each with its `unseen_steps` (UNSEEN_STEPS_*)."""
+    Shared by the circle baseline (rank: notches from its orbit action) and eval.shield (rank: the
+    order of a learned policy's logits), each with its `unseen_steps` (UNSEEN_STEPS_*)."""
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
     mates = update_mates(tokens, mask, hidden, n_agents, heading_gain, speed)
-    steps_flown = hidden[1]
-    at_spawn = spawn_rule & (steps_flown < SPAWN_STEPS - 0.5)
-    own_pts = own_paths(heading, heading_gain, speed)
-    worst, likely = plan_clearance(own_pts, mates, heading_gain, speed, unseen_steps)  # [a0, a1]
-    if spawn_rule:  # every mate seen is seen once at the spawn: the disk is replaced, not added to
-        spawn_worst, spawn_likely = plan_clearance(own_pts, mates, heading_gain, speed, 0)
-        worst, likely = jnp.where(at_spawn, spawn_worst, worst), jnp.where(at_spawn, spawn_likely, likely)
+    worst, likely = plan_clearance(heading, mates, heading_gain, speed, unseen_steps)  # [a0, a1]
     idx = jnp.arange(spaces.N_ACTIONS)
     reachable = jnp.abs(idx[:, None] - idx[None, :]) <= 1
     worst = jnp.minimum(jnp.where(reachable, worst, -jnp.inf).max(axis=1), 1e4)  # best continuation of each a0
     likely = jnp.minimum(jnp.where(reachable, likely, -jnp.inf).max(axis=1), 1e4)
     cost = jnp.where(worst >= MARGIN, rank - 1e-6 * worst,
                      jnp.where(likely >= MARGIN, 10.0 + rank - 1e-6 * likely, 100.0 - likely))
-    if spawn_rule:
-        risk = jnp.where(reachable, spawn_risk(own_pts, mates, heading_gain, speed, steps_flown), jnp.inf).min(axis=1)
-        rel = mates[:, 0:2]
-        bearing = _wrap(jnp.arctan2(rel[:, 1], rel[:, 0]) - heading)
-        ahead = ((mates[:, 5] > 0.5) & (jnp.linalg.norm(rel, axis=-1) < HEAD_ON_DIST)
-                 & (jnp.abs(bearing) < HEAD_ON_BEARING))
-        starboard = spaces.N_ACTIONS // 2 - 1  # one notch to starboard of amidships
-        head_on = jnp.any(ahead) & (steps_flown < 0.5) & (idx == starboard)
-        spawn_cost = jnp.where(head_on, -jnp.inf, cost + SPAWN_RISK_WEIGHT * risk)
-        cost = jnp.where(at_spawn, spawn_cost, cost)
     action = jnp.argmin(jnp.where(action_mask, cost, jnp.inf)).astype(jnp.int32)
-    return action, _pack(heading, mates, steps_flown + 1.0)
+    return action, _pack(heading, mates)
 
 
-def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, heading_gain, speed, spawn_rule):
+def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, heading_gain, speed):
     """One agent: tokens [E, D], mask [E], action_mask [N_ACTIONS], hidden [HIDDEN_DIM] ->
     (action index, new hidden)."""
     preferred = _preferred_action(tokens, mask, action_mask, agent_index, n_agents, heading_gain)
     if n_agents == 1:
         heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
-        return preferred, hidden.at[0].set(heading).at[1].add(1.0)
+        return preferred, hidden.at[0].set(heading).at[1].set(1.0)
     deviation = jnp.abs(jnp.arange(spaces.N_ACTIONS) - preferred).astype(jnp.float32)
     return keep_clear_action(deviation, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed,
-                             UNSEEN_STEPS_CIRCLE, spawn_rule=spawn_rule)
+                             UNSEEN_STEPS_CIRCLE)
 
 
 def check_team_size(n_agents: int, who: str) -> None:
@@ -314,17 +247,9 @@ def circle_act(heading_gain: float, speed: float):
         check_team_size(n_agents, "the circle baseline")
         if hidden.shape[-1] != HIDDEN_DIM:
             raise ValueError(f"the circle baseline needs a hidden state of {HIDDEN_DIM}, got {hidden.shape[-1]}")
-        per_env = jax.vmap(_agent_action, in_axes=(0, 0, 0, 0, 0, None, None, None, None))
-
-        def batch(spawn_rule):
-            fn = lambda t, m, a, h: per_env(t, m, a, h, jnp.arange(n_agents), n_agents, heading_gain, speed,  # noqa: E731
-                                            spawn_rule)
-            return lambda: jax.vmap(fn)(obs.tokens, obs.token_mask, obs.action_mask, hidden)
-
-        # the spawn rule's risk costs more than the rest of the planner: a real branch (a scalar
-        # predicate, outside the vmaps) skips it once every agent of the batch is past the spawn
-        in_spawn = jnp.any(hidden[..., 1] < SPAWN_STEPS - 0.5)
-        return jax.lax.cond(in_spawn, batch(True), batch(False))
+        per_env = jax.vmap(_agent_action, in_axes=(0, 0, 0, 0, 0, None, None, None))
+        fn = lambda t, m, a, h: per_env(t, m, a, h, jnp.arange(n_agents), n_agents, heading_gain, speed)  # noqa: E731
+        return jax.vmap(fn)(obs.tokens, obs.token_mask, obs.action_mask, hidden)
 
     return act
 

@@ -88,52 +88,6 @@ def test_spawn_pair_heading_at_each_other_with_a_mate_beside_passes_clear():
     assert closest > 20.0, closest
 
 
-def test_head_on_at_the_spawn_both_turn_to_starboard_and_pass():
-    """Two agents spawned 60 m apart bow to bow: each sees the other dead ahead, both take one
-    notch to starboard at once (the head-on rule) and pass port to port."""
-    pos = np.array([[0.0, 0.0], [60.0, 0.0]])
-    heading = np.array([0.0, np.pi])
-    last = np.array([2, 2])
-    hidden = jnp.zeros((1, 2, baselines.HIDDEN_DIM))
-    closest, first = np.inf, None
-    for _ in range(4):
-        action, hidden = ACT(observe(pos, heading, last), hidden, None)
-        last = np.asarray(action[0])
-        first = last if first is None else first
-        pos, heading, path = move(pos, heading, last)
-        closest = min(closest, float(np.linalg.norm(path[0] - path[1], axis=-1).min()))
-    np.testing.assert_array_equal(first, [1, 1])  # notch 1: -0.12 rad, clockwise, to starboard
-    assert closest > 10.0, closest
-
-
-def test_spawn_risk_grows_with_a_near_mate_and_is_gone_after_the_spawn_steps():
-    """The once-seen risk (agent heading east, plans held): none from a mate 300 m off; from one
-    40 m ahead more than from one 40 m astern; from one 40 m to port, turning to port is the risk
-    and turning to starboard nearly none. Once SPAWN_STEPS have been flown the circle's choice is
-    the disk planner's (what the shield, without the spawn rule, takes), on random encounters."""
-    own = baselines.own_paths(jnp.float32(0.0), GAIN, SPEED)
-    def risk(x, y):
-        mate = jnp.zeros((1, baselines.MATE_FIELDS)).at[0, 0].set(x).at[0, 1].set(y).at[0, 5].set(1.0)
-        return np.diag(np.asarray(baselines.spawn_risk(own, mate, GAIN, SPEED, 0.0)))  # notch a held
-    assert risk(300.0, 0.0).max() == 0.0
-    assert risk(40.0, 0.0)[2] > 0.2 > 0.01 > risk(-40.0, 0.0)[2]
-    port = risk(0.0, 40.0)
-    assert port[4] > 0.1 > 0.02 > port[0]  # full port rudder against full starboard
-    rng = np.random.default_rng(0)
-    n = 3
-    for trial in range(20):
-        tokens = jnp.zeros((n + 1, spaces.TOKEN_DIM))
-        tokens = tokens.at[0, 7].set(1.0).at[1:n, 0:2].set(rng.uniform(-0.08, 0.08, (n - 1, 2)))
-        mask = jnp.ones(n + 1, bool).at[n].set(False)
-        hidden = jnp.zeros(baselines.HIDDEN_DIM).at[1].set(baselines.SPAWN_STEPS + trial % 3)
-        hidden = hidden.at[2 + 5::baselines.MATE_FIELDS].set(float(trial % 2))  # mates new, or seen before
-        args = (jnp.zeros(spaces.N_ACTIONS), tokens, mask, jnp.ones(spaces.N_ACTIONS, bool), hidden, n, GAIN, SPEED,
-                baselines.UNSEEN_STEPS_CIRCLE)
-        with_rule, _ = baselines.keep_clear_action(*args, spawn_rule=True)
-        without, _ = baselines.keep_clear_action(*args, spawn_rule=False)
-        assert int(with_rule) == int(without)
-
-
 def test_memory_dead_reckons_a_mate_whose_link_is_lost():
     """A mate seen on two steps and then lost is kept at its dead-reckoned position."""
     act = ACT
