@@ -25,9 +25,10 @@ def mjx_dynamics():
     return MjxDynamics()
 
 
-# Both worlds for one config of each team shape (1v1, nv1, nvn); the surrogate alone for the other two,
-# whose MJX path the reproducibility (3v3) test below runs: each MJX compile costs CI half a minute.
-WORLDS = {"1v1slow": "both", "1v1fast": "surrogate", "3v1": "both", "3v3": "surrogate", "5v5": "both"}
+# Both worlds for the smallest and the largest scene (2 and 10 vehicles); the surrogate alone for the
+# rest, whose MJX scenes differ only in their vehicle count (3v3's runs in the PettingZoo test below):
+# each MJX compile costs CI a minute or more.
+WORLDS = {"1v1slow": "both", "1v1fast": "surrogate", "3v1": "surrogate", "3v3": "surrogate", "5v5": "both"}
 
 
 @pytest.mark.parametrize("config", list(CONFIGS))
@@ -45,9 +46,12 @@ def test_every_config_runs_headless(config, tmp_path):
 
 
 def test_same_seed_gives_identical_results(tmp_path):
+    # Spawns, manoeuvres and noise come from the seed's keys in either world; the surrogate's 1v1 is
+    # the cheapest program to compile twice (the MJX world's own determinism: tests/test_vehicle.py).
     runs = []
     for i in range(2):
-        gazebo_like.main(["--config", "3v3", "--out", str(tmp_path / str(i)), "--seed", "7", *QUICK])
+        gazebo_like.main(["--config", "1v1fast", "--world", "surrogate", "--out", str(tmp_path / str(i)),
+                          "--seed", "7", *QUICK])
         data = json.loads((tmp_path / str(i) / "results.json").read_text())
         for metrics in data["worlds"].values():
             metrics.pop("wall_s")
