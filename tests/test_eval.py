@@ -26,8 +26,7 @@ def mjx_dynamics():
 
 
 # Both worlds for the smallest and the largest scene (2 and 10 vehicles); the surrogate alone for the
-# rest, whose MJX scenes differ only in their vehicle count (3v3's runs in the PettingZoo test below):
-# each MJX compile costs CI a minute or more.
+# rest, whose MJX scenes differ only in their vehicle count: each MJX compile costs CI a minute or more.
 WORLDS = {"1v1slow": "both", "1v1fast": "surrogate", "3v1": "surrogate", "3v3": "surrogate", "5v5": "both"}
 
 
@@ -126,7 +125,8 @@ def test_pettingzoo_parallel_api():
 
     from eval.pettingzoo_env import UTrackingParallelEnv
 
-    env = UTrackingParallelEnv("3v3", world="mjx", n_particles=64, max_steps=4)
+    # The adapter does not depend on the world; the surrogate's program compiles in a fraction of the time.
+    env = UTrackingParallelEnv("3v3", world="surrogate", n_particles=64, max_steps=4)
     parallel_api_test(env, num_cycles=8)
 
 
