@@ -106,20 +106,22 @@ def test_surrogate_drifts_with_the_same_field():
     np.testing.assert_allclose(np.asarray(dyn.kinematics(moved).vel - dyn.kinematics(still).vel)[:, 1], 0.2, atol=1e-6)
 
 
-def test_sweep_runs_end_to_end_in_both_worlds(tmp_path):
+def test_sweep_runs_end_to_end(tmp_path):
+    # The surrogate world only: the MJX world's drift in the same field is tested above
+    # (test_propeller_off_vehicle_drifts_with_the_current), and an MJX compile here cost CI minutes.
     data = sweep.main(["--vary", "current", "--policy", "circle", "--preset", "tiny", "--grid", "0", "0.3",
-                       "--out", str(tmp_path)])
+                       "--world", "surrogate", "--out", str(tmp_path)])
     on_disk = json.loads((tmp_path / "sweep.json").read_text())
     assert on_disk["grid"] == [0.0, 0.3] and len(on_disk["entries"]) == 2
     for entry, value in zip(on_disk["entries"], on_disk["grid"]):
-        assert entry["value"] == value and set(entry["worlds"]) == {"mjx", "surrogate"}
+        assert entry["value"] == value and set(entry["worlds"]) == {"surrogate"}
         for metrics in entry["worlds"].values():
             for key in ("tracking_error_mean", "tracking_error_std", "p_collision", "p_lose_target"):
                 assert math.isfinite(metrics[key])
     assert (tmp_path / "sweep.png").stat().st_size > 1000
     assert data["training_range"] == [0.0, 0.0]
     # The same seeds with and without a current: the current changed where the vehicles went.
-    a, b = (on_disk["entries"][i]["worlds"]["mjx"]["distance_nearest_mean"] for i in (0, 1))
+    a, b = (on_disk["entries"][i]["worlds"]["surrogate"]["distance_nearest_mean"] for i in (0, 1))
     assert a != b
 
 
