@@ -1,6 +1,5 @@
 """The evaluation: every config headless (in both worlds for 1v1slow and 5v5), reproducibility,
-parity between the worlds,
-collisions between step ends, clear errors, and the PettingZoo adapter."""
+parity between the worlds, collisions between step ends, clear errors, and the PettingZoo adapter."""
 from __future__ import annotations
 
 import json
