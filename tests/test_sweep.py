@@ -1,7 +1,7 @@
 """Ocean currents in both worlds and the robustness sweep CLI (eval.sweep), end to end on CPU.
 
-Budget: the whole file runs in about a minute on 2 CPU cores (two MJX compiles: the drift test's
-world advance and the sweep's task rollout; the surrogate's is a few seconds)."""
+Budget: one MJX compile (the drift test's world advance); the sweep's end-to-end run is on the
+surrogate, whose programs compile in seconds."""
 from __future__ import annotations
 
 import json
