@@ -77,6 +77,9 @@ class TaskParams:
     keep_clear: jax.Array  # m: closer than this, the reward is -collision_penalty (SPEC: = d_safe)
     collision_penalty: jax.Array  # SPEC: 1
     lost_distance: jax.Array  # m: a target is lost when its tracking error is above this
+    proximity_weight: jax.Array  # training term (rewards.proximity_score); SPEC's rewards: 0
+    proximity_near: jax.Array  # m: the term is its whole weight with the nearest agent this close...
+    proximity_far: jax.Array  # m: ...and 0 from this far on
     range_sigma: jax.Array
     range_loss: jax.Array
     range_max: jax.Array
@@ -94,6 +97,8 @@ _DEFAULTS = dict(horizon=(256, jnp.int32), target_speed=(0.6, jnp.float32),
                  reward_kind=(rewards.TRACKING, jnp.int32), follow_radius=(50.0, jnp.float32),
                  d_safe=(10.0, jnp.float32), keep_clear=(10.0, jnp.float32),
                  collision_penalty=(1.0, jnp.float32), lost_distance=(50.0, jnp.float32),
+                 proximity_weight=(0.0, jnp.float32), proximity_near=(50.0, jnp.float32),
+                 proximity_far=(150.0, jnp.float32),
                  range_sigma=(10.0, jnp.float32), range_loss=(0.1, jnp.float32),
                  range_max=(450.0, jnp.float32), comm_loss=(0.1, jnp.float32),
                  comm_max=(1500.0, jnp.float32), spawn_min=(50.0, jnp.float32),
@@ -251,7 +256,8 @@ class UTracking:
         follow = nearest <= params.follow_radius
         reward = rewards.team_reward(params.reward_kind, error, nearest, params.follow_radius,
                                      trace.min_agent_distance_per_agent, params.keep_clear,
-                                     params.collision_penalty)
+                                     params.collision_penalty,
+                                     (params.proximity_weight, params.proximity_near, params.proximity_far))
         info = dict(tracking_error=error, nearest_distance=nearest, all_pairs_distance=all_pairs,
                     min_agent_distance=trace.min_agent_distance,
                     collision=trace.min_agent_distance < params.d_safe,

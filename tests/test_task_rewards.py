@@ -57,3 +57,30 @@ def test_task_rewards_margin_while_metric_stays_at_d_safe():
     assert float(info_wide["min_agent_distance"]) > 10.0  # spawned apart: no collision either way
     assert not bool(info_spec["collision"]) and not bool(info_wide["collision"])
     assert np.all(np.asarray(r_spec) >= 0.0)
+
+
+def test_proximity_term_ramps_between_near_and_far():
+    # weight 0.3 from 50 m (whole) to 150 m (none): 100 m is half; off by default (SPEC's rewards)
+    err = jnp.array([5.0, 5.0, 5.0, 5.0])
+    nearest = jnp.array([20.0, 50.0, 100.0, 200.0])
+    r = rewards.team_reward(rewards.TRACKING, err, nearest, 50.0, jnp.array([100.0]), 10.0, 1.0,
+                            (0.3, 50.0, 150.0))
+    np.testing.assert_allclose(r, [1.0 + 0.3 * (1 + 1 + 0.5 + 0) / 4], rtol=1e-6)
+    np.testing.assert_allclose(
+        rewards.team_reward(rewards.TRACKING, err, nearest, 50.0, jnp.array([100.0]), 10.0, 1.0), [1.0])
+    # a collision still overrides it
+    r = rewards.team_reward(rewards.TRACKING, err, nearest, 50.0, jnp.array([5.0]), 10.0, 1.0,
+                            (0.3, 50.0, 150.0))
+    np.testing.assert_allclose(r, [-1.0])
+
+
+def test_task_proximity_weight_adds_the_ramp_to_the_reward():
+    env = UTracking(TaskConfig(n_agents=1, n_targets=1, n_particles=32), SurrogateDynamics())
+    key = jax.random.PRNGKey(1)
+    base = env.default_params()
+    shaped = env.default_params(proximity_weight=0.5, proximity_near=1e5, proximity_far=2e5)
+    _, state = env.reset(key, base)
+    actions = jnp.zeros(1, jnp.int32)
+    _, _, r_base, _, _ = env.step(key, state, actions, base)
+    _, _, r_shaped, _, _ = env.step(key, state, actions, shaped)
+    np.testing.assert_allclose(r_shaped, r_base + 0.5, rtol=1e-6)  # within 1e5 m: the whole weight

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# One GPU job: fine-tune the 1v1fast policy with the proximity term (rl/rewards.py), then evaluate
+# it in both worlds beside the shipped policy on the same episodes (MJX):
+#
+#     OUT=... bash scripts/device_1v1fast.sh [WEIGHT] [MINUTES] [EPISODES] [INIT]
+#
+# WEIGHT (default 0.3) ramps from 50 m (whole) to 150 m (none); training stops after MINUTES
+# (default 4.3) with a checkpoint in $OUT/run; EPISODES (default 100) per world, seed 0.
+set -uo pipefail
+out=${OUT:?set OUT to the folder this job leaves its results in}
+weight=${1:-0.3}
+minutes=${2:-4.3}
+episodes=${3:-100}
+init=${4:-policies/1v1fast.msgpack}
+task="{\"reward_kind\":\"tracking\",\"target_speed\":0.6,\"horizon\":1024,\"proximity_weight\":$weight,\"proximity_near\":50.0,\"proximity_far\":150.0}"
+t0=$(date +%s)
+python3 -m rl.train --preset 1v1_h1024 --init "$init" --out "$out/run" --minutes "$minutes" \
+    --steps 100000000 --eval-envs 0 --set anneal_lr=false actor_lr=2.5e-4 critic_lr=2.5e-4 \
+    checkpoint_env_state=false "task_params=$task" > "$out/train.log" 2>&1
+echo "train: rc $? in $(( $(date +%s) - t0 )) s"; tail -4 "$out/train.log"
+for job in "new $out/run/checkpoint.msgpack both" "shipped policies/1v1fast.msgpack mjx"; do
+    set -- $job
+    t0=$(date +%s)
+    python3 -m eval.gazebo_like --config 1v1fast --policy "$2" --episodes "$episodes" --world "$3" \
+        --out "$out/e_$1" > "$out/e_$1.log" 2>&1
+    echo "eval $1: rc $? in $(( $(date +%s) - t0 )) s"; grep -E "^(surrogate|mjx) " "$out/e_$1.log"
+done
