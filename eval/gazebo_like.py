@@ -134,16 +134,17 @@ def print_table(config_name: str, results: dict, episodes: int) -> None:
     paper = PAPER[config_name]
     steps = results["steps"]
     head = (f"{'world':10s} {'dist nearest':>12s} {'dist all':>9s} {'track err (m)':>15s} "
-            f"{'P(coll) %':>9s} {'P(lose) %':>9s} {'follow %':>8s} {'wall s':>7s}")
+            f"{'P(coll) %':>9s} {'P(lose) %':>9s} {'lost/step %':>11s} {'follow %':>8s} {'wall s':>7s}")
     print(f"\n{config_name}: {episodes} episodes of {steps} steps")
     print(head)
     for world, m in results["worlds"].items():
         print(f"{world:10s} {m['distance_nearest_mean']:12.1f} {m['distance_all_pairs_mean']:9.1f} "
               f"{m['tracking_error_mean']:7.2f} ± {m['tracking_error_std']:5.2f} {m['p_collision']:9.1f} "
-              f"{m['p_lose_target']:9.1f} {m['follow_rate']:8.1f} {m['wall_s']:7.1f}")
+              f"{m['p_lose_target']:9.1f} {m['p_lose_step']:11.1f} {m['follow_rate']:8.1f} {m['wall_s']:7.1f}")
     for i, name in enumerate(("paper Jax", "paper Gz")):
         print(f"{name:10s} {paper['distance'][i]:12.1f} {'':9s} {paper['tracking_error'][i]:7.2f} {'':7s} "
               f"{paper['p_collision'][i]:9.1f} {paper['p_lose_target'][i]:9.1f}")
+    print("(P(lose): targets over 50 m of error at the last step; lost/step: the same at every step)")
 
 
 def write_video(path: str, positions: dict, cfg, label: str, frames: int, fps: float) -> None:

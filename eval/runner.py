@@ -100,6 +100,10 @@ def summarise(infos) -> dict:
         "distance_all_pairs_mean": float(np.asarray(infos["all_pairs_distance"]).mean()),
         "p_collision": float(100.0 * np.asarray(infos["collision"]).any(axis=0).mean()),
         "p_lose_target": float(100.0 * np.asarray(infos["lost"])[-1].mean()),
+        # the same event at every step, not only the last: one sample per episode and target leaves
+        # P(lose) a few points of binomial noise at 50 episodes; this is its low-variance companion
+        # (the first steps, the filter's convergence from the spawn, included)
+        "p_lose_step": float(100.0 * np.asarray(infos["lost"]).mean()),
         "follow_rate": float(100.0 * np.asarray(infos["follow"]).mean()),
         "min_agent_distance": _finite_or_none(np.asarray(infos["min_agent_distance"]).min()),
     }

@@ -16,8 +16,23 @@ from rl.surrogate import SurrogateDynamics
 from sim.task_world import MjxDynamics
 
 RESULT_KEYS = {"tracking_error_mean", "tracking_error_std", "distance_nearest_mean", "distance_all_pairs_mean",
-               "p_collision", "p_lose_target", "follow_rate", "wall_s"}
+               "p_collision", "p_lose_target", "p_lose_step", "follow_rate", "wall_s"}
 QUICK = ["--episodes", "1", "--steps", "3", "--particles", "64", "--policy", "circle"]
+
+
+def test_summarise_counts_lost_targets_at_the_last_step_and_at_every_step():
+    from eval.runner import summarise
+    # 4 steps x 2 episodes x 1 target; episode 0 is lost at steps 1-2 only, episode 1 at the end
+    err = np.array([[5.0, 5.0], [60.0, 5.0], [70.0, 5.0], [5.0, 55.0]])[..., None]
+    infos = {"tracking_error": err, "lost": err > 50.0, "nearest_distance": np.full_like(err, 100.0),
+             "all_pairs_distance": np.full_like(err, 100.0), "follow": np.ones_like(err, bool),
+             "collision": np.array([[False, False], [False, True], [False, False], [False, False]]),
+             "min_agent_distance": np.full((4, 2), np.inf)}
+    m = summarise(infos)
+    assert m["p_lose_target"] == 50.0  # the last step: episode 1 only
+    assert m["p_lose_step"] == 100.0 * 3 / 8
+    assert m["p_collision"] == 50.0 and m["min_agent_distance"] is None
+    np.testing.assert_allclose(m["tracking_error_mean"], err.mean())
 
 
 @pytest.fixture(scope="module")
