@@ -5,7 +5,8 @@
 #     OUT=... bash scripts/device_1v1fast.sh [WEIGHT] [MINUTES] [EPISODES] [INIT]
 #
 # WEIGHT (default 0.3) ramps from 50 m (whole) to 150 m (none); training stops after MINUTES
-# (default 4.3) with a checkpoint in $OUT/run; EPISODES (default 100) per world, seed 0.
+# (default 4.3; 0: no training, INIT is evaluated as it is) with a checkpoint in $OUT/run; EPISODES (default 100) per world and seed. SEEDS
+# (default "0") are the eval seeds; SHIPPED=0 skips the shipped policy's eval.
 set -uo pipefail
 out=${OUT:?set OUT to the folder this job leaves its results in}
 weight=${1:-0.3}
@@ -14,14 +15,22 @@ episodes=${3:-100}
 init=${4:-policies/1v1fast.msgpack}
 task="{\"reward_kind\":\"tracking\",\"target_speed\":0.6,\"horizon\":1024,\"proximity_weight\":$weight,\"proximity_near\":50.0,\"proximity_far\":150.0}"
 t0=$(date +%s)
-python3 -m rl.train --preset 1v1_h1024 --init "$init" --out "$out/run" --minutes "$minutes" \
-    --steps 100000000 --eval-envs 0 --set anneal_lr=false actor_lr=2.5e-4 critic_lr=2.5e-4 \
-    checkpoint_env_state=false "task_params=$task" > "$out/train.log" 2>&1
-echo "train: rc $? in $(( $(date +%s) - t0 )) s"; tail -4 "$out/train.log"
-for job in "new $out/run/checkpoint.msgpack both" "shipped policies/1v1fast.msgpack mjx"; do
-    set -- $job
-    t0=$(date +%s)
-    python3 -m eval.gazebo_like --config 1v1fast --policy "$2" --episodes "$episodes" --world "$3" \
-        --out "$out/e_$1" > "$out/e_$1.log" 2>&1
-    echo "eval $1: rc $? in $(( $(date +%s) - t0 )) s"; grep -E "^(surrogate|mjx) " "$out/e_$1.log"
+if [ "$minutes" = 0 ]; then  # no training: evaluate INIT as it is
+    mkdir -p "$out/run" && cp "$init" "$out/run/checkpoint.msgpack"
+else
+    python3 -m rl.train --preset 1v1_h1024 --init "$init" --out "$out/run" --minutes "$minutes" \
+        --steps 100000000 --eval-envs 0 --set anneal_lr=false actor_lr=2.5e-4 critic_lr=2.5e-4 \
+        checkpoint_env_state=false "task_params=$task" > "$out/train.log" 2>&1
+    echo "train: rc $? in $(( $(date +%s) - t0 )) s"; tail -4 "$out/train.log"
+fi
+for seed in ${SEEDS:-0}; do
+    jobs=("new $out/run/checkpoint.msgpack both")
+    if [ "${SHIPPED:-1}" = 1 ]; then jobs+=("shipped policies/1v1fast.msgpack mjx"); fi
+    for job in "${jobs[@]}"; do
+        set -- $job
+        t0=$(date +%s)
+        python3 -m eval.gazebo_like --config 1v1fast --policy "$2" --episodes "$episodes" --world "$3" \
+            --seed "$seed" --out "$out/e_$1_s$seed" > "$out/e_$1_s$seed.log" 2>&1
+        echo "eval $1 seed $seed: rc $? in $(( $(date +%s) - t0 )) s"; grep -E "^(surrogate|mjx) " "$out/e_$1_s$seed.log"
+    done
 done
