@@ -2,7 +2,8 @@
 
 Stages (`task` -> `rl.task.TaskConfig`, `task_params` -> `UTracking.default_params`):
 '1v1' (tracking, erratic fast 0.6x target, horizon 128) and '1v1slow' (0.3x target);
-horizon extensions '1v1_h256', '1v1_h512', '1v1_h1024'; n-vs-n follow '2v2'..'5v5' (0.5x
+horizon extensions '1v1_h256', '1v1_h512', '1v1_h1024'; '1v1_near' (1v1_h1024 with the
+training-only proximity term: the 1v1fast policy); n-vs-n follow '2v2'..'5v5' (0.5x
 targets, as the 3v3 and 5v5 eval configs); n-vs-1 very fast (0.8x) tracking '2v1', '3v1'.
 `PARENT[name]` is the stage whose checkpoint a stage is meant to start from (`python -m rl.train
 --preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack --reset-critic`); `RESET_CRITIC` lists the
@@ -49,11 +50,23 @@ def _team_stage(n_agents, n_targets, reward, speed, horizon, view, **train):
     return stage
 
 
+def _near_stage():
+    """1v1fast's shipped stage: 1v1_h1024 fine-tuned at a constant learning rate with the proximity
+    term (rl/rewards.py: + 0.3 within 50 m of the target, none beyond 150 m). Its parent trailed the
+    target at ~132 m, where one observer's range-only floor is ~21 m against ~16 m at 60 m
+    (BENCHMARKS.md "Session 13")."""
+    stage = _stage(1, 1, "tracking", FAST, 1024, num_envs=512, anneal_lr=False, actor_lr=2.5e-4,
+                   critic_lr=2.5e-4)
+    stage["task_params"].update(proximity_weight=0.3, proximity_near=50.0, proximity_far=150.0)
+    return stage
+
+
 PRESETS: dict[str, dict] = {
     "1v1": _stage(1, 1, "tracking", FAST),
     "1v1slow": _stage(1, 1, "tracking", SLOW, total_steps=30_000_000),
     **{f"1v1_h{h}": _stage(1, 1, "tracking", FAST, h, num_envs=max(512, 2048 * 128 // h))
        for h in (256, 512, 1024)},
+    "1v1_near": _near_stage(),
     # at the speed of the 3v3 / 5v5 eval configs (eval.configs, the paper's Table II); each agent is
     # shown only its assigned target (rl.task.TaskConfig.target_view; BENCHMARKS.md "Curriculum":
     # with every target shown, 2v2-4v4 learned to flee, while the 1v1 policy tracks one assigned target)
@@ -63,8 +76,8 @@ PRESETS: dict[str, dict] = {
 }
 
 PARENT = {"1v1": None, "1v1slow": None, "1v1_h256": "1v1", "1v1_h512": "1v1_h256",
-          "1v1_h1024": "1v1_h512", "2v2": "1v1_h1024", "3v3": "2v2", "4v4": "3v3", "5v5": "4v4",
-          "2v1": "1v1_h1024", "3v1": "2v1"}
+          "1v1_h1024": "1v1_h512", "1v1_near": "1v1_h1024", "2v2": "1v1_h1024", "3v3": "2v2",
+          "4v4": "3v3", "5v5": "4v4", "2v1": "1v1_h1024", "3v1": "2v1"}
 RESET_CRITIC = ("2v2", "2v1")
 
 CPU_OVERRIDES = dict(num_envs=16, num_steps=64, num_minibatches=2, log_every=2)
