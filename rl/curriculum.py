@@ -31,7 +31,8 @@ STAGES = ("1v1", "1v1_h256", "1v1_h512", "1v1_h1024", "1v1_near", "2v2", "3v3", 
 # Env steps per stage (whole updates of each preset), first sized for three 10-minute device calls
 # from two measured rates. Measured on one H200 (2026-12-13, BENCHMARKS.md): the stages to 1v1_h1024
 # took 161 / 95 / 148 / 128 s (25-34 s of each compiling), 2v2 ~38k env steps/s, 3v3 ~19k, 4v4
-# ~17k: the whole list is ~24 minutes of device time (1v1_near included), more than one session's budget beside an eval.
+# ~17k: the whole list is ~24 minutes of device time (1v1_near included), more than one session's
+# budget beside an eval.
 # The team stages now take 8 minibatches (rl.presets._team_stage): on an H100, 3v3 at 640 envs
 # measured 5.4 s per update against 4.2 s with 4, so they cost ~30 % more wall time than these rates.
 # 1v1_near: the shipped 1v1fast fine-tune (126 updates in 254 s on one H200, 2026-12-16).

@@ -18,9 +18,11 @@ t0=$(date +%s)
 if [ "$minutes" = 0 ]; then  # no training: evaluate INIT as it is
     mkdir -p "$out/run" && cp "$init" "$out/run/checkpoint.msgpack"
 else
-    python3 -m rl.train --preset 1v1_h1024 --init "$init" --out "$out/run" --minutes "$minutes" \
-        --steps 100000000 --eval-envs 0 --set anneal_lr=false actor_lr=2.5e-4 critic_lr=2.5e-4 \
-        checkpoint_env_state=false "task_params=$task" > "$out/train.log" 2>&1
+    # the preset 1v1_near (rl/presets.py) with this weight; session 13 ran 1v1_h1024 with the same
+    # learning-rate overrides, which that preset now holds
+    python3 -m rl.train --preset 1v1_near --init "$init" --out "$out/run" --minutes "$minutes" \
+        --steps 100000000 --eval-envs 0 --set checkpoint_env_state=false "task_params=$task" \
+        > "$out/train.log" 2>&1
     echo "train: rc $? in $(( $(date +%s) - t0 )) s"; tail -4 "$out/train.log"
 fi
 for seed in ${SEEDS:-0}; do
