@@ -4,8 +4,8 @@
                                   [--episodes 50] [--seed 0] [--out FILE.json]
 
 Runs the eval's own rollout (eval.runner, the same episodes as `python -m eval.gazebo_like` with
-the same seed) and prints the Table II numbers, the share of steps whose error is over the lost
-distance (50 m) and how long those excursions last, then the error (steps 20+) by the agent's
+the same seed) and prints the Table II numbers, the share of steps whose target is lost (the task's
+metric: error over 50 m) and how long those excursions last, then the error (steps 20+) by the agent's
 distance to the target and by its bearing from the target's course (0: ahead, 180: behind).
 BENCHMARKS.md "Session 13" has the 1v1fast tables.
 """
@@ -22,9 +22,8 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from eval import gazebo_like, runner  # noqa: E402
 from eval.configs import get_config  # noqa: E402
 from rl import atomic  # noqa: E402
+from tracking_floor import SCORED_FROM  # noqa: E402  (the filter's convergence is left out, as there)
 
-SCORED_FROM = 20  # steps: the filter's convergence from the spawn is left out of the tables
-LOST = 50.0  # m: rl.task's lost_distance
 DISTANCE_BINS = (0, 80, 120, 160, 200, 500)  # m
 BEARING_BINS = (0, 60, 120, 180)  # degrees either side of the target's course
 
@@ -63,6 +62,7 @@ def main(argv=None) -> dict:
     env, params = runner.make_env(cfg, gazebo_like.make_dynamics(args.world))
     infos, pos, _ = runner.rollout(env, params, act_fn, hidden_dim, args.episodes, cfg.steps, args.seed)
     err = np.asarray(infos["tracking_error"])[:, :, 0]  # [S, N]
+    lost = np.asarray(infos["lost"])[:, :, 0]  # the task's own lost-target metric
     summary = runner.summarise(infos)
 
     agent, target = np.asarray(pos)[:, :, 0, :2], np.asarray(pos)[:, :, 1, :2]
@@ -72,6 +72,7 @@ def main(argv=None) -> dict:
                                                      - np.arctan2(course[..., 1], course[..., 0]))))))
     distance = np.linalg.norm(rel, axis=-1)[SCORED_FROM:]
     bearing, scored = bearing[SCORED_FROM:], err[:-1][SCORED_FROM:]
+    scored_lost = lost[:-1][SCORED_FROM:]
 
     def table(values, bins):
         rows = []
@@ -79,14 +80,14 @@ def main(argv=None) -> dict:
             sel = (values >= lo) & (values < hi)
             if sel.any():
                 rows.append({"from": lo, "to": hi, "share": float(sel.mean()),
-                             "error_m": float(scored[sel].mean()), "lost": float((scored[sel] > LOST).mean()),
+                             "error_m": float(scored[sel].mean()), "lost": float(scored_lost[sel].mean()),
                              "distance_m": float(distance[sel].mean())})
         return rows
 
-    runs = excursions(err[SCORED_FROM:] > LOST)
+    runs = excursions(lost[SCORED_FROM:])
     result = {"config": args.config, "policy": name, "world": args.world, "episodes": args.episodes,
               "seed": args.seed, "summary": summary,
-              "lost_steps_scored": float((err[SCORED_FROM:] > LOST).mean()),
+              "lost_steps_scored": float(lost[SCORED_FROM:].mean()),
               "excursions": len(runs), "excursion_mean_steps": float(np.mean(runs)) if runs else 0.0,
               "by_distance": table(distance, DISTANCE_BINS), "by_bearing": table(bearing, BEARING_BINS)}
 
