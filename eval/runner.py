@@ -96,6 +96,8 @@ def summarise(infos) -> dict:
     return {
         "tracking_error_mean": float(err.mean()),
         "tracking_error_std": float(per_episode.std()),
+        # one diverged episode moves the mean by metres: the list lets a reader see it
+        "tracking_error_per_episode": [round(float(e), 3) for e in per_episode],
         "distance_nearest_mean": float(np.asarray(infos["nearest_distance"]).mean()),
         "distance_all_pairs_mean": float(np.asarray(infos["all_pairs_distance"]).mean()),
         "p_collision": float(100.0 * np.asarray(infos["collision"]).any(axis=0).mean()),

@@ -4,7 +4,7 @@
 #
 #     OUT=... bash scripts/device_1v1fast.sh [WEIGHT] [MINUTES] [EPISODES] [INIT]
 #
-# WEIGHT (default 0.3) ramps from 50 m (whole) to 150 m (none); training stops after MINUTES
+# WEIGHT (default 0.3) ramps from NEAR m (whole; default 50) to FAR m (none; default 150); training stops after MINUTES
 # (default 4.3; 0: no training, INIT is evaluated as it is) with a checkpoint in $OUT/run; EPISODES (default 100) per world and seed. SEEDS
 # (default "0") are the eval seeds; SHIPPED=0 skips the shipped policy's eval.
 set -uo pipefail
@@ -13,7 +13,7 @@ weight=${1:-0.3}
 minutes=${2:-4.3}
 episodes=${3:-100}
 init=${4:-policies/1v1fast.msgpack}
-task="{\"reward_kind\":\"tracking\",\"target_speed\":0.6,\"horizon\":1024,\"proximity_weight\":$weight,\"proximity_near\":50.0,\"proximity_far\":150.0}"
+task="{\"reward_kind\":\"tracking\",\"target_speed\":0.6,\"horizon\":1024,\"proximity_weight\":$weight,\"proximity_near\":${NEAR:-50.0},\"proximity_far\":${FAR:-150.0}}"
 t0=$(date +%s)
 if [ "$minutes" = 0 ]; then  # no training: evaluate INIT as it is
     mkdir -p "$out/run" && cp "$init" "$out/run/checkpoint.msgpack"

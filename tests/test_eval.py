@@ -33,6 +33,7 @@ def test_summarise_counts_lost_targets_at_the_last_step_and_at_every_step():
     assert m["p_lose_step"] == 100.0 * 3 / 8
     assert m["p_collision"] == 50.0 and m["min_agent_distance"] is None
     np.testing.assert_allclose(m["tracking_error_mean"], err.mean())
+    assert m["tracking_error_per_episode"] == [35.0, 17.5]
 
 
 @pytest.fixture(scope="module")
