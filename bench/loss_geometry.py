@@ -12,6 +12,7 @@ BENCHMARKS.md "Session 13" has the 1v1fast tables.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 
@@ -52,9 +53,12 @@ def main(argv=None) -> dict:
     ap.add_argument("--episodes", type=int, default=50, help="episodes")
     ap.add_argument("--seed", type=int, default=0, help="eval seed")
     ap.add_argument("--out", help="also write the numbers here (JSON)")
+    ap.add_argument("--lost-pings", choices=("ignore", "weigh"), default="ignore",
+                    help="rl.task.TaskConfig.pf_lost_pings (as eval.gazebo_like's flag)")
     args = ap.parse_args(argv)
 
     cfg = gazebo_like.with_policy_view(get_config(args.config), args.policy, args.config)
+    cfg = dataclasses.replace(cfg, lost_pings=args.lost_pings)
     if (cfg.n_agents, cfg.n_targets) != (1, 1):
         raise ValueError(f"{args.config} has {cfg.n_agents} agents and {cfg.n_targets} targets; "
                          "this benchmark reads one agent's geometry to one target (1v1slow, 1v1fast)")

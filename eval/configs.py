@@ -20,6 +20,7 @@ class EvalConfig:
     policy: str  # shipped checkpoint, relative to the repository root
     target_view: str = "all"  # rl.task.TaskConfig.target_view: set from the policy's checkpoint
     shield: bool = False  # the shipped policy runs behind the keep-clear shield (eval/shield.py)
+    lost_pings: str = "ignore"  # rl.task.TaskConfig.pf_lost_pings: 'ignore' (SPEC's filter) | 'weigh'
 
 
 CONFIGS = {

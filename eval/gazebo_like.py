@@ -27,6 +27,7 @@ from eval.configs import CONFIGS, PAPER, get_config
 from eval.plot import trajectories_png
 from eval.runner import evaluate_world, make_env
 from rl import atomic, sharding
+from rl.task import LOST_PINGS
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 WORLDS = ("surrogate", "mjx")
@@ -177,6 +178,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--world", default="both", choices=("mjx", "surrogate", "both"), help="which world(s)")
     ap.add_argument("--out", help="output folder (default out/<config>)")
     ap.add_argument("--particles", type=int, help="particles per filter (default: the task's)")
+    ap.add_argument("--lost-pings", choices=LOST_PINGS, default="ignore",
+                    help="what the particle filter makes of a ping it knows was lost: 'ignore' "
+                         "(SPEC's filter) or 'weigh' (evidence that the target is out of range)")
     ap.add_argument("--steps", type=int, help="override the config's episode length (quick checks)")
     ap.add_argument("--video", metavar="PATH",
                     help="also render episode 0 to PATH (.gif or .mp4), headless (EGL or OSMesa)")
@@ -203,6 +207,7 @@ def main(argv=None) -> dict:
         if args.steps < 1:
             ap.error("--steps must be at least 1")
         cfg = dataclasses.replace(cfg, steps=args.steps)
+    cfg = dataclasses.replace(cfg, lost_pings=args.lost_pings)
     on_gpu = jax.default_backend() == "gpu"
     episodes = args.episodes or (GPU_EPISODES if on_gpu else CPU_EPISODES)
     if episodes < 1:
@@ -216,7 +221,7 @@ def main(argv=None) -> dict:
     print(f"{args.config}: policy {policy_name} (target view {cfg.target_view}), {episodes} episodes x "
           f"{cfg.steps} steps per world on {jax.default_backend()} (seed {args.seed})", flush=True)
     results = {"config": args.config, "episodes": episodes, "steps": cfg.steps, "seed": args.seed,
-               "policy": policy_name, "target_view": cfg.target_view,
+               "policy": policy_name, "target_view": cfg.target_view, "lost_pings": cfg.lost_pings,
                "device": jax.devices()[0].device_kind, "worlds": {}}
     positions = {}
     t0 = time.perf_counter()

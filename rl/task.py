@@ -36,6 +36,7 @@ from rl.trackers import make_tracker
 
 REWARD_KINDS = {"tracking": rewards.TRACKING, "follow": rewards.FOLLOW}
 TARGET_VIEWS = ("all", "assigned")
+LOST_PINGS = ("ignore", "weigh")
 
 
 @dataclass(frozen=True)
@@ -50,6 +51,9 @@ class TaskConfig:
     n_particles: int = 5000
     tracker: str = "pf"  # 'pf' | 'ls'
     pf_motion: str = "tuned"  # particle filter motion model: 'tuned' | 'generic' | 'paper' (SPEC's exactly)
+    # A lost ping is evidence too: always lost beyond range_max, with p range_loss within it.
+    # 'ignore' (SPEC's filter) or 'weigh' (the particle filter weighs the particles by it).
+    pf_lost_pings: str = "ignore"
     # Which targets an agent's observation shows: 'all' (SPEC) or 'assigned' (only its own, target
     # i mod T for agent i; observations.visible_targets), so that n-vs-n teams need not learn to split
     # the targets among themselves. Trackers, critic and rewards are the same in both.
@@ -127,6 +131,8 @@ class UTracking:
             raise ValueError("UTracking needs at least one agent and one target")
         if config.target_view not in TARGET_VIEWS:
             raise ValueError(f"unknown target_view {config.target_view!r}; valid: {', '.join(TARGET_VIEWS)}")
+        if config.pf_lost_pings not in LOST_PINGS:
+            raise ValueError(f"unknown pf_lost_pings {config.pf_lost_pings!r}; valid: {', '.join(LOST_PINGS)}")
         self.config = config
         self.dynamics = dynamics
         self.tracker = make_tracker(config.tracker, config.n_particles, config.pf_motion)
@@ -249,8 +255,12 @@ class UTracking:
         received = acoustics.links(k_comm, end.pos[:n_agents], params.comm_loss, params.comm_max)
         # mask[i, j, k]: receiver i has sender k's range to target j.
         mask = received[:, None, :] & range_ok.T[None, :, :]
+        silence = None
+        if cfg.pf_lost_pings == "weigh":
+            silence = (received[:, None, :] & ~range_ok.T[None, :, :], params.range_loss, params.range_max)
         tracker_state, est, est_ok = self.tracker.update(
-            k_trk, state.tracker, start.pos[:n_agents], ranges, mask, state.target_z, cfg.step_s)
+            k_trk, state.tracker, start.pos[:n_agents], ranges, mask, state.target_z, cfg.step_s,
+            silence)
 
         all_pairs, nearest, error = self._errors(end.pos, est, est_ok)
         follow = nearest <= params.follow_radius

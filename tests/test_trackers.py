@@ -6,6 +6,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from rl import acoustics
 from rl import heading_models
@@ -157,3 +158,58 @@ def test_systematic_resampling_counts():
             expect = n * w / w.sum()
             assert np.all(counts >= np.floor(expect - 1e-3)) and np.all(counts <= np.ceil(expect + 1e-3))
             assert counts[w == 0].sum() == 0
+
+
+def _still(motion=TUNED):
+    """The motion model with no noise, manoeuvre or roughening: a particle moves only by its speed."""
+    return dataclasses.replace(motion, heading_noise=0.0, speed_noise=0.0, turn_prob=0.0, match_prob=0.0,
+                               roughen=0.0, roughen_v=0.0)
+
+
+def test_lost_ping_moves_the_belief_out_of_range():
+    """Half the particles 300 m from the observer, half 600 m; the ping is known lost. Within 450 m a
+    ping is lost with p 0.1, beyond always: Bayes puts 1/1.1 of the belief beyond range; SPEC's
+    filter (no silence) keeps the halves."""
+    n = 2000
+    near = np.random.default_rng(0).permutation(n) < n // 2  # shuffled: systematic resampling aliases a regular pattern
+    x = jnp.asarray(np.where(near, 300.0, 600.0), jnp.float32)
+    p = PFState(x=x, y=jnp.zeros(n), heading=jnp.zeros(n), speed=jnp.zeros(n), ready=jnp.bool_(True))
+    obs, r, none = jnp.zeros((1, 3)), jnp.zeros(1), jnp.array([False])
+    args = (p, jnp.uint32(3), jnp.float32(0.5), obs, r, none, 0, jnp.float32(0.0), STEP_S, _still())
+    weighed, _ = filter_step(*args, silence=(jnp.array([True]), jnp.log(0.1), 450.0))
+    ignored, _ = filter_step(*args)
+    assert abs(float(np.mean(np.asarray(weighed.x) > 450.0)) - 1 / 1.1) < 0.005
+    assert float(np.mean(np.asarray(ignored.x) > 450.0)) == 0.5
+    # a ping that was not lost, or a belief wholly within range, leaves the particles as they are
+    for missed, xs in ((False, x), (True, jnp.full(n, 300.0))):
+        kept, _ = filter_step(p.replace(x=xs), *args[1:], silence=(jnp.array([missed]), jnp.log(0.1), 450.0))
+        np.testing.assert_array_equal(np.sort(np.asarray(kept.x)), np.sort(np.asarray(xs)))
+    # no track yet: a lost ping starts nothing
+    fresh, _ = filter_step(p.replace(ready=jnp.bool_(False)), *args[1:],
+                           silence=(jnp.array([True]), jnp.log(0.1), 450.0))
+    assert not bool(fresh.ready)
+
+
+def test_task_weighs_lost_pings_only_when_asked():
+    """TaskConfig.pf_lost_pings: 'weigh' reaches the filter (an out-of-range target moves the
+    belief), 'ignore' is SPEC's filter, anything else is refused by name."""
+    from rl.surrogate import SurrogateDynamics
+    from rl.task import TaskConfig, UTracking
+    with pytest.raises(ValueError, match="pf_lost_pings.*ignore, weigh"):
+        UTracking(TaskConfig(pf_lost_pings="always"), SurrogateDynamics())
+    n = 1000
+    far = jnp.asarray(np.random.default_rng(1).permutation(n) < n // 2)
+    shares = {}
+    for mode in ("ignore", "weigh"):
+        env = UTracking(TaskConfig(n_particles=n, pf_lost_pings=mode), SurrogateDynamics())
+        params = env.default_params()
+        _, state = env.reset(jax.random.PRNGKey(0), params)
+        agent = state.dyn.pos[0]
+        # the target 2 km away (no ping can arrive); the belief split between 100 m and 1 km off
+        dyn = state.dyn.replace(pos=state.dyn.pos.at[1, :2].set(agent[:2] + jnp.array([2000.0, 0.0])))
+        trk = state.tracker.replace(x=jnp.where(far, agent[0] + 1000.0, agent[0] + 100.0)[None, None],
+                                    y=jnp.full((1, 1, n), agent[1]), ready=jnp.ones((1, 1), bool))
+        state = state.replace(dyn=dyn, tracker=trk, t=jnp.int32(0))
+        _, state, *_ = env.step(jax.random.PRNGKey(1), state, jnp.array([2]), params)
+        shares[mode] = float(jnp.mean(state.tracker.x[0, 0] > agent[0] + 550.0))
+    assert abs(shares["ignore"] - 0.5) < 0.01 and abs(shares["weigh"] - 1 / 1.1) < 0.03, shares

@@ -3,12 +3,16 @@
 A tracker is a small object with
     init(n_agents, n_targets) -> state
     reset(state, done) -> state        # forget every track where done; O(A*T) work (big buffers kept)
-    update(key, state, observer_pos, ranges, mask, target_z, step_s) -> (state, est [A,T,3], ok [A,T])
+    update(key, state, observer_pos, ranges, mask, target_z, step_s, silence=None)
+        -> (state, est [A,T,3], ok [A,T])
 where observer_pos [A,3] are the agents' ping positions, ranges [A,T] the (noisy) range from each
 sender agent to each target, mask [A,T,A] (receiver, target, sender) says which ranges a receiver
 has this step (its own if the ping arrived, others' if the ping arrived and the link held),
 target_z [T] the targets' known heights (-depth). `est` is the position estimate at the end of the
-step (the ranges are from its start), `ok` whether a track exists.
+step (the ranges are from its start), `ok` whether a track exists. `silence`, when given, is
+(missed [A,T,A], p_loss, max_range): the pings a receiver knows were lost (its own, and a mate's
+that said so over a link that held), which the particle filter weighs as evidence that the target
+is beyond max_range (TaskConfig.pf_lost_pings).
 """
 from rl.trackers.least_squares import LeastSquaresTracker
 from rl.trackers.particle_filter import MOTION_PRESETS, MotionModel, ParticleFilterTracker

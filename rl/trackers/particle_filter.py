@@ -32,7 +32,6 @@ Written for throughput (the filter is most of an environment step):
 from __future__ import annotations
 
 import dataclasses
-import functools
 from dataclasses import dataclass
 
 import jax
@@ -106,11 +105,17 @@ def _unit(word: jax.Array) -> tuple[jax.Array, jax.Array]:
     return (hi + 0.5) * scale, (lo + 0.5) * scale
 
 
-def _log_likelihood(x, y, z, obs, r, mask):
-    """Sum over the agent's ranges of log N(r; |p - obs|, SIGMA), up to a constant. x, y [N]."""
+def _log_likelihood(x, y, z, obs, r, mask, silence=None):
+    """Sum over the agent's ranges of log N(r; |p - obs|, SIGMA), up to a constant. x, y [N].
+    `silence` (missed [M] bool, log_p_loss, max_range): a ping known to be lost says the target is
+    beyond max_range (where a ping is always lost) or was unlucky (p_loss) within it."""
     d = jnp.sqrt((x[:, None] - obs[None, :, 0]) ** 2 + (y[:, None] - obs[None, :, 1]) ** 2
                  + (z - obs[None, :, 2]) ** 2)
-    return -0.5 / SIGMA**2 * jnp.sum(jnp.where(mask[None, :], (d - r[None, :]) ** 2, 0.0), -1)
+    ll = -0.5 / SIGMA**2 * jnp.sum(jnp.where(mask[None, :], (d - r[None, :]) ** 2, 0.0), -1)
+    if silence is not None:
+        missed, log_p_loss, max_range = silence
+        ll = ll + jnp.sum(jnp.where(missed[None, :] & (d <= max_range), log_p_loss, 0.0), -1)
+    return ll
 
 
 def _prefix_sum(w: jax.Array, block: int = 64) -> jax.Array:
@@ -154,13 +159,17 @@ def _ring(index, seed, center, r_h, m: MotionModel):
 
 
 def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_s,
-                motion: MotionModel | None = None):
+                motion: MotionModel | None = None, silence=None):
     """One filter (one agent, one target). p fields [N]; seed uint32 []; obs [M,3]; r, mask [M];
-    own: index of this agent's own range in the M ranges. Returns (PFState, estimate [3])."""
+    own: index of this agent's own range in the M ranges; silence: None, or (missed [M] bool: pings
+    known to be lost, log of the loss probability within range, max_range) to weigh the particles
+    by them too. Returns (PFState, estimate [3])."""
     m = PAPER if motion is None else motion
     n = p.x.shape[0]
     index = jnp.arange(n, dtype=jnp.uint32)
     any_meas = jnp.any(mask)
+    # a lost ping only reweighs an existing track (it says where the target is not)
+    informed = any_meas if silence is None else any_meas | (jnp.any(silence[0]) & p.ready)
 
     # Ring proposal around one observer: its own range when it has it, else the first received one.
     m0 = jnp.where(mask[own], own, jnp.argmax(mask))
@@ -170,15 +179,15 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
 
     # Weight the current particles; collapse (ESS < 1%) or no track yet -> use the ring instead,
     # weighted by the other ranges.
-    w = jnp.exp(_log_likelihood(p.x, p.y, target_z, obs, r, mask))
+    w = jnp.exp(_log_likelihood(p.x, p.y, target_z, obs, r, mask, silence))
     sw, sw2 = jnp.sum(w), jnp.sum(w * w)
     collapsed = (sw <= 1e-30) | (sw * sw < ESS_FRACTION * n * sw2)
     use_ring = any_meas & (~p.ready | collapsed)
     others = mask & (jnp.arange(mask.shape[0]) != m0)
-    w_ring = jnp.exp(_log_likelihood(ring_x, ring_y, target_z, obs, r, others))
+    w_ring = jnp.exp(_log_likelihood(ring_x, ring_y, target_z, obs, r, others, silence))
     w = jnp.where(use_ring, w_ring, w)
-    # No range this step: keep the particles as they are (uniform weights resample to identity).
-    w = jnp.where(any_meas & (jnp.sum(w) > 1e-30), w, 1.0)
+    # Nothing heard: keep the particles as they are (uniform weights resample to identity).
+    w = jnp.where(informed & (jnp.sum(w) > 1e-30), w, 1.0)
     rough = m.roughen > 0.0 or m.roughen_v > 0.0
     if rough:
         # Weighted moments of the posterior at the ping (for the roughening kernels): plain sums of
@@ -255,14 +264,23 @@ class ParticleFilterTracker:
     def reset(self, state: PFState, done) -> PFState:
         return state.replace(ready=state.ready & ~done)
 
-    def update(self, key, state: PFState, observer_pos, ranges, mask, target_z, step_s):
+    def update(self, key, state: PFState, observer_pos, ranges, mask, target_z, step_s, silence=None):
+        """`silence`: None (SPEC's filter: a lost ping says nothing), or (missed [A,T,A] like mask:
+        the receiver knows the sender's ping was lost, p_loss, max_range) to weigh by those too."""
         n_agents, n_targets = state.ready.shape
         k_seed, k_u = jax.random.split(key)
         seed = jax.random.bits(k_seed, (n_agents, n_targets), jnp.uint32)
         u = jax.random.uniform(k_u, (n_agents, n_targets), minval=1e-6, maxval=1.0 - 1e-6)
-        step = functools.partial(filter_step, motion=self.motion)
-        per_target = jax.vmap(step, in_axes=(0, 0, 0, None, 1, 0, None, 0, None))
-        per_agent = jax.vmap(per_target, in_axes=(0, 0, 0, None, None, 0, 0, None, None))
+        missed, log_p_loss, max_range = (None, None, None) if silence is None else (
+            silence[0], jnp.log(jnp.maximum(silence[1], 1e-12)), silence[2])
+
+        def step(p, seed, u, obs, r, mask, own, z, missed):
+            heard_lost = None if missed is None else (missed, log_p_loss, max_range)
+            return filter_step(p, seed, u, obs, r, mask, own, z, step_s, self.motion, heard_lost)
+
+        # None (no silence) is an empty pytree: vmap passes it through
+        per_target = jax.vmap(step, in_axes=(0, 0, 0, None, 1, 0, None, 0, 0))
+        per_agent = jax.vmap(per_target, in_axes=(0, 0, 0, None, None, 0, 0, None, 0))
         new, est = per_agent(state, seed, u, observer_pos, ranges, mask, jnp.arange(n_agents),
-                             target_z, step_s)
+                             target_z, missed)
         return new, est, new.ready
