@@ -21,6 +21,7 @@ class EvalConfig:
     target_view: str = "all"  # rl.task.TaskConfig.target_view: set from the policy's checkpoint
     shield: bool = False  # the shipped policy runs behind the keep-clear shield (eval/shield.py)
     lost_pings: str = "ignore"  # rl.task.TaskConfig.pf_lost_pings: 'ignore' (SPEC's filter) | 'weigh'
+    estimate: str = "mean"  # rl.task.TaskConfig.pf_estimate: 'mean' | 'median'
 
 
 CONFIGS = {

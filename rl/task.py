@@ -54,6 +54,7 @@ class TaskConfig:
     # A lost ping is evidence too: always lost beyond range_max, with p range_loss within it.
     # 'ignore' (SPEC's filter) or 'weigh' (the particle filter weighs the particles by it).
     pf_lost_pings: str = "ignore"
+    pf_estimate: str = "mean"  # the particle filter's point estimate: 'mean' | 'median' (spatial)
     # Which targets an agent's observation shows: 'all' (SPEC) or 'assigned' (only its own, target
     # i mod T for agent i; observations.visible_targets), so that n-vs-n teams need not learn to split
     # the targets among themselves. Trackers, critic and rewards are the same in both.
@@ -135,7 +136,7 @@ class UTracking:
             raise ValueError(f"unknown pf_lost_pings {config.pf_lost_pings!r}; valid: {', '.join(LOST_PINGS)}")
         self.config = config
         self.dynamics = dynamics
-        self.tracker = make_tracker(config.tracker, config.n_particles, config.pf_motion)
+        self.tracker = make_tracker(config.tracker, config.n_particles, config.pf_motion, config.pf_estimate)
 
     @property
     def n_entities(self) -> int:

@@ -213,3 +213,20 @@ def test_task_weighs_lost_pings_only_when_asked():
         _, state, *_ = env.step(jax.random.PRNGKey(1), state, jnp.array([2]), params)
         shares[mode] = float(jnp.mean(state.tracker.x[0, 0] > agent[0] + 550.0))
     assert abs(shares["ignore"] - 0.5) < 0.01 and abs(shares["weigh"] - 1 / 1.1) < 0.03, shares
+
+
+def test_spatial_median_takes_the_heavier_mode():
+    """A belief split 70/30 between two points 100 m apart (a range-only mirror image): the mean
+    sits 40 m from the heavier mode, the spatial median on it; on one round cloud the two agree."""
+    from rl.trackers.particle_filter import spatial_median
+    rng = np.random.default_rng(0)
+    n = 5000
+    heavy = rng.random(n) < 0.7
+    x = np.where(heavy, -50.0, 50.0) + rng.normal(0, 3.0, n)
+    y = rng.normal(0, 3.0, n)
+    point = np.asarray(spatial_median(jnp.asarray(x, jnp.float32), jnp.asarray(y, jnp.float32)))
+    assert abs(point[0] + 50.0) < 3.0 and abs(point[1]) < 1.0, point  # within the mode's spread
+    assert abs(x.mean() + 20.0) < 2.0
+    x, y = rng.normal(30.0, 20.0, n), rng.normal(-10.0, 20.0, n)
+    point = np.asarray(spatial_median(jnp.asarray(x, jnp.float32), jnp.asarray(y, jnp.float32)))
+    np.testing.assert_allclose(point, [x.mean(), y.mean()], atol=1.0)

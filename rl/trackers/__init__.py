@@ -15,20 +15,23 @@ that said so over a link that held), which the particle filter weighs as evidenc
 is beyond max_range (TaskConfig.pf_lost_pings).
 """
 from rl.trackers.least_squares import LeastSquaresTracker
-from rl.trackers.particle_filter import MOTION_PRESETS, MotionModel, ParticleFilterTracker
+from rl.trackers.particle_filter import ESTIMATES, MOTION_PRESETS, MotionModel, ParticleFilterTracker
 
 
-def make_tracker(name: str, n_particles: int, motion: str | MotionModel = "tuned"):
+def make_tracker(name: str, n_particles: int, motion: str | MotionModel = "tuned", estimate: str = "mean"):
     """`motion`: the particle filter's motion model, a preset name ('tuned', the default, matched to
     the task's target turns; 'generic', turns of any size under 1 rad; 'paper', SPEC's parameters
-    exactly) or a `MotionModel`."""
+    exactly) or a `MotionModel`; `estimate`: the particle filter's point estimate, 'mean' or
+    'median' (spatial)."""
     if name == "pf":
         if isinstance(motion, str):
             if motion not in MOTION_PRESETS:
                 raise ValueError(f"pf motion must be one of {sorted(MOTION_PRESETS)} or a MotionModel, "
                                  f"got {motion!r}")
             motion = MOTION_PRESETS[motion]
-        return ParticleFilterTracker(n_particles=n_particles, motion=motion)
+        if estimate not in ESTIMATES:
+            raise ValueError(f"pf estimate must be one of {', '.join(ESTIMATES)}, got {estimate!r}")
+        return ParticleFilterTracker(n_particles=n_particles, motion=motion, estimate=estimate)
     if name == "ls":
         return LeastSquaresTracker()
     raise ValueError(f"tracker must be 'pf' or 'ls', got {name!r}")

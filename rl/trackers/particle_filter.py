@@ -39,6 +39,8 @@ import jax.numpy as jnp
 from flax import struct
 
 SIGMA = 10.0
+MEDIAN_ITERATIONS = 8
+ESTIMATES = ("mean", "median")  # the track's point estimate: the particles' mean or spatial median
 ESS_FRACTION = 0.01
 TURN_GAIN_STEP_S = 30.0  # s: the step length `MotionModel.turn_gain` is given for
 
@@ -158,8 +160,21 @@ def _ring(index, seed, center, r_h, m: MotionModel):
             2 * jnp.pi * heading, jnp.maximum(m.speed_mean + m.speed_std * speed_n, 0.0))
 
 
+def spatial_median(x, y, iterations: int = MEDIAN_ITERATIONS):
+    """The point minimising the summed distance to the particles [N] (Weiszfeld's iteration from
+    their mean; the 1 m floor on a distance keeps a particle at the point from dividing by 0). The
+    eval's error is a distance, not a squared one: where the belief is split (a range-only mirror
+    image) the mean sits between the modes, the median nearer the heavier one."""
+    def step(point, _):
+        w = 1.0 / jnp.maximum(jnp.sqrt((x - point[0]) ** 2 + (y - point[1]) ** 2), 1.0)
+        return jnp.stack([jnp.sum(w * x), jnp.sum(w * y)]) / jnp.sum(w), None
+
+    point, _ = jax.lax.scan(step, jnp.stack([jnp.mean(x), jnp.mean(y)]), None, length=iterations)
+    return point
+
+
 def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_s,
-                motion: MotionModel | None = None, silence=None):
+                motion: MotionModel | None = None, silence=None, estimate: str = "mean"):
     """One filter (one agent, one target). p fields [N]; seed uint32 []; obs [M,3]; r, mask [M];
     own: index of this agent's own range in the M ranges; silence: None, or (missed [M] bool: pings
     known to be lost, log of the loss probability within range, max_range) to weigh the particles
@@ -247,7 +262,8 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
     y = y + chord * jnp.sin(hd + 0.5 * dpsi)
     hd = hd + dpsi
     ready = p.ready | any_meas
-    est = jnp.stack([jnp.mean(x), jnp.mean(y), target_z])
+    centre = jnp.stack([jnp.mean(x), jnp.mean(y)]) if estimate == "mean" else spatial_median(x, y)
+    est = jnp.concatenate([centre, jnp.reshape(target_z, (1,))])
     return PFState(x=x, y=y, heading=hd, speed=sp, ready=ready), est
 
 
@@ -255,6 +271,7 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
 class ParticleFilterTracker:
     n_particles: int = 5000
     motion: MotionModel = TUNED
+    estimate: str = "mean"  # one of ESTIMATES
 
     def init(self, n_agents: int, n_targets: int) -> PFState:
         z = jnp.zeros((n_agents, n_targets, self.n_particles), jnp.float32)
@@ -276,7 +293,8 @@ class ParticleFilterTracker:
 
         def step(p, seed, u, obs, r, mask, own, z, missed):
             heard_lost = None if missed is None else (missed, log_p_loss, max_range)
-            return filter_step(p, seed, u, obs, r, mask, own, z, step_s, self.motion, heard_lost)
+            return filter_step(p, seed, u, obs, r, mask, own, z, step_s, self.motion, heard_lost,
+                               self.estimate)
 
         # None (no silence) is an empty pytree: vmap passes it through
         per_target = jax.vmap(step, in_axes=(0, 0, 0, None, 1, 0, None, 0, 0))
