@@ -53,14 +53,13 @@ def main(argv=None) -> dict:
     ap.add_argument("--episodes", type=int, default=50, help="episodes")
     ap.add_argument("--seed", type=int, default=0, help="eval seed")
     ap.add_argument("--out", help="also write the numbers here (JSON)")
-    ap.add_argument("--lost-pings", choices=("ignore", "weigh"), default="ignore",
-                    help="rl.task.TaskConfig.pf_lost_pings (as eval.gazebo_like's flag)")
-    ap.add_argument("--estimate", choices=("mean", "median"), default="mean",
-                    help="rl.task.TaskConfig.pf_estimate (as eval.gazebo_like's flag)")
+    ap.add_argument("--lost-pings", choices=("ignore", "weigh"), help="as eval.gazebo_like's flag")
+    ap.add_argument("--estimate", choices=("mean", "median"), help="as eval.gazebo_like's flag")
     args = ap.parse_args(argv)
 
     cfg = gazebo_like.with_policy_view(get_config(args.config), args.policy, args.config)
-    cfg = dataclasses.replace(cfg, lost_pings=args.lost_pings, estimate=args.estimate)
+    cfg = dataclasses.replace(cfg, lost_pings=args.lost_pings or cfg.lost_pings,
+                              estimate=args.estimate or cfg.estimate)
     if (cfg.n_agents, cfg.n_targets) != (1, 1):
         raise ValueError(f"{args.config} has {cfg.n_agents} agents and {cfg.n_targets} targets; "
                          "this benchmark reads one agent's geometry to one target (1v1slow, 1v1fast)")

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from rl.task import TaskConfig
+
 
 @dataclass(frozen=True)
 class EvalConfig:
@@ -20,8 +22,8 @@ class EvalConfig:
     policy: str  # shipped checkpoint, relative to the repository root
     target_view: str = "all"  # rl.task.TaskConfig.target_view: set from the policy's checkpoint
     shield: bool = False  # the shipped policy runs behind the keep-clear shield (eval/shield.py)
-    lost_pings: str = "ignore"  # rl.task.TaskConfig.pf_lost_pings: 'ignore' (SPEC's filter) | 'weigh'
-    estimate: str = "mean"  # rl.task.TaskConfig.pf_estimate: 'mean' | 'median'
+    lost_pings: str = TaskConfig.pf_lost_pings  # 'ignore' (SPEC's filter) | 'weigh'
+    estimate: str = TaskConfig.pf_estimate  # the particle filter's point estimate: 'mean' | 'median'
 
 
 CONFIGS = {

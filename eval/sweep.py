@@ -39,6 +39,7 @@ from eval.gazebo_like import ROOT, WORLDS, check_layout, load_policy, make_dynam
 from eval.runner import make_env, scan_episodes, summarise
 from rl import atomic
 from rl.task import LOST_PINGS
+from rl.trackers.particle_filter import ESTIMATES
 
 VARIES = {
     "target_speed": dict(grid=[0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0],
@@ -237,8 +238,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--grid", type=float, nargs="+", help="values of the varied quantity")
     ap.add_argument("--particles", type=int, help="particles per filter (default: the task's)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--lost-pings", choices=LOST_PINGS, default="ignore",
-                    help="rl.task.TaskConfig.pf_lost_pings (as eval.gazebo_like's flag)")
+    ap.add_argument("--lost-pings", choices=LOST_PINGS, help="as eval.gazebo_like's flag")
+    ap.add_argument("--estimate", choices=ESTIMATES, help="as eval.gazebo_like's flag")
     ap.add_argument("--batch", type=int, help=f"vehicles per vmapped batch (default {CPU_BATCH} on CPU, "
                                                f"{GPU_BATCH} on GPU)")
     ap.add_argument("--no-baseline", action="store_true", help="skip the circle baseline curves")
@@ -266,7 +267,9 @@ def main(argv=None) -> dict:
     if args.vary == "current" and any(v < 0 for v in grid):
         ap.error("--grid values of current are speeds (m/s) >= 0")
     try:
-        cfg = dataclasses.replace(get_config(args.config), steps=steps, lost_pings=args.lost_pings)
+        cfg = get_config(args.config)
+        cfg = dataclasses.replace(cfg, steps=steps, lost_pings=args.lost_pings or cfg.lost_pings,
+                                  estimate=args.estimate or cfg.estimate)
     except ValueError as e:
         ap.error(str(e))
     current = CurrentSettings(args.current_variation, args.current_swing, args.current_wavelength,
@@ -292,7 +295,7 @@ def main(argv=None) -> dict:
     data = {"vary": args.vary, "grid": grid, "config": args.config, "episodes": episodes, "steps": steps,
             "seed": args.seed, "policy": policy_name, "device": jax.devices()[0].device_kind,
             "world_names": list(worlds), "training_range": [lo, hi], "training_range_source": source,
-            "particles": particles, "batch_vehicles": batch, "lost_pings": args.lost_pings,
+            "particles": particles, "batch_vehicles": batch, "lost_pings": cfg.lost_pings, "estimate": cfg.estimate,
             "current": dataclasses.asdict(current) if args.vary == "current" else None,
             "wall_s": {}, "entries": [{"value": v, "worlds": {}, "baseline": {}} for v in grid]}
     t0 = time.perf_counter()
