@@ -76,8 +76,11 @@ def make_filter_rollout(env: UTracking, n_envs: int, n_steps: int):
         ranges, ok = acoustics.ranges(k_r, agents, tgts, 10.0, 0.1, 450.0)
         received = acoustics.links(k_c, agents, 0.1, 1500.0)
         mask = received[:, None, :] & ok.T[None, :, :]
+        silence = None
+        if cfg.pf_lost_pings == "weigh":  # as the env does
+            silence = (received[:, None, :] & ~ok.T[None, :, :], 0.1, 450.0)
         tracker_state, est, _ = env.tracker.update(k_t, tracker_state, agents, ranges, mask,
-                                                   target_z, cfg.step_s)
+                                                   target_z, cfg.step_s, silence)
         return tracker_state, est.mean()
 
     def rollout(key, tracker_state, pos, target_z):
@@ -107,8 +110,14 @@ def timed(fn, first_args, next_args, repeats):
     return first, min(times)
 
 
+def filter_settings(args) -> dict:
+    """The particle filter's estimate and lost-ping settings of the command line (default: the task's)."""
+    return dict(pf_estimate=args.estimate, pf_lost_pings=args.lost_pings)
+
+
 def bench_filter(n: int, n_envs: int, particles: int, args) -> dict:
-    env = UTracking(TaskConfig(n_agents=n, n_targets=n, n_particles=particles), SurrogateDynamics())
+    env = UTracking(TaskConfig(n_agents=n, n_targets=n, n_particles=particles, **filter_settings(args)),
+                    SurrogateDynamics())
     params = env.default_params()
     obs, state = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(
         jax.random.split(jax.random.PRNGKey(0), n_envs), params)
@@ -123,7 +132,8 @@ def bench_filter(n: int, n_envs: int, particles: int, args) -> dict:
 
 
 def bench_one(n: int, n_envs: int, particles: int, args) -> dict:
-    cfg = TaskConfig(n_agents=n, n_targets=n, n_particles=particles, tracker=args.tracker)
+    cfg = TaskConfig(n_agents=n, n_targets=n, n_particles=particles, tracker=args.tracker,
+                     **filter_settings(args))
     env = UTracking(cfg, make_dynamics(args.world))
     params = env.default_params(horizon=256)
     key = jax.random.PRNGKey(0)
@@ -179,6 +189,10 @@ def main(argv=None):
     ap.add_argument("--particles", default=f"{TRAIN_PARTICLES},{TaskConfig.n_particles}",
                     help="particle counts (default: training's 2000 and the task's 5000, SPEC's)")
     ap.add_argument("--tracker", default="pf", choices=("pf", "ls"))
+    ap.add_argument("--estimate", default=TaskConfig.pf_estimate, choices=("mean", "median"),
+                    help="the particle filter's point estimate (rl.task.TaskConfig.pf_estimate)")
+    ap.add_argument("--lost-pings", default=TaskConfig.pf_lost_pings, choices=("ignore", "weigh"),
+                    help="rl.task.TaskConfig.pf_lost_pings")
     ap.add_argument("--world", default="surrogate", choices=("surrogate", "mjx"),
                     help="vehicle dynamics: the fitted surrogate (paper: JaxLrauv columns) or the MJX "
                          "world (paper: Gazebo, one env)")
@@ -192,6 +206,7 @@ def main(argv=None):
     particle_counts = [int(p) for p in args.particles.split(",")] if args.tracker == "pf" else [0]
     meta = dict(device=str(jax.devices()[0]), backend=jax.default_backend(), jax=jax.__version__,
                 python=platform.python_version(), tracker=args.tracker, steps=args.steps,
+                estimate=args.estimate, lost_pings=args.lost_pings,
                 repeats=args.repeats)
     rows = []
     bench, meta = (bench_filter, dict(meta, filter_only=True)) if args.filter_only else (bench_one, meta)

@@ -52,9 +52,13 @@ class TaskConfig:
     tracker: str = "pf"  # 'pf' | 'ls'
     pf_motion: str = "tuned"  # particle filter motion model: 'tuned' | 'generic' | 'paper' (SPEC's exactly)
     # A lost ping is evidence too: always lost beyond range_max, with p range_loss within it.
-    # 'ignore' (SPEC's filter) or 'weigh' (the particle filter weighs the particles by it).
-    pf_lost_pings: str = "ignore"
-    pf_estimate: str = "mean"  # the particle filter's point estimate: 'mean' | 'median' (spatial)
+    # 'weigh' (the particle filter weighs the particles by it) or 'ignore' (SPEC's filter). Weighing
+    # changes nothing while the whole belief is within range; it pulls a track back that has lost
+    # its target (docs/tracker.md, "Lost pings and the point estimate").
+    pf_lost_pings: str = "weigh"
+    # The particle filter's point estimate: 'median' (spatial) or 'mean' (SPEC's); the median is
+    # 0.87 +- 0.21 m closer on 1v1fast's MJX episodes (docs/tracker.md).
+    pf_estimate: str = "median"
     # Which targets an agent's observation shows: 'all' (SPEC) or 'assigned' (only its own, target
     # i mod T for agent i; observations.visible_targets), so that n-vs-n teams need not learn to split
     # the targets among themselves. Trackers, critic and rewards are the same in both.

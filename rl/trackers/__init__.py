@@ -18,11 +18,11 @@ from rl.trackers.least_squares import LeastSquaresTracker
 from rl.trackers.particle_filter import ESTIMATES, MOTION_PRESETS, MotionModel, ParticleFilterTracker
 
 
-def make_tracker(name: str, n_particles: int, motion: str | MotionModel = "tuned", estimate: str = "mean"):
+def make_tracker(name: str, n_particles: int, motion: str | MotionModel = "tuned", estimate: str = "median"):
     """`motion`: the particle filter's motion model, a preset name ('tuned', the default, matched to
     the task's target turns; 'generic', turns of any size under 1 rad; 'paper', SPEC's parameters
-    exactly) or a `MotionModel`; `estimate`: the particle filter's point estimate, 'mean' or
-    'median' (spatial)."""
+    exactly) or a `MotionModel`; `estimate`: the particle filter's point estimate, 'median'
+    (spatial, the default) or 'mean' (SPEC's)."""
     if name == "pf":
         if isinstance(motion, str):
             if motion not in MOTION_PRESETS:

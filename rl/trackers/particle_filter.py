@@ -5,8 +5,11 @@ Per step (SPEC §2): the particles hold the belief at the ping time (the step's 
 with a Gaussian range likelihood (sigma 10 m) of every range the agent has; if the effective sample
 size falls under 1% (or there is no track yet) replace them by a ring around an observer at its
 measured range (speed prior N(0.6, 0.4) m/s, uniform heading), weighted by the other ranges;
-systematic resampling; then predict to the step's end. The estimate is the particle mean. The
-target's depth is known.
+systematic resampling; then predict to the step's end. The estimate is the particles' spatial
+median (`estimate="median"`, the default: the eval's error is a distance, and with a split belief
+the median takes the heavier mode where the mean sits between them) or their mean (SPEC's). The
+target's depth is known. A ping known to be lost can be weighed too (`silence`): it is always lost
+beyond the sensor's range and with p_loss within it, so it moves the belief out of range.
 
 The motion model is a `MotionModel` (static). `PAPER` is SPEC's (heading random walk U(+-0.5) rad,
 speed random walk U(+-0.05) m/s per step). `TUNED`, the default, is near-constant velocity (heading
@@ -174,7 +177,7 @@ def spatial_median(x, y, iterations: int = MEDIAN_ITERATIONS):
 
 
 def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_s,
-                motion: MotionModel | None = None, silence=None, estimate: str = "mean"):
+                motion: MotionModel | None = None, silence=None, estimate: str = "median"):
     """One filter (one agent, one target). p fields [N]; seed uint32 []; obs [M,3]; r, mask [M];
     own: index of this agent's own range in the M ranges; silence: None, or (missed [M] bool: pings
     known to be lost, log of the loss probability within range, max_range) to weigh the particles
@@ -271,7 +274,7 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
 class ParticleFilterTracker:
     n_particles: int = 5000
     motion: MotionModel = TUNED
-    estimate: str = "mean"  # one of ESTIMATES
+    estimate: str = "median"  # one of ESTIMATES
 
     def init(self, n_agents: int, n_targets: int) -> PFState:
         z = jnp.zeros((n_agents, n_targets, self.n_particles), jnp.float32)
