@@ -75,10 +75,8 @@ def make_filter_rollout(env: UTracking, n_envs: int, n_steps: int):
         agents, tgts = pos[:cfg.n_agents], pos[cfg.n_agents:]
         ranges, ok = acoustics.ranges(k_r, agents, tgts, 10.0, 0.1, 450.0)
         received = acoustics.links(k_c, agents, 0.1, 1500.0)
-        mask = received[:, None, :] & ok.T[None, :, :]
-        silence = None
-        if cfg.pf_lost_pings == "weigh":  # as the env does
-            silence = (received[:, None, :] & ~ok.T[None, :, :], 0.1, 450.0)
+        mask, missed = acoustics.heard(received, ok)
+        silence = (missed, 0.1, 450.0) if cfg.pf_lost_pings == "weigh" else None  # as the env does
         tracker_state, est, _ = env.tracker.update(k_t, tracker_state, agents, ranges, mask,
                                                    target_z, cfg.step_s, silence)
         return tracker_state, est.mean()

@@ -29,3 +29,11 @@ def links(key: jax.Array, agent_pos: jax.Array, p_loss, max_range) -> jax.Array:
     n = agent_pos.shape[0]
     ok = (pairwise_distance(agent_pos, agent_pos) <= max_range) & ~jax.random.bernoulli(key, p_loss, (n, n))
     return ok | jnp.eye(n, dtype=bool)
+
+
+def heard(received: jax.Array, range_ok: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """What each receiver knows of the team's pings, from links received [A, A] and pings range_ok
+    [A, T]: (mask, missed), both [A, T, A] (receiver i, target j, sender k): i has k's range to j /
+    i knows k's ping to j was lost (k said so over a link that held, or k is i)."""
+    link = received[:, None, :]
+    return link & range_ok.T[None, :, :], link & ~range_ok.T[None, :, :]

@@ -258,11 +258,8 @@ class UTracking:
                                         n_agents, params.dyn)
         end = trace.end
         received = acoustics.links(k_comm, end.pos[:n_agents], params.comm_loss, params.comm_max)
-        # mask[i, j, k]: receiver i has sender k's range to target j.
-        mask = received[:, None, :] & range_ok.T[None, :, :]
-        silence = None
-        if cfg.pf_lost_pings == "weigh":
-            silence = (received[:, None, :] & ~range_ok.T[None, :, :], params.range_loss, params.range_max)
+        mask, missed = acoustics.heard(received, range_ok)
+        silence = (missed, params.range_loss, params.range_max) if cfg.pf_lost_pings == "weigh" else None
         tracker_state, est, est_ok = self.tracker.update(
             k_trk, state.tracker, start.pos[:n_agents], ranges, mask, state.target_z, cfg.step_s,
             silence)
