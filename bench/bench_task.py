@@ -29,6 +29,7 @@ from rl import atomic  # noqa: E402
 from rl.presets import TRAIN_PARTICLES  # noqa: E402
 from rl.surrogate import SurrogateDynamics  # noqa: E402
 from rl.task import TaskConfig, UTracking  # noqa: E402
+from rl.trackers.particle_filter import MOTION_PRESETS  # noqa: E402
 
 # Paper Table I (env steps/s, one H100): config -> {n_envs: value}.
 PAPER = {1: {1: 1289, 128: 68508, 1024: 81686}, 2: {1: 1068, 128: 19712, 1024: 21534},
@@ -109,8 +110,8 @@ def timed(fn, first_args, next_args, repeats):
 
 
 def filter_settings(args) -> dict:
-    """The particle filter's estimate and lost-ping settings of the command line (default: the task's)."""
-    return dict(pf_estimate=args.estimate, pf_lost_pings=args.lost_pings)
+    """The particle filter's settings of the command line (default: the task's)."""
+    return dict(pf_estimate=args.estimate, pf_lost_pings=args.lost_pings, pf_motion=args.motion)
 
 
 def bench_filter(n: int, n_envs: int, particles: int, args) -> dict:
@@ -191,6 +192,8 @@ def main(argv=None):
                     help="the particle filter's point estimate (rl.task.TaskConfig.pf_estimate)")
     ap.add_argument("--lost-pings", default=TaskConfig.pf_lost_pings, choices=("ignore", "weigh"),
                     help="rl.task.TaskConfig.pf_lost_pings")
+    ap.add_argument("--motion", default=TaskConfig.pf_motion, choices=sorted(MOTION_PRESETS),
+                    help="the particle filter's motion model (rl.task.TaskConfig.pf_motion)")
     ap.add_argument("--world", default="surrogate", choices=("surrogate", "mjx"),
                     help="vehicle dynamics: the fitted surrogate (paper: JaxLrauv columns) or the MJX "
                          "world (paper: Gazebo, one env)")
@@ -204,7 +207,7 @@ def main(argv=None):
     particle_counts = [int(p) for p in args.particles.split(",")] if args.tracker == "pf" else [0]
     meta = dict(device=str(jax.devices()[0]), backend=jax.default_backend(), jax=jax.__version__,
                 python=platform.python_version(), tracker=args.tracker, steps=args.steps,
-                estimate=args.estimate, lost_pings=args.lost_pings,
+                estimate=args.estimate, lost_pings=args.lost_pings, motion=args.motion,
                 repeats=args.repeats)
     rows = []
     bench, meta = (bench_filter, dict(meta, filter_only=True)) if args.filter_only else (bench_one, meta)

@@ -21,7 +21,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from eval import gazebo_like, runner  # noqa: E402
-from eval.configs import get_config  # noqa: E402
+from eval.configs import add_filter_args, filter_settings, get_config, with_filter_args  # noqa: E402
 from rl import atomic  # noqa: E402
 from tracking_floor import SCORED_FROM  # noqa: E402  (the filter's convergence is left out, as there)
 
@@ -53,13 +53,11 @@ def main(argv=None) -> dict:
     ap.add_argument("--episodes", type=int, default=50, help="episodes")
     ap.add_argument("--seed", type=int, default=0, help="eval seed")
     ap.add_argument("--out", help="also write the numbers here (JSON)")
-    ap.add_argument("--lost-pings", choices=("ignore", "weigh"), help="as eval.gazebo_like's flag")
-    ap.add_argument("--estimate", choices=("mean", "median"), help="as eval.gazebo_like's flag")
+    add_filter_args(ap)
     args = ap.parse_args(argv)
 
     cfg = gazebo_like.with_policy_view(get_config(args.config), args.policy, args.config)
-    cfg = dataclasses.replace(cfg, lost_pings=args.lost_pings or cfg.lost_pings,
-                              estimate=args.estimate or cfg.estimate)
+    cfg = with_filter_args(cfg, args)
     if (cfg.n_agents, cfg.n_targets) != (1, 1):
         raise ValueError(f"{args.config} has {cfg.n_agents} agents and {cfg.n_targets} targets; "
                          "this benchmark reads one agent's geometry to one target (1v1slow, 1v1fast)")
@@ -91,7 +89,7 @@ def main(argv=None) -> dict:
 
     runs = excursions(lost[SCORED_FROM:])
     result = {"config": args.config, "policy": name, "world": args.world, "episodes": args.episodes,
-              "seed": args.seed, "summary": summary,
+              "seed": args.seed, **filter_settings(cfg), "summary": summary,
               "lost_steps_scored": float(lost[SCORED_FROM:].mean()),
               "excursions": len(runs), "excursion_mean_steps": float(np.mean(runs)) if runs else 0.0,
               "by_distance": table(distance, DISTANCE_BINS), "by_bearing": table(bearing, BEARING_BINS)}

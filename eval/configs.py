@@ -6,9 +6,12 @@ targets, SPEC §2). `PAPER[config]` holds Table II's (JaxLrauv, Gazebo) pairs.
 """
 from __future__ import annotations
 
+import argparse
+import dataclasses
 from dataclasses import dataclass
 
-from rl.task import TaskConfig
+from rl.task import LOST_PINGS, TaskConfig
+from rl.trackers.particle_filter import ESTIMATES, MOTION_PRESETS
 
 
 @dataclass(frozen=True)
@@ -24,6 +27,7 @@ class EvalConfig:
     shield: bool = False  # the shipped policy runs behind the keep-clear shield (eval/shield.py)
     lost_pings: str = TaskConfig.pf_lost_pings  # 'ignore' (SPEC's filter) | 'weigh'
     estimate: str = TaskConfig.pf_estimate  # the particle filter's point estimate: 'mean' | 'median'
+    motion: str = TaskConfig.pf_motion  # the particle filter's motion model (MOTION_PRESETS)
 
 
 CONFIGS = {
@@ -56,3 +60,28 @@ def get_team_config(name: str) -> EvalConfig:
     if cfg.n_agents < 2:
         raise ValueError(f"{name} has one agent: no pair can collide")
     return cfg
+
+
+def add_filter_args(ap: argparse.ArgumentParser) -> None:
+    """The particle filter's settings as command-line flags (default: the task's)."""
+    ap.add_argument("--lost-pings", choices=LOST_PINGS,
+                    help="what the particle filter makes of a ping it knows was lost: 'ignore' "
+                         "(SPEC's filter) or 'weigh' (evidence that the target is out of range); "
+                         "default: the task's")
+    ap.add_argument("--estimate", choices=ESTIMATES,
+                    help="the particle filter's point estimate: the particles' 'mean' or spatial "
+                         "'median'; default: the task's")
+    ap.add_argument("--motion", choices=sorted(MOTION_PRESETS),
+                    help="the particle filter's motion model (rl/trackers/particle_filter.py: 'paper' "
+                         "is SPEC's); default: the task's")
+
+
+def with_filter_args(cfg: EvalConfig, args: argparse.Namespace) -> EvalConfig:
+    """cfg with the filter flags of `add_filter_args` that were given."""
+    return dataclasses.replace(cfg, lost_pings=args.lost_pings or cfg.lost_pings,
+                               estimate=args.estimate or cfg.estimate, motion=args.motion or cfg.motion)
+
+
+def filter_settings(cfg: EvalConfig) -> dict:
+    """The filter settings for a results file."""
+    return {"lost_pings": cfg.lost_pings, "estimate": cfg.estimate, "motion": cfg.motion}

@@ -23,12 +23,10 @@ import jax
 import numpy as np
 
 from eval.baselines import BASELINES, HIDDEN_DIMS
-from eval.configs import CONFIGS, PAPER, get_config
+from eval.configs import CONFIGS, PAPER, add_filter_args, filter_settings, get_config, with_filter_args
 from eval.plot import trajectories_png
 from eval.runner import evaluate_world, make_env
 from rl import atomic, sharding
-from rl.task import LOST_PINGS
-from rl.trackers.particle_filter import ESTIMATES
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 WORLDS = ("surrogate", "mjx")
@@ -179,13 +177,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--world", default="both", choices=("mjx", "surrogate", "both"), help="which world(s)")
     ap.add_argument("--out", help="output folder (default out/<config>)")
     ap.add_argument("--particles", type=int, help="particles per filter (default: the task's)")
-    ap.add_argument("--lost-pings", choices=LOST_PINGS,
-                    help="what the particle filter makes of a ping it knows was lost: 'ignore' "
-                         "(SPEC's filter) or 'weigh' (evidence that the target is out of range); "
-                         "default: the task's")
-    ap.add_argument("--estimate", choices=ESTIMATES,
-                    help="the particle filter's point estimate: the particles' 'mean' or spatial "
-                         "'median'; default: the task's")
+    add_filter_args(ap)
     ap.add_argument("--steps", type=int, help="override the config's episode length (quick checks)")
     ap.add_argument("--video", metavar="PATH",
                     help="also render episode 0 to PATH (.gif or .mp4), headless (EGL or OSMesa)")
@@ -212,8 +204,7 @@ def main(argv=None) -> dict:
         if args.steps < 1:
             ap.error("--steps must be at least 1")
         cfg = dataclasses.replace(cfg, steps=args.steps)
-    cfg = dataclasses.replace(cfg, lost_pings=args.lost_pings or cfg.lost_pings,
-                              estimate=args.estimate or cfg.estimate)
+    cfg = with_filter_args(cfg, args)
     on_gpu = jax.default_backend() == "gpu"
     episodes = args.episodes or (GPU_EPISODES if on_gpu else CPU_EPISODES)
     if episodes < 1:
@@ -227,8 +218,7 @@ def main(argv=None) -> dict:
     print(f"{args.config}: policy {policy_name} (target view {cfg.target_view}), {episodes} episodes x "
           f"{cfg.steps} steps per world on {jax.default_backend()} (seed {args.seed})", flush=True)
     results = {"config": args.config, "episodes": episodes, "steps": cfg.steps, "seed": args.seed,
-               "policy": policy_name, "target_view": cfg.target_view, "lost_pings": cfg.lost_pings,
-               "estimate": cfg.estimate,
+               "policy": policy_name, "target_view": cfg.target_view, **filter_settings(cfg),
                "device": jax.devices()[0].device_kind, "worlds": {}}
     positions = {}
     t0 = time.perf_counter()

@@ -24,7 +24,7 @@ from rl.task import TaskConfig, UTracking
 
 def make_env(cfg: EvalConfig, dynamics, n_particles: int | None = None):
     task = TaskConfig(n_agents=cfg.n_agents, n_targets=cfg.n_targets, target_view=cfg.target_view,
-                      pf_lost_pings=cfg.lost_pings, pf_estimate=cfg.estimate,
+                      pf_lost_pings=cfg.lost_pings, pf_estimate=cfg.estimate, pf_motion=cfg.motion,
                       **({} if n_particles is None else {"n_particles": n_particles}))
     env = UTracking(task, dynamics=dynamics)
     params = env.default_params(dyn_params=dynamics.default_params(), target_speed=cfg.target_speed,

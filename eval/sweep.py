@@ -34,12 +34,10 @@ import numpy as np
 from tqdm import tqdm
 
 from eval.baselines import BASELINES
-from eval.configs import CONFIGS, get_config
+from eval.configs import CONFIGS, add_filter_args, filter_settings, get_config, with_filter_args
 from eval.gazebo_like import ROOT, WORLDS, check_layout, load_policy, make_dynamics, with_policy_view
 from eval.runner import make_env, scan_episodes, summarise
 from rl import atomic
-from rl.task import LOST_PINGS
-from rl.trackers.particle_filter import ESTIMATES
 
 VARIES = {
     "target_speed": dict(grid=[0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0],
@@ -238,8 +236,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--grid", type=float, nargs="+", help="values of the varied quantity")
     ap.add_argument("--particles", type=int, help="particles per filter (default: the task's)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--lost-pings", choices=LOST_PINGS, help="as eval.gazebo_like's flag")
-    ap.add_argument("--estimate", choices=ESTIMATES, help="as eval.gazebo_like's flag")
+    add_filter_args(ap)
     ap.add_argument("--batch", type=int, help=f"vehicles per vmapped batch (default {CPU_BATCH} on CPU, "
                                                f"{GPU_BATCH} on GPU)")
     ap.add_argument("--no-baseline", action="store_true", help="skip the circle baseline curves")
@@ -268,8 +265,7 @@ def main(argv=None) -> dict:
         ap.error("--grid values of current are speeds (m/s) >= 0")
     try:
         cfg = get_config(args.config)
-        cfg = dataclasses.replace(cfg, steps=steps, lost_pings=args.lost_pings or cfg.lost_pings,
-                                  estimate=args.estimate or cfg.estimate)
+        cfg = with_filter_args(dataclasses.replace(cfg, steps=steps), args)
     except ValueError as e:
         ap.error(str(e))
     current = CurrentSettings(args.current_variation, args.current_swing, args.current_wavelength,
@@ -295,7 +291,7 @@ def main(argv=None) -> dict:
     data = {"vary": args.vary, "grid": grid, "config": args.config, "episodes": episodes, "steps": steps,
             "seed": args.seed, "policy": policy_name, "device": jax.devices()[0].device_kind,
             "world_names": list(worlds), "training_range": [lo, hi], "training_range_source": source,
-            "particles": particles, "batch_vehicles": batch, "lost_pings": cfg.lost_pings, "estimate": cfg.estimate,
+            "particles": particles, "batch_vehicles": batch, **filter_settings(cfg),
             "current": dataclasses.asdict(current) if args.vary == "current" else None,
             "wall_s": {}, "entries": [{"value": v, "worlds": {}, "baseline": {}} for v in grid]}
     t0 = time.perf_counter()

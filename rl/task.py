@@ -50,7 +50,7 @@ class TaskConfig:
     # where 5000 lose fewer (3v3, 50 episodes: P(lose) 7.3 -> 2.7 % in MJX; BENCHMARKS.md session 8).
     n_particles: int = 5000
     tracker: str = "pf"  # 'pf' | 'ls'
-    pf_motion: str = "tuned"  # particle filter motion model: 'tuned' | 'generic' | 'paper' (SPEC's exactly)
+    pf_motion: str = "clocked"  # particle filter motion model: 'clocked' | 'tuned' | 'generic' | 'paper' (SPEC's)
     # A lost ping is evidence too: always lost beyond range_max, with p range_loss within it.
     # 'weigh' (the particle filter weighs the particles by it) or 'ignore' (SPEC's filter). Weighing
     # changes nothing while the whole belief is within range; it pulls a track back that has lost

@@ -1,31 +1,38 @@
 """A small TransfMAPPO run on the real task (1v1, slow 0.3x target, tracking reward, a short
 horizon and a small particle filter) must clearly beat the random valid policy within a few CPU
-minutes."""
+minutes. Two seeds train at once (the run is one pure function of its key, vmapped) and are judged
+on their mean: one seed's 100k steps is a noisy draw (measured 2026-12-17, return trained / random
+1.03 and 1.66 on seeds 0 and 1, 1.27 and 1.52 with the former filter)."""
 import jax
+import numpy as np
 
 from rl.evaluate import evaluate, policy_act, random_act
+from rl.mappo import MAPPO
 from rl.policy import Policy
 from rl.presets import get_preset, make_env
-from rl.train import train
 
 HORIZON = 64
 STEPS = 100_000
+SEEDS = 2
 
 
-def test_transfmappo_beats_random_on_slow_1v1(tmp_path):
+def test_transfmappo_beats_random_on_slow_1v1():
     config = get_preset(
         "1v1slow", cpu=True, num_envs=32, num_steps=32, total_steps=STEPS, log_every=20,
         task=dict(n_agents=1, n_targets=1, tracker="pf", n_particles=200),
         task_params=dict(reward_kind="tracking", target_speed=0.3, horizon=HORIZON))
     env, params = make_env(config)
-    state, _ = train(config, str(tmp_path), env=env, env_params=params, quiet=True)
-    policy = Policy(config, state.actor.params)
+    algo = MAPPO(config, env, params)
+    states, _ = jax.jit(jax.vmap(algo.train))(jax.random.split(jax.random.PRNGKey(config.seed), SEEDS))
     key = jax.random.PRNGKey(7)
     random = evaluate(env, params, random_act, 128, HORIZON, key)
-    trained = evaluate(env, params, policy_act(policy, greedy=False), 128, HORIZON, key,
-                       policy.hidden_dim)
+    trained = []
+    for i in range(SEEDS):
+        policy = Policy(config, jax.tree.map(lambda leaf: leaf[i], states.actor.params))
+        trained.append(evaluate(env, params, policy_act(policy, greedy=False), 128, HORIZON, key,
+                                policy.hidden_dim))
     print(f"random {random}\ntrained {trained}")
-    # Measured (100k steps, 2 CPU cores, fitted heading models of ef40ed5): random 12.2 / 92 m,
-    # trained 17.3 / 73 m (same 128 episodes).
-    assert trained["return"] > 1.25 * random["return"]
-    assert trained["tracking_error"] < 0.9 * random["tracking_error"]
+    ret = np.mean([t["return"] for t in trained])
+    err = np.mean([t["tracking_error"] for t in trained])
+    assert ret > 1.25 * random["return"], (ret, random["return"])
+    assert err < 0.9 * random["tracking_error"], (err, random["tracking_error"])

@@ -11,7 +11,7 @@ import pytest
 from rl import acoustics
 from rl import heading_models
 from rl.trackers import make_tracker
-from rl.trackers.particle_filter import TARGET_TURN_GAIN, TUNED, PFState, filter_step
+from rl.trackers.particle_filter import CLOCKED, TARGET_TURN_GAIN, TUNED, PFState, filter_step
 
 TARGET_Z = -10.0
 STEP_S = 30.0
@@ -19,7 +19,7 @@ LIMIT_MOVING = 10.0  # tuned ~7.3 m here, SPEC's parameters ~9.7 m
 
 
 def circling_errors(tracker_name, n_particles, target_speed, n_seeds, n_steps, n_agents=3,
-                    radius=80.0, seed=0, motion="tuned", turns=False):
+                    radius=80.0, seed=0, motion="clocked", turns=False):
     """Tracking error [seeds, steps, agents] of each agent's tracker while the agents circle the
     (possibly moving) target at `radius`, 1 m/s, phases spread; ranges and links as in the task.
     `turns`: the target turns as the task's do (every 5-15 steps a constant-rate turn over one step
@@ -72,11 +72,16 @@ def test_pf_static_target_converges():
     assert np.mean(err[:, 20:]) < 5.0, np.mean(err[:, 20:])
 
 
-def test_pf_moving_target():
-    err = circling_errors("pf", 1000, 0.5, n_seeds=8, n_steps=40)
+@pytest.mark.parametrize("motion, turns, limit", [
+    ("clocked", True, 13.0),  # the default on the task's targets: 10.5 m (tuned 10.3)
+    ("clocked", False, 13.0),  # ... on a target that never turns, off its schedule: 10.2 m
+    ("tuned", False, LIMIT_MOVING),  # a constant turn rate keeps straight hypotheses: 7.6 m
+])
+def test_pf_moving_target(motion, turns, limit):
+    err = circling_errors("pf", 1000, 0.5, n_seeds=8, n_steps=40, motion=motion, turns=turns)
     late = err[:, 10:]
-    assert np.mean(late) < LIMIT_MOVING, np.mean(late)
-    assert np.percentile(late, 90) < 2 * LIMIT_MOVING
+    assert np.mean(late) < limit, np.mean(late)
+    assert np.percentile(late, 90) < 2 * limit
 
 
 def test_tuned_beats_paper_parameters_one_agent_slow_target():
@@ -115,7 +120,8 @@ def test_manoeuvre_ends_on_the_arc():
     motion = dataclasses.replace(TUNED, heading_noise=0.0, speed_noise=0.0, turn_prob=0.0, match_prob=1.0,
                                  roughen=0.0, roughen_v=0.0)
     same = jnp.ones(n)
-    p = PFState(x=100.0 * same, y=0.0 * same, heading=0.3 * same, speed=speed * same, ready=jnp.bool_(True))
+    p = PFState(x=100.0 * same, y=0.0 * same, heading=0.3 * same, speed=speed * same,
+                clock=jnp.full(n, 9, jnp.int32), ready=jnp.bool_(True))
     obs = jnp.array([[0.0, 0.0, 0.0]])
     new, _ = filter_step(p, jnp.uint32(7), jnp.float32(0.5), obs, jnp.array([100.5]), jnp.array([True]), 0,
                          jnp.float32(0.0), STEP_S, motion)
@@ -128,6 +134,36 @@ def test_manoeuvre_ends_on_the_arc():
     expect_y = chord * np.sin(0.3 + dpsi / 2)
     np.testing.assert_allclose(np.asarray(new.x), expect_x, atol=1e-3)
     np.testing.assert_allclose(np.asarray(new.y), expect_y, atol=1e-3)
+
+
+def test_scheduled_manoeuvre_waits_for_the_clock():
+    """CLOCKED: a particle turns (the vehicle's manoeuvre, as above) exactly when its clock runs out
+    and then draws a new interval on U{5..15}; the others go straight and count down. Ring particles
+    start with clocks in 1..15, more of them short (a renewal process's residual)."""
+    n, speed = 3000, 0.5
+    motion = _still(CLOCKED)
+    clock = jnp.asarray(np.random.default_rng(1).integers(0, 12, n), jnp.int32)
+    same = jnp.ones(n)
+    p = PFState(x=100.0 * same, y=0.0 * same, heading=0.3 * same, speed=speed * same, clock=clock,
+                ready=jnp.bool_(True))
+    args = (jnp.uint32(11), jnp.float32(0.5), jnp.zeros((1, 3)), jnp.array([100.0]), jnp.array([True]), 0,
+            jnp.float32(0.0), STEP_S, motion)
+    new, _ = filter_step(p, *args)
+    turned = np.abs(np.asarray(new.heading) - 0.3) > 1e-6
+    # equal weights (every particle at the same range): resampling keeps each particle's own slot
+    due = np.asarray(clock) <= 1
+    np.testing.assert_array_equal(turned, due)
+    lo, hi = (TARGET_TURN_GAIN * speed * r for r in CLOCKED.turn_rudder)
+    assert np.all((np.abs(np.asarray(new.heading) - 0.3)[due] >= lo - 1e-5))
+    assert np.all((np.abs(np.asarray(new.heading) - 0.3)[due] <= hi + 1e-5))
+    fresh = np.asarray(new.clock)[due]
+    assert fresh.min() == 5 and fresh.max() == 15
+    np.testing.assert_array_equal(np.asarray(new.clock)[~due], np.asarray(clock)[~due] - 1)
+    # a new track: ring clocks
+    ring, _ = filter_step(p.replace(ready=jnp.bool_(False)), *args)
+    c = np.asarray(ring.clock)
+    assert c.min() == 1 and c.max() == 15  # 1..15 at the ring, then counted down (or 5..15 after a turn)
+    assert np.mean(c < 5) > np.mean(c >= 10)
 
 
 def test_least_squares_static_target():
@@ -173,7 +209,8 @@ def test_lost_ping_moves_the_belief_out_of_range():
     n = 2000
     near = np.random.default_rng(0).permutation(n) < n // 2  # shuffled: systematic resampling aliases a regular pattern
     x = jnp.asarray(np.where(near, 300.0, 600.0), jnp.float32)
-    p = PFState(x=x, y=jnp.zeros(n), heading=jnp.zeros(n), speed=jnp.zeros(n), ready=jnp.bool_(True))
+    p = PFState(x=x, y=jnp.zeros(n), heading=jnp.zeros(n), speed=jnp.zeros(n),
+                clock=jnp.full(n, 9, jnp.int32), ready=jnp.bool_(True))
     obs, r, none = jnp.zeros((1, 3)), jnp.zeros(1), jnp.array([False])
     args = (p, jnp.uint32(3), jnp.float32(0.5), obs, r, none, 0, jnp.float32(0.0), STEP_S, _still())
     weighed, _ = filter_step(*args, silence=(jnp.array([True]), jnp.log(0.1), 450.0))

@@ -18,10 +18,10 @@ from rl.trackers.least_squares import LeastSquaresTracker
 from rl.trackers.particle_filter import ESTIMATES, MOTION_PRESETS, MotionModel, ParticleFilterTracker
 
 
-def make_tracker(name: str, n_particles: int, motion: str | MotionModel = "tuned", estimate: str = "median"):
-    """`motion`: the particle filter's motion model, a preset name ('tuned', the default, matched to
-    the task's target turns; 'generic', turns of any size under 1 rad; 'paper', SPEC's parameters
-    exactly) or a `MotionModel`; `estimate`: the particle filter's point estimate, 'median'
+def make_tracker(name: str, n_particles: int, motion: str | MotionModel = "clocked", estimate: str = "median"):
+    """`motion`: the particle filter's motion model, a preset name ('clocked', the default: the
+    task's target turns on the targets' schedule; 'tuned', the same turns at a constant rate;
+    'generic', turns of any size under 1 rad; 'paper', SPEC's parameters exactly) or a `MotionModel`; `estimate`: the particle filter's point estimate, 'median'
     (spatial, the default) or 'mean' (SPEC's)."""
     if name == "pf":
         if isinstance(motion, str):

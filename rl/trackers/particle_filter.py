@@ -12,12 +12,16 @@ target's depth is known. A ping known to be lost can be weighed too (`silence`):
 beyond the sensor's range and with p_loss within it, so it moves the belief out of range.
 
 The motion model is a `MotionModel` (static). `PAPER` is SPEC's (heading random walk U(+-0.5) rad,
-speed random walk U(+-0.05) m/s per step). `TUNED`, the default, is near-constant velocity (heading
-U(+-0.03) rad, speed U(+-0.005) m/s) with a manoeuvre mixture (each step 5% of the particles turn
-instantly by U(+-1) rad, as in `GENERIC`, and 10% turn as the task's targets do: a constant-rate
-turn of a held rudder, scaled by the particle's speed) and roughening after resampling (position
-and velocity jitter proportional to the weighted posterior spread, Gordon et al. 1993), which keeps
-the particle cloud from collapsing onto a few ancestors with one 10 m range per step.
+speed random walk U(+-0.05) m/s per step). `TUNED` is near-constant velocity (heading U(+-0.03)
+rad, speed U(+-0.005) m/s) with a manoeuvre mixture (each step 5% of the particles turn instantly
+by U(+-1) rad, as in `GENERIC`, and 10% turn as the task's targets do: a constant-rate turn of a
+held rudder, scaled by the particle's speed) and roughening after resampling (position and
+velocity jitter proportional to the weighted posterior spread, Gordon et al. 1993), which keeps
+the particle cloud from collapsing onto a few ancestors with one 10 m range per step. `CLOCKED`,
+the default, takes TUNED's vehicle manoeuvre on the targets' schedule instead of at a rate: each
+particle carries a clock (steps to its next turn, renewed on U{5..15} after each), so a particle
+that has just turned goes straight for at least four steps and one that has not turned for 15
+must turn.
 Measurements: docs/tracker.md.
 
 Written for throughput (the filter is most of an environment step):
@@ -63,6 +67,10 @@ class MotionModel:
     match_prob: float = 0.0
     turn_gain: float = 0.0  # rad of heading per rad of rudder per m/s over TURN_GAIN_STEP_S (prorated)
     turn_rudder: tuple = (0.10, 0.25)
+    # (k_min, k_max): the vehicle's manoeuvres come on a schedule, every k ~ U{k_min..k_max} steps
+    # (the task's targets); each particle carries a clock and takes the same matched manoeuvre when
+    # it runs out, so a particle that has just turned goes straight for k_min - 1 steps. () = no clock.
+    turn_interval: tuple = ()
     roughen: float = 0.0  # position jitter after resampling: c * posterior std * N^(-1/4)
     roughen_v: float = 0.0  # velocity jitter after resampling: c * posterior velocity std * N^(-1/4)
 
@@ -71,7 +79,7 @@ class MotionModel:
 PAPER = MotionModel()
 # Near-constant velocity with a manoeuvre mixture and roughening (docs/tracker.md has the
 # measurements): the targets go straight and turn for one step every 5-15 steps. `GENERIC` assumes
-# nothing of a turn but that it is under 1 rad; `TUNED`, the default, is matched to the task's
+# nothing of a turn but that it is under 1 rad; `TUNED` is matched to the task's
 # targets (LRAUVs too): a manoeuvre is a rudder of 0.10-0.25 rad held over one step, turning the
 # vehicle at a constant rate by ~TARGET_TURN_GAIN * speed * rudder, so it is larger for a faster
 # particle (up to 1.4 rad at 0.8x, beyond GENERIC's 1 rad) and ends on the arc, not on a straight
@@ -81,7 +89,11 @@ TARGET_TURN_GAIN = 7.06  # rad of heading per rad of rudder per m/s over 30 s: t
 GENERIC = MotionModel(heading_noise=0.03, speed_noise=0.005, turn_prob=0.05, turn_noise=1.0,
                       roughen=1.0, roughen_v=0.5)
 TUNED = dataclasses.replace(GENERIC, match_prob=0.10, turn_gain=TARGET_TURN_GAIN, turn_rudder=(0.10, 0.25))
-MOTION_PRESETS = {"paper": PAPER, "generic": GENERIC, "tuned": TUNED}
+# The default: TUNED's manoeuvres on the targets' schedule (a turn every 5-15 steps, the task's
+# dirchange_min/max defaults) instead of at a constant rate; GENERIC's 5% stays for what the
+# schedule does not cover (a still target, another schedule).
+CLOCKED = dataclasses.replace(TUNED, match_prob=0.0, turn_interval=(5, 15))
+MOTION_PRESETS = {"paper": PAPER, "generic": GENERIC, "tuned": TUNED, "clocked": CLOCKED}
 
 
 @struct.dataclass
@@ -90,6 +102,7 @@ class PFState:
     y: jax.Array  # [..., N] m
     heading: jax.Array  # [..., N] rad
     speed: jax.Array  # [..., N] m/s
+    clock: jax.Array  # [..., N] int32: steps left to the particle's next scheduled manoeuvre
     ready: jax.Array  # [...] bool: a track exists (particles are meaningful)
 
 
@@ -151,7 +164,8 @@ def _systematic_parents(w: jax.Array, u: jax.Array) -> jax.Array:
 def _ring(index, seed, center, r_h, m: MotionModel):
     """Ring particles [N] at horizontal range r_h (+ N(0, SIGMA)) around center [3], uniform bearing
     and heading, speed ~ N(m.speed_mean, m.speed_std) >= 0, each a pure function of its index: so the
-    resampled ring particles are recomputed at their parents instead of being stored and gathered."""
+    resampled ring particles are recomputed at their parents instead of being stored and gathered.
+    Their manoeuvre clocks are a renewal process's residual: k ~ U{k_min..k_max}, then U{1..k}."""
     w1 = _hash(_hash(index ^ seed) ^ jnp.uint32(0x9E3779B9))
     w2 = _hash(w1 ^ jnp.uint32(0x85EBCA6B))
     bearing, heading = _unit(w1)
@@ -159,8 +173,12 @@ def _ring(index, seed, center, r_h, m: MotionModel):
     rad = jnp.sqrt(-2.0 * jnp.log(g1))
     radial, speed_n = rad * jnp.cos(2 * jnp.pi * g2), rad * jnp.sin(2 * jnp.pi * g2)
     rho = r_h + SIGMA * radial
+    k_min, k_max = m.turn_interval or (1, 1)
+    c1, c2 = _unit(_hash(w2 ^ jnp.uint32(0x27D4EB2F)))
+    interval = k_min + jnp.floor(c1 * (k_max - k_min + 1))
+    clock = (1 + jnp.floor(c2 * interval)).astype(jnp.int32)
     return (center[0] + rho * jnp.cos(2 * jnp.pi * bearing), center[1] + rho * jnp.sin(2 * jnp.pi * bearing),
-            2 * jnp.pi * heading, jnp.maximum(m.speed_mean + m.speed_std * speed_n, 0.0))
+            2 * jnp.pi * heading, jnp.maximum(m.speed_mean + m.speed_std * speed_n, 0.0), clock)
 
 
 def spatial_median(x, y, iterations: int = MEDIAN_ITERATIONS):
@@ -193,7 +211,7 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
     m0 = jnp.where(mask[own], own, jnp.argmax(mask))
     dz = target_z - obs[m0, 2]
     r_h = jnp.sqrt(jnp.maximum(r[m0] ** 2 - dz**2, 1.0))
-    ring_x, ring_y, ring_h, ring_s = _ring(index, seed, obs[m0], r_h, m)
+    ring_x, ring_y, ring_h, ring_s, _ = _ring(index, seed, obs[m0], r_h, m)
 
     # Weight the current particles; collapse (ESS < 1%) or no track yet -> use the ring instead,
     # weighted by the other ranges.
@@ -225,8 +243,8 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
 
     parent = _systematic_parents(w, u_resample)
     ring = _ring(parent.astype(jnp.uint32), seed, obs[m0], r_h, m)
-    x, y, hd, sp = (jnp.where(use_ring, a, b[parent])
-                    for a, b in zip(ring, (p.x, p.y, p.heading, p.speed)))
+    x, y, hd, sp, clock = (jnp.where(use_ring, a, b[parent])
+                           for a, b in zip(ring, (p.x, p.y, p.heading, p.speed, p.clock)))
 
     # Predict to the end of the step.
     word = _hash(index ^ seed)
@@ -245,6 +263,17 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
             matched = (pick >= m.turn_prob) & (pick < m.turn_prob + m.match_prob)
             # a held rudder turns at a constant rate: the turn is prorated to the step's length
             dpsi = jnp.where(matched, side * m.turn_gain * sp * size * (step_s / TURN_GAIN_STEP_S), 0.0)
+    if m.turn_interval:
+        # Scheduled manoeuvres: the particle's clock ran out -> the matched turn, and a new interval.
+        k_min, k_max = m.turn_interval
+        lo, hi = m.turn_rudder
+        c_turn, c_next = _unit(_hash(word ^ jnp.uint32(0x94D049BB)))
+        due = clock <= 1
+        side = jnp.where(c_turn < 0.5, -1.0, 1.0)
+        size = lo + (hi - lo) * jnp.abs(2 * c_turn - 1)
+        dpsi = dpsi + jnp.where(due, side * m.turn_gain * sp * size * (step_s / TURN_GAIN_STEP_S), 0.0)
+        interval = (k_min + jnp.floor(c_next * (k_max - k_min + 1))).astype(jnp.int32)
+        clock = jnp.where(due, interval, clock - 1)
     # Roughening (Gordon et al. 1993): uniform jitter of std c * (posterior std) * N^(-1/4), d = 4.
     # Only after a real resampling: without a range the cloud is not impoverished, and jitter
     # proportional to its own spread would grow it geometrically while the target is out of reach.
@@ -267,18 +296,18 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
     ready = p.ready | any_meas
     centre = jnp.stack([jnp.mean(x), jnp.mean(y)]) if estimate == "mean" else spatial_median(x, y)
     est = jnp.concatenate([centre, jnp.reshape(target_z, (1,))])
-    return PFState(x=x, y=y, heading=hd, speed=sp, ready=ready), est
+    return PFState(x=x, y=y, heading=hd, speed=sp, clock=clock, ready=ready), est
 
 
 @dataclass(frozen=True)
 class ParticleFilterTracker:
     n_particles: int = 5000
-    motion: MotionModel = TUNED
+    motion: MotionModel = CLOCKED
     estimate: str = "median"  # one of ESTIMATES
 
     def init(self, n_agents: int, n_targets: int) -> PFState:
         z = jnp.zeros((n_agents, n_targets, self.n_particles), jnp.float32)
-        return PFState(x=z, y=z, heading=z, speed=z,
+        return PFState(x=z, y=z, heading=z, speed=z, clock=z.astype(jnp.int32),
                        ready=jnp.zeros((n_agents, n_targets), bool))
 
     def reset(self, state: PFState, done) -> PFState:
