@@ -73,8 +73,8 @@ def test_pf_static_target_converges():
 
 
 @pytest.mark.parametrize("motion, turns, limit", [
-    ("clocked", True, 13.0),  # the default on the task's targets: 10.5 m (tuned 10.3)
-    ("clocked", False, 13.0),  # ... on a target that never turns, off its schedule: 10.2 m
+    ("clocked", True, 13.0),  # the default on the task's targets: 10.8 m (tuned 10.3)
+    ("clocked", False, 13.0),  # ... on a target that never turns, off its schedule: 11.3 m
     ("tuned", False, LIMIT_MOVING),  # a constant turn rate keeps straight hypotheses: 7.6 m
 ])
 def test_pf_moving_target(motion, turns, limit):
@@ -173,7 +173,8 @@ def test_least_squares_static_target():
 
 def test_particle_count_2000_as_accurate_as_5000():
     """The training presets' 2000 particles track as well as the task's (SPEC's) 5000 in the hardest
-    scripted case (one agent, a 0.6x target: a single range per step); tuned filter: 9.5 vs 9.0 m."""
+    scripted case (one agent, a 0.6x target: a single range per step); the default filter: 20.4 vs
+    20.2 m (a straight target is off its schedule, docs/tracker.md; tuned: 13.8 vs 13.2 m)."""
     kw = dict(target_speed=0.6, n_seeds=16, n_steps=60, n_agents=1)
     e_ref = circling_errors("pf", 5000, **kw)[:, 20:].mean()
     e_2k = circling_errors("pf", 2000, **kw)[:, 20:].mean()

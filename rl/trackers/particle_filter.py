@@ -91,8 +91,10 @@ GENERIC = MotionModel(heading_noise=0.03, speed_noise=0.005, turn_prob=0.05, tur
 TUNED = dataclasses.replace(GENERIC, match_prob=0.10, turn_gain=TARGET_TURN_GAIN, turn_rudder=(0.10, 0.25))
 # The default: TUNED's manoeuvres on the targets' schedule (a turn every 5-15 steps, the task's
 # dirchange_min/max defaults) instead of at a constant rate; GENERIC's 5% stays for what the
-# schedule does not cover (a still target, another schedule).
-CLOCKED = dataclasses.replace(TUNED, match_prob=0.0, turn_interval=(5, 15))
+# schedule does not cover (a still target, another schedule). Half TUNED's velocity roughening:
+# the scheduled turns renew the velocities, and more jitter costs the one-observer task (1v1fast
+# surrogate: 20.81 m at 0.5, 19.53 m at 0.25; docs/tracker.md).
+CLOCKED = dataclasses.replace(TUNED, match_prob=0.0, turn_interval=(5, 15), roughen_v=0.25)
 MOTION_PRESETS = {"paper": PAPER, "generic": GENERIC, "tuned": TUNED, "clocked": CLOCKED}
 
 
