@@ -21,8 +21,9 @@ from rl.trackers.particle_filter import ESTIMATES, MOTION_PRESETS, MotionModel, 
 def make_tracker(name: str, n_particles: int, motion: str | MotionModel = "clocked", estimate: str = "median"):
     """`motion`: the particle filter's motion model, a preset name ('clocked', the default: the
     task's target turns on the targets' schedule; 'tuned', the same turns at a constant rate;
-    'generic', turns of any size under 1 rad; 'paper', SPEC's parameters exactly) or a `MotionModel`; `estimate`: the particle filter's point estimate, 'median'
-    (spatial, the default) or 'mean' (SPEC's)."""
+    'generic', turns of any size under 1 rad; 'paper', SPEC's parameters exactly) or a
+    `MotionModel`; `estimate`: the particle filter's point estimate, 'median' (spatial, the
+    default) or 'mean' (SPEC's)."""
     if name == "pf":
         if isinstance(motion, str):
             if motion not in MOTION_PRESETS:
