@@ -28,8 +28,8 @@ from rl import acoustics  # noqa: E402
 from rl import atomic  # noqa: E402
 from rl.presets import TRAIN_PARTICLES  # noqa: E402
 from rl.surrogate import SurrogateDynamics  # noqa: E402
-from rl.task import TaskConfig, UTracking  # noqa: E402
-from rl.trackers.particle_filter import MOTION_PRESETS  # noqa: E402
+from rl.task import LOST_PINGS, TaskConfig, UTracking  # noqa: E402
+from rl.trackers.particle_filter import ESTIMATES, MOTION_PRESETS  # noqa: E402
 
 # Paper Table I (env steps/s, one H100): config -> {n_envs: value}.
 PAPER = {1: {1: 1289, 128: 68508, 1024: 81686}, 2: {1: 1068, 128: 19712, 1024: 21534},
@@ -188,9 +188,9 @@ def main(argv=None):
     ap.add_argument("--particles", default=f"{TRAIN_PARTICLES},{TaskConfig.n_particles}",
                     help="particle counts (default: training's 2000 and the task's 5000, SPEC's)")
     ap.add_argument("--tracker", default="pf", choices=("pf", "ls"))
-    ap.add_argument("--estimate", default=TaskConfig.pf_estimate, choices=("mean", "median"),
+    ap.add_argument("--estimate", default=TaskConfig.pf_estimate, choices=ESTIMATES,
                     help="the particle filter's point estimate (rl.task.TaskConfig.pf_estimate)")
-    ap.add_argument("--lost-pings", default=TaskConfig.pf_lost_pings, choices=("ignore", "weigh"),
+    ap.add_argument("--lost-pings", default=TaskConfig.pf_lost_pings, choices=LOST_PINGS,
                     help="rl.task.TaskConfig.pf_lost_pings")
     ap.add_argument("--motion", default=TaskConfig.pf_motion, choices=sorted(MOTION_PRESETS),
                     help="the particle filter's motion model (rl.task.TaskConfig.pf_motion)")

@@ -175,12 +175,25 @@ def _ring(index, seed, center, r_h, m: MotionModel):
     rad = jnp.sqrt(-2.0 * jnp.log(g1))
     radial, speed_n = rad * jnp.cos(2 * jnp.pi * g2), rad * jnp.sin(2 * jnp.pi * g2)
     rho = r_h + SIGMA * radial
-    k_min, k_max = m.turn_interval or (1, 1)
-    c1, c2 = _unit(_hash(w2 ^ jnp.uint32(0x27D4EB2F)))
-    interval = k_min + jnp.floor(c1 * (k_max - k_min + 1))
-    clock = (1 + jnp.floor(c2 * interval)).astype(jnp.int32)
+    if m.turn_interval:
+        k_min, k_max = m.turn_interval
+        c1, c2 = _unit(_hash(w2 ^ jnp.uint32(0x27D4EB2F)))
+        interval = k_min + jnp.floor(c1 * (k_max - k_min + 1))
+        clock = (1 + jnp.floor(c2 * interval)).astype(jnp.int32)
+    else:
+        clock = jnp.zeros(index.shape, jnp.int32)  # unused without a schedule
     return (center[0] + rho * jnp.cos(2 * jnp.pi * bearing), center[1] + rho * jnp.sin(2 * jnp.pi * bearing),
             2 * jnp.pi * heading, jnp.maximum(m.speed_mean + m.speed_std * speed_n, 0.0), clock)
+
+
+def _matched_turn(u, speed, step_s, m: MotionModel):
+    """The vehicle's manoeuvre from one uniform u: side from u < 0.5, rudder size on m.turn_rudder
+    from |2u - 1| (uniform on (0, 1) too); a held rudder turns at a constant rate, so the heading
+    change is prorated to the step's length."""
+    lo, hi = m.turn_rudder
+    side = jnp.where(u < 0.5, -1.0, 1.0)
+    size = lo + (hi - lo) * jnp.abs(2 * u - 1)
+    return side * m.turn_gain * speed * size * (step_s / TURN_GAIN_STEP_S)
 
 
 def spatial_median(x, y, iterations: int = MEDIAN_ITERATIONS):
@@ -259,21 +272,14 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
         pick, turn = _unit(_hash(word ^ jnp.uint32(0x27D4EB2F)))
         hd = hd + jnp.where(pick < m.turn_prob, m.turn_noise * (2 * turn - 1), 0.0)
         if m.match_prob > 0.0:
-            lo, hi = m.turn_rudder
-            side = jnp.where(turn < 0.5, -1.0, 1.0)
-            size = lo + (hi - lo) * jnp.abs(2 * turn - 1)  # |2u-1| is uniform on (0, 1) too
             matched = (pick >= m.turn_prob) & (pick < m.turn_prob + m.match_prob)
-            # a held rudder turns at a constant rate: the turn is prorated to the step's length
-            dpsi = jnp.where(matched, side * m.turn_gain * sp * size * (step_s / TURN_GAIN_STEP_S), 0.0)
+            dpsi = jnp.where(matched, _matched_turn(turn, sp, step_s, m), 0.0)
     if m.turn_interval:
         # Scheduled manoeuvres: the particle's clock ran out -> the matched turn, and a new interval.
         k_min, k_max = m.turn_interval
-        lo, hi = m.turn_rudder
         c_turn, c_next = _unit(_hash(word ^ jnp.uint32(0x94D049BB)))
         due = clock <= 1
-        side = jnp.where(c_turn < 0.5, -1.0, 1.0)
-        size = lo + (hi - lo) * jnp.abs(2 * c_turn - 1)
-        dpsi = dpsi + jnp.where(due, side * m.turn_gain * sp * size * (step_s / TURN_GAIN_STEP_S), 0.0)
+        dpsi = dpsi + jnp.where(due, _matched_turn(c_turn, sp, step_s, m), 0.0)
         interval = (k_min + jnp.floor(c_next * (k_max - k_min + 1))).astype(jnp.int32)
         clock = jnp.where(due, interval, clock - 1)
     # Roughening (Gordon et al. 1993): uniform jitter of std c * (posterior std) * N^(-1/4), d = 4.
