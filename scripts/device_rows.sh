@@ -13,7 +13,8 @@ out=${OUT:?set OUT to the folder this job leaves its results in}
 episodes=${1:-50}
 shift $(( $# > 0 ? 1 : 0 ))
 lanes=${LANES:-3}
-export XLA_PYTHON_CLIENT_MEM_FRACTION=$(python3 -c "print(round(0.9 / $lanes, 2))")
+# several jobs of this script at once on one GPU: set XLA_PYTHON_CLIENT_MEM_FRACTION for each lane
+export XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-$(python3 -c "print(round(0.9 / $lanes, 2))")}
 jobs=("1v1fast $((2 * episodes)) both $*" "5v5 $episodes both $*" "3v1 $episodes both $*"
       "3v3 $episodes both $*" "1v1slow $episodes both $*")
 if [ -n "${BASELINE_ARGS:-}" ]; then jobs+=("1v1fast_baseline $((2 * episodes)) mjx $BASELINE_ARGS"); fi
