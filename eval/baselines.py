@@ -18,13 +18,13 @@ unchanged in both worlds. Every step:
    and holds one rudder notch. Which (heading error, notch) hypotheses count: within one notch of
    its measured turn and `SPREAD_TURNING` of its heading when the turn is known and fresh; any
    notch within `SPREAD_COURSE` of its chord otherwise; a mate seen only once may be anywhere
-   within its travel for `UNSEEN_STEPS_CIRCLE` steps (the spawn, a reacquired link).
+   within its travel for `CIRCLE.unseen_steps` steps (the spawn, a reacquired link).
 4. Keep clear (`plan_clearance`): for each action the mask allows now and each one-notch change
    after it (all the mask allows), held for the rest of `HORIZON` steps, the agent's own arc is
    simulated with the heading model; the closest approach to any mate, worst over the hypotheses,
    is that plan's clearance (also kept: the clearance for each mate's likeliest motion). The agent
    takes the allowed action nearest to the preferred one that has a plan clearing every mate by
-   `MARGIN` in the worst case; failing that, by `MARGIN` for the likeliest motions; failing that,
+   `CIRCLE.margin` in the worst case; failing that, by that margin for the likeliest motions; failing that,
    the action with the largest likeliest clearance. Planning in notches means a turn the mask
    cannot undo in time is not started, and full rudder (an ~18 m circle) is held only while it is
    the preferred or the safest choice. Ties go to the lower notch (starboard), so two agents
@@ -35,6 +35,9 @@ act function from the heading gain and the agents' speed; `HIDDEN_DIMS[name]` is
 start of an episode).
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -55,18 +58,28 @@ CORRECTION_GAIN = 1.5  # radians of heading correction per orbit radius of dista
 STEP_S = TaskConfig.step_s  # s per task step
 HORIZON = 3  # task steps of look-ahead
 SAMPLES = 6  # points per step at which the clearance is checked
-MARGIN = 25.0  # m: the clearance a plan must keep to every mate
 HEADING_OFFSETS = (-0.8, -0.4, 0.0, 0.4, 0.8)  # rad: hypotheses about a mate's heading error
 SPREAD_TURNING = 0.4  # rad: heading error of a mate whose turn is known
 SPREAD_COURSE = 0.8  # rad: of one whose turn is not (half the largest turn in a step)
-# Steps over which a mate seen once may be anywhere within its travel, for the circle and for the
-# shield. Circle: one; by the next step the mate has a second fix and a course, and the plan is made
-# again. Over two, every mate within ~60 m of a spawn blocked every plan, the agents fled the mates'
-# start points, and pairs that fled to the same side met (5v5, the eval's 100 MJX episodes of seeds
-# 0 and 1: P(coll) 16 % at two, 6 % at one). Shield: two; behind the 3v3 policy, one step collided
-# in 4 % of the 3v3 episodes in both worlds, against none at two (BENCHMARKS.md "Session 9").
-UNSEEN_STEPS_CIRCLE = 1
-UNSEEN_STEPS_SHIELD = 2
+
+
+@dataclass(frozen=True)
+class KeepClear:
+    """How cautious the keep-clear planner is, for one of its users (static)."""
+
+    unseen_steps: int  # steps over which a mate seen once may be anywhere within its travel
+    margin: float  # m: the clearance a plan must keep to every mate in the worst case
+
+
+# Circle: a once-seen mate is a disk for one step; by the next the mate has a second fix and a
+# course, and the plan is made again. Over two, every mate within ~60 m of a spawn blocked every
+# plan, the agents fled the mates' start points, and pairs that fled to the same side met (5v5, the
+# eval's 100 MJX episodes of seeds 0 and 1: P(coll) 16 % at two, 6 % at one; BENCHMARKS.md "Session
+# 9"). The margin: MARGIN_NOTE.
+CIRCLE = KeepClear(unseen_steps=1, margin=35.0)
+# Shield: two steps; behind the 3v3 policy, one step collided in 4 % of the 3v3 episodes in both
+# worlds, against none at two. Its margin stays 25 m: no collision in the 3v3 rows with it.
+SHIELD = KeepClear(unseen_steps=2, margin=25.0)
 MAX_AGE = 3  # steps: a mate not heard from for longer is forgotten
 MAX_AGENTS = 16  # the hidden state has room for this many agents
 MATE_FIELDS = 6  # per mate: fix x, y (m, from the agent now), chord direction, turn, age, status
@@ -198,27 +211,27 @@ def plan_clearance(heading, mates, heading_gain, speed, unseen_steps):
 
 
 def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed,
-                      unseen_steps):
+                      rule: KeepClear):
     """The keep-clear choice of one agent (steps 2-4 above) and its new memory: among the allowed
     actions, the one of lowest `rank` ([N_ACTIONS], each below 10; ties go to the larger worst-case
-    clearance) whose plan clears every mate by `MARGIN` in the worst case; failing that, by
-    `MARGIN` for the likeliest motions; failing that, the one with the largest likeliest clearance.
-    Shared by the circle baseline (rank: notches from its orbit action) and eval.shield (rank: the
-    order of a learned policy's logits), each with its `unseen_steps` (UNSEEN_STEPS_*)."""
+    clearance) whose plan clears every mate by `rule.margin` in the worst case; failing that, by
+    the margin for the likeliest motions; failing that, the one with the largest likeliest
+    clearance. Shared by the circle baseline (rank: notches from its orbit action; `CIRCLE`) and
+    eval.shield (rank: the order of a learned policy's logits; `SHIELD`)."""
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
     mates = update_mates(tokens, mask, hidden, n_agents, heading_gain, speed)
-    worst, likely = plan_clearance(heading, mates, heading_gain, speed, unseen_steps)  # [a0, a1]
+    worst, likely = plan_clearance(heading, mates, heading_gain, speed, rule.unseen_steps)  # [a0, a1]
     idx = jnp.arange(spaces.N_ACTIONS)
     reachable = jnp.abs(idx[:, None] - idx[None, :]) <= 1
     worst = jnp.minimum(jnp.where(reachable, worst, -jnp.inf).max(axis=1), 1e4)  # best continuation of each a0
     likely = jnp.minimum(jnp.where(reachable, likely, -jnp.inf).max(axis=1), 1e4)
-    cost = jnp.where(worst >= MARGIN, rank - 1e-6 * worst,
-                     jnp.where(likely >= MARGIN, 10.0 + rank - 1e-6 * likely, 100.0 - likely))
+    cost = jnp.where(worst >= rule.margin, rank - 1e-6 * worst,
+                     jnp.where(likely >= rule.margin, 10.0 + rank - 1e-6 * likely, 100.0 - likely))
     action = jnp.argmin(jnp.where(action_mask, cost, jnp.inf)).astype(jnp.int32)
     return action, _pack(heading, mates)
 
 
-def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, heading_gain, speed):
+def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, heading_gain, speed, rule):
     """One agent: tokens [E, D], mask [E], action_mask [N_ACTIONS], hidden [HIDDEN_DIM] ->
     (action index, new hidden)."""
     preferred = _preferred_action(tokens, mask, action_mask, agent_index, n_agents, heading_gain)
@@ -227,7 +240,7 @@ def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, head
         return preferred, hidden.at[0].set(heading).at[1].set(1.0)
     deviation = jnp.abs(jnp.arange(spaces.N_ACTIONS) - preferred).astype(jnp.float32)
     return keep_clear_action(deviation, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed,
-                             UNSEEN_STEPS_CIRCLE)
+                             rule)
 
 
 def check_team_size(n_agents: int, who: str) -> None:
@@ -236,10 +249,11 @@ def check_team_size(n_agents: int, who: str) -> None:
         raise ValueError(f"{who} remembers at most {MAX_AGENTS} agents, got {n_agents}")
 
 
-def circle_act(heading_gain: float, speed: float):
+def circle_act(heading_gain: float, speed: float, rule: KeepClear = CIRCLE):
     """The circle baseline; `heading_gain` is the heading model's rad of turn per rad of rudder per
     step and `speed` the agents' speed (m/s) from the speed law, both of the fitted coefficients
-    file. The hidden state must be HIDDEN_DIM wide (zeros at the episode start)."""
+    file; `rule` its keep-clear caution. The hidden state must be HIDDEN_DIM wide (zeros at the
+    episode start)."""
 
     def act(obs, hidden, key):
         del key
@@ -247,7 +261,7 @@ def circle_act(heading_gain: float, speed: float):
         check_team_size(n_agents, "the circle baseline")
         if hidden.shape[-1] != HIDDEN_DIM:
             raise ValueError(f"the circle baseline needs a hidden state of {HIDDEN_DIM}, got {hidden.shape[-1]}")
-        per_env = jax.vmap(_agent_action, in_axes=(0, 0, 0, 0, 0, None, None, None))
+        per_env = jax.vmap(partial(_agent_action, rule=rule), in_axes=(0, 0, 0, 0, 0, None, None, None))
         fn = lambda t, m, a, h: per_env(t, m, a, h, jnp.arange(n_agents), n_agents, heading_gain, speed)  # noqa: E731
         return jax.vmap(fn)(obs.tokens, obs.token_mask, obs.action_mask, hidden)
 

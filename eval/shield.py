@@ -13,6 +13,8 @@ The hidden state is the policy's followed by the planner's (zeros at the episode
 """
 from __future__ import annotations
 
+from functools import partial
+
 import jax
 import jax.numpy as jnp
 
@@ -33,9 +35,9 @@ def shielded(policy: Policy, heading_gain: float, speed: float):
         baselines.check_team_size(n_agents, "the shield")
         # rank 0 = the policy's first choice; masked actions (-inf logits) are excluded by the mask
         rank = jnp.argsort(jnp.argsort(-logits, axis=-1), axis=-1).astype(jnp.float32)
-        per_agent = jax.vmap(baselines.keep_clear_action, in_axes=(0, 0, 0, 0, 0, None, None, None, None))
-        per_env = jax.vmap(lambda r, t, m, a, h: per_agent(r, t, m, a, h, n_agents, heading_gain, speed,
-                                                           baselines.UNSEEN_STEPS_SHIELD))
+        plan = partial(baselines.keep_clear_action, rule=baselines.SHIELD)
+        per_agent = jax.vmap(plan, in_axes=(0, 0, 0, 0, 0, None, None, None))
+        per_env = jax.vmap(lambda r, t, m, a, h: per_agent(r, t, m, a, h, n_agents, heading_gain, speed))
         action, planner_hidden = per_env(rank, obs.tokens, obs.token_mask, obs.action_mask,
                                          hidden[..., inner:])
         return action, jnp.concatenate([policy_hidden, planner_hidden], axis=-1)

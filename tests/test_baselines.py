@@ -88,6 +88,28 @@ def test_spawn_pair_heading_at_each_other_with_a_mate_beside_passes_clear():
     assert closest > 20.0, closest
 
 
+def test_margin_sets_how_wide_a_pass_is_accepted():
+    """A mate seen on three steps comes head-on on a course 30 m off the agent's own (the agent's
+    preference: straight on). A 25 m margin (the shield's) lets it hold course and pass at ~30 m;
+    35 m (the circle's) turns it away one notch to starboard now."""
+    rank = jnp.abs(jnp.arange(spaces.N_ACTIONS) - 2.0)  # straight on is preferred
+
+    def choose(rule, hidden, obs, i):
+        return baselines.keep_clear_action(rank, obs.tokens[0, i], obs.token_mask[0, i], obs.action_mask[0, i],
+                                           hidden[i], 2, GAIN, SPEED, rule)
+
+    pos, heading, last = np.array([[0.0, 0.0], [260.0, 30.0]]), np.array([0.0, np.pi]), np.array([2, 2])
+    hidden = jnp.zeros((2, baselines.HIDDEN_DIM))
+    for _ in range(2):  # two fixes and a straight chord: the mate's course and turn are known
+        obs = observe(pos, heading, last)
+        hidden = jnp.stack([choose(baselines.CIRCLE, hidden, obs, i)[1] for i in range(2)])
+        pos, heading, _ = move(pos, heading, last)
+    obs = observe(pos, heading, last)
+    assert baselines.SHIELD.margin == 25.0 and baselines.CIRCLE.margin == 35.0
+    assert int(choose(baselines.SHIELD, hidden, obs, 0)[0]) == 2
+    assert int(choose(baselines.CIRCLE, hidden, obs, 0)[0]) == 1
+
+
 def test_memory_dead_reckons_a_mate_whose_link_is_lost():
     """A mate seen on two steps and then lost is kept at its dead-reckoned position."""
     act = ACT

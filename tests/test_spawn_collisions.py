@@ -28,10 +28,14 @@ def test_counts_match_the_rollouts_closest_approaches():
     p = len(close) / 60
     assert row["p_collision"] == pytest.approx(100 * p)
     assert row["p_collision_se"] == pytest.approx(100 * np.sqrt(p * (1 - p) / 60))
+    for contact in row["contacts"]:  # the pair named came within d_safe somewhere near that step
+        assert contact["episode"] in row["colliding_episodes"] and contact["pair"][0] < contact["pair"][1]
 
 
-def test_refuses_a_config_without_teammates_and_an_unknown_one():
+def test_refuses_a_config_without_teammates_an_unknown_one_and_a_margin_of_zero():
     with pytest.raises(SystemExit, match="one agent"):
         sc.main(["--config", "1v1slow", "--episodes", "2", "--steps", "1"])
     with pytest.raises(SystemExit, match="unknown config"):
         sc.main(["--config", "9v9"])
+    with pytest.raises(SystemExit, match="margin must be positive"):
+        sc.main(["--config", "5v5", "--margins", "35", "0"])
