@@ -75,7 +75,10 @@ class KeepClear:
 # course, and the plan is made again. Over two, every mate within ~60 m of a spawn blocked every
 # plan, the agents fled the mates' start points, and pairs that fled to the same side met (5v5, the
 # eval's 100 MJX episodes of seeds 0 and 1: P(coll) 16 % at two, 6 % at one; BENCHMARKS.md "Session
-# 9"). The margin: MARGIN_NOTE.
+# 9"). The margin, 35 m (25 until session 16): over 1000 whole 5v5 episodes (surrogate, seed 2, 500
+# particles, bench/spawn_collisions.py --steps 0) P(coll) 9.5 % at 25 m, 7.4 at 30, 6.9 at 35: the
+# contacts after the spawn's three steps halved (33 -> 15), those in them barely moved (62 -> 54);
+# 3v1 (400 episodes) 4.0 / 2.25 / 1.25 %, tracking no worse (BENCHMARKS.md "Session 16").
 CIRCLE = KeepClear(unseen_steps=1, margin=35.0)
 # Shield: two steps; behind the 3v3 policy, one step collided in 4 % of the 3v3 episodes in both
 # worlds, against none at two. Its margin stays 25 m: no collision in the 3v3 rows with it.
