@@ -20,6 +20,7 @@ target estimates) and is kept small.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -27,8 +28,6 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-import dataclasses  # noqa: E402
 
 from eval.baselines import CIRCLE, HIDDEN_DIM, circle_act  # noqa: E402
 from eval.configs import CONFIGS, get_team_config  # noqa: E402
@@ -54,7 +53,8 @@ def spawn_collisions(config: str, world: str, episodes: int, steps: int, seed: i
     return dict(config=config, world=world, episodes=episodes, steps=steps, seed=seed, particles=particles,
                 margin=margin, tracking_error_mean=tracking["tracking_error_mean"],
                 tracking_error_std=tracking["tracking_error_std"], p_lose_target=tracking["p_lose_target"],
-                p_lose_step=tracking["p_lose_step"], p_collision=100 * p, p_collision_se=100 * np.sqrt(p * (1 - p) / episodes),
+                p_lose_step=tracking["p_lose_step"], p_collision=100 * p,
+                p_collision_se=100 * np.sqrt(p * (1 - p) / episodes),
                 first_contact_steps=np.bincount(first, minlength=steps).tolist(),
                 colliding_episodes=[int(e) for e in np.flatnonzero(hit)],
                 contacts=[dict(episode=int(e), step=int(s), pair=contact_pair(np.asarray(pos)[:, e, :cfg.n_agents], s))

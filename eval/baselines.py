@@ -24,8 +24,8 @@ unchanged in both worlds. Every step:
    simulated with the heading model; the closest approach to any mate, worst over the hypotheses,
    is that plan's clearance (also kept: the clearance for each mate's likeliest motion). The agent
    takes the allowed action nearest to the preferred one that has a plan clearing every mate by
-   `CIRCLE.margin` in the worst case; failing that, by that margin for the likeliest motions; failing that,
-   the action with the largest likeliest clearance. Planning in notches means a turn the mask
+   `CIRCLE.margin` in the worst case; failing that, by that margin for the likeliest motions;
+   failing that, the action with the largest likeliest clearance. Planning in notches means a turn the mask
    cannot undo in time is not started, and full rudder (an ~18 m circle) is held only while it is
    the preferred or the safest choice. Ties go to the lower notch (starboard), so two agents
    meeting head-on turn to the same side of their own courses and pass apart.
