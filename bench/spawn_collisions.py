@@ -50,6 +50,7 @@ def spawn_collisions(config: str, world: str, episodes: int, steps: int, seed: i
     hit = collided.any(axis=0)
     p = float(hit.mean())
     first = collided[:, hit].argmax(axis=0)
+    agent_pos = np.asarray(pos)[:, :, :cfg.n_agents]  # [S, N, A, 3]
     return dict(config=config, world=world, episodes=episodes, steps=steps, seed=seed, particles=particles,
                 margin=margin, tracking_error_mean=tracking["tracking_error_mean"],
                 tracking_error_std=tracking["tracking_error_std"], p_lose_target=tracking["p_lose_target"],
@@ -57,7 +58,7 @@ def spawn_collisions(config: str, world: str, episodes: int, steps: int, seed: i
                 p_collision_se=100 * np.sqrt(p * (1 - p) / episodes),
                 first_contact_steps=np.bincount(first, minlength=steps).tolist(),
                 colliding_episodes=[int(e) for e in np.flatnonzero(hit)],
-                contacts=[dict(episode=int(e), step=int(s), pair=contact_pair(np.asarray(pos)[:, e, :cfg.n_agents], s))
+                contacts=[dict(episode=int(e), step=int(s), pair=contact_pair(agent_pos[:, e], s))
                           for e, s in zip(np.flatnonzero(hit), first)],
                 wall_s=time.perf_counter() - t0)
 
