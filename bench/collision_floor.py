@@ -29,9 +29,9 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from eval.baselines import arc  # noqa: E402  (the keep-clear planner's own motion model)
 from eval.configs import CONFIGS, get_team_config  # noqa: E402
 from eval.gazebo_like import agent_speed, heading_gain  # noqa: E402
+from eval.kinematics import arc  # noqa: E402  (the keep-clear planner's own motion model)
 from eval.runner import make_env, seed_keys  # noqa: E402
 from rl import atomic, spaces  # noqa: E402
 from rl.surrogate import SurrogateDynamics  # noqa: E402

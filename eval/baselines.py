@@ -30,6 +30,10 @@ unchanged in both worlds. Every step:
    the preferred or the safest choice. Ties go to the lower notch (starboard), so two agents
    meeting head-on turn to the same side of their own courses and pass apart.
 
+At the spawn, before any mate's heading is known, the circle's first action is eval.first_step's
+instead (`KeepClear.first_in_order`): decided in index order, so that each agent can predict the
+ones before it; the orbit preference is left out of that one step.
+
 The other baseline, `random`, takes a uniformly random allowed action. `BASELINES[name]` builds the
 act function from the heading gain and the agents' speed; `HIDDEN_DIMS[name]` is the hidden size it needs (zeros at the
 start of an episode).
@@ -42,9 +46,10 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
+from eval import first_step
+from eval.kinematics import STEP_S, arc
 from rl import observations, spaces
 from rl.evaluate import random_act
-from rl.task import TaskConfig
 
 # m. The tightest turn is ~18 m (0.24 rad held at 1 m/s, surrogate), but the rudder moves one notch
 # (0.12 rad) per 30 s step, so a tight orbit only oscillates: set to 30 m the baseline holds ~60 m
@@ -55,7 +60,6 @@ ORBIT_RADIUS = 80.0
 # on it (3v1 in MJX: 24% of episodes collided on one orbit, BENCHMARKS.md)
 ORBIT_SPACING = 40.0
 CORRECTION_GAIN = 1.5  # radians of heading correction per orbit radius of distance error
-STEP_S = TaskConfig.step_s  # s per task step
 HORIZON = 3  # task steps of look-ahead
 SAMPLES = 6  # points per step at which the clearance is checked
 HEADING_OFFSETS = (-0.8, -0.4, 0.0, 0.4, 0.8)  # rad: hypotheses about a mate's heading error
@@ -69,6 +73,7 @@ class KeepClear:
 
     unseen_steps: int  # steps over which a mate seen once may be anywhere within its travel
     margin: float  # m: the clearance a plan must keep to every mate in the worst case
+    first_in_order: bool = False  # the first step by eval.first_step (needs the agent's index)
 
 
 # Circle: a once-seen mate is a disk for one step; by the next the mate has a second fix and a
@@ -79,7 +84,7 @@ class KeepClear:
 # particles, bench/spawn_collisions.py --steps 0) P(coll) 9.5 % at 25 m, 7.4 at 30, 6.9 at 35: the
 # contacts after the spawn's three steps halved (33 -> 15), those in them barely moved (62 -> 54);
 # 3v1 (400 episodes) 4.0 / 2.25 / 1.25 %, tracking no worse (BENCHMARKS.md "Session 16").
-CIRCLE = KeepClear(unseen_steps=1, margin=35.0)
+CIRCLE = KeepClear(unseen_steps=1, margin=35.0, first_in_order=True)
 # Shield: two steps; behind the 3v3 policy, one step collided in 4 % of the 3v3 episodes in both
 # worlds, against none at two. Its margin stays 25 m: no collision in the 3v3 rows with it.
 SHIELD = KeepClear(unseen_steps=2, margin=25.0)
@@ -91,14 +96,6 @@ HIDDEN_DIM = 2 + MATE_FIELDS * (MAX_AGENTS - 1)  # previous heading, started fla
 
 def _wrap(angle):
     return jnp.arctan2(jnp.sin(angle), jnp.cos(angle))
-
-
-def arc(heading, dpsi, s, speed):
-    """Displacement after a fraction s of a step turning by dpsi at constant rate at `speed` m/s
-    (m, [..., 2])."""
-    length = speed * STEP_S * s * jnp.sinc(dpsi * s / (2 * jnp.pi))
-    mid = heading + 0.5 * dpsi * s
-    return length[..., None] * jnp.stack([jnp.cos(mid), jnp.sin(mid)], -1)
 
 
 def _preferred_action(tokens, mask, action_mask, agent_index, n_agents, heading_gain):
@@ -150,9 +147,11 @@ def update_mates(tokens, mask, hidden, n_agents, heading_gain, speed):
     return jnp.concatenate([fix, chord[:, None], turn[:, None], age[:, None], status[:, None]], axis=1)
 
 
-def _pack(heading, mates):
+def _pack(heading, mates, steps):
+    """The hidden state: the heading, the steps taken (capped at 2: 0 is the spawn, 1 the step
+    after it) and the mates' memory."""
     mates = mates.reshape(-1)
-    head = jnp.stack([heading, jnp.float32(1.0)])
+    head = jnp.stack([heading, jnp.minimum(steps + 1.0, 2.0)])
     return jnp.concatenate([head, mates, jnp.zeros(HIDDEN_DIM - 2 - mates.shape[0])])
 
 
@@ -213,16 +212,35 @@ def plan_clearance(heading, mates, heading_gain, speed, unseen_steps):
     return jnp.minimum(clear, first), jnp.minimum(likely, first)
 
 
+def _with_first_turns(mates, tokens, mask, hidden, agent_index, n_agents, heading_gain, speed):
+    """At the step after the spawn, the mates' first actions as their turns (eval.first_step reads
+    them off their first chords), so that they count as turning mates: within a notch of that turn
+    (the action mask) from a heading known to within SPREAD_TURNING."""
+    heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
+    moved = arc(hidden[0], _wrap(heading - hidden[0]), jnp.float32(1.0), speed)
+    old = hidden[2:2 + MATE_FIELDS * (n_agents - 1)].reshape(n_agents - 1, MATE_FIELDS)
+    seen = mask[1:n_agents] & (old[:, 5] > 0.5) & (old[:, 5] < 1.5) & (mates[:, 5] > 1.5)
+    first = first_step.first_turns(old[:, 0:2] - moved, -moved, mates[:, 2], seen, agent_index, n_agents,
+                                   heading_gain, speed)
+    read = (first >= 0) & (hidden[1] > 0.5) & (hidden[1] < 1.5)
+    turn = heading_gain * jnp.asarray(spaces.RUDDER_ACTIONS)[jnp.maximum(first, 0)]
+    return mates.at[:, 3].set(jnp.where(read, turn, mates[:, 3])).at[:, 5].set(jnp.where(read, 3.0, mates[:, 5]))
+
+
 def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed,
-                      rule: KeepClear):
+                      rule: KeepClear, agent_index=None):
     """The keep-clear choice of one agent (steps 2-4 above) and its new memory: among the allowed
     actions, the one of lowest `rank` ([N_ACTIONS], each below 10; ties go to the larger worst-case
     clearance) whose plan clears every mate by `rule.margin` in the worst case; failing that, by
     the margin for the likeliest motions; failing that, the one with the largest likeliest
     clearance. Shared by the circle baseline (rank: notches from its orbit action; `CIRCLE`) and
-    eval.shield (rank: the order of a learned policy's logits; `SHIELD`)."""
+    eval.shield (rank: the order of a learned policy's logits; `SHIELD`). With
+    `rule.first_in_order` and the agent's `agent_index`, the step after the spawn reads the mates'
+    first actions (`_with_first_turns`)."""
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
     mates = update_mates(tokens, mask, hidden, n_agents, heading_gain, speed)
+    if rule.first_in_order and agent_index is not None:
+        mates = _with_first_turns(mates, tokens, mask, hidden, agent_index, n_agents, heading_gain, speed)
     worst, likely = plan_clearance(heading, mates, heading_gain, speed, rule.unseen_steps)  # [a0, a1]
     idx = jnp.arange(spaces.N_ACTIONS)
     reachable = jnp.abs(idx[:, None] - idx[None, :]) <= 1
@@ -231,7 +249,7 @@ def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading
     cost = jnp.where(worst >= rule.margin, rank - 1e-6 * worst,
                      jnp.where(likely >= rule.margin, 10.0 + rank - 1e-6 * likely, 100.0 - likely))
     action = jnp.argmin(jnp.where(action_mask, cost, jnp.inf)).astype(jnp.int32)
-    return action, _pack(heading, mates)
+    return action, _pack(heading, mates, hidden[1])
 
 
 def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, heading_gain, speed, rule):
@@ -242,8 +260,12 @@ def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, head
         heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
         return preferred, hidden.at[0].set(heading).at[1].set(1.0)
     deviation = jnp.abs(jnp.arange(spaces.N_ACTIONS) - preferred).astype(jnp.float32)
-    return keep_clear_action(deviation, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed,
-                             rule)
+    action, new_hidden = keep_clear_action(deviation, tokens, mask, action_mask, hidden, n_agents,
+                                           heading_gain, speed, rule, agent_index)
+    if rule.first_in_order:
+        first = first_step.first_action(tokens, mask, action_mask, agent_index, n_agents, heading_gain, speed)
+        action = jnp.where(hidden[1] < 0.5, first, action)  # not started: the spawn
+    return action, new_hidden
 
 
 def check_team_size(n_agents: int, who: str) -> None:

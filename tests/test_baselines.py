@@ -1,4 +1,6 @@
 """The circle baseline: keeping clear of teammates (synthetic encounters, no MJX) and its memory."""
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -69,23 +71,53 @@ def test_head_on_agents_turn_apart():
     assert pos[0, 1] * pos[1, 1] < 0
 
 
-def test_spawn_pair_heading_at_each_other_with_a_mate_beside_passes_clear():
+def test_spawn_pair_heading_at_each_other_with_a_mate_beside_passes_clear_of_the_disks():
     """Five agents as spawned in the 5v5 eval's episode 28 (seed 0), without tracks: agents 2 and 4
     start 55 m apart heading at each other, agent 0 beside them. With a once-seen mate taken to be
     anywhere within its travel for two steps, every plan was blocked, the pair fled each other's
-    start points to the same side and met at 4.8 m; over one step they pass clear."""
+    start points to the same side and met at 4.8 m; over one step they pass clear. (The circle's
+    first step in index order meets here at 4.8 m again: agent 2's predicted turn flips with its
+    unknown heading, so agent 4 cannot tell which way it goes; over many spawns the order collides
+    less, test_first_step_in_index_order_parts_a_spawn_the_disks_do_not and BENCHMARKS.md.)"""
+    act = jax.jit(baselines.circle_act(GAIN, SPEED, dataclasses.replace(baselines.CIRCLE, first_in_order=False)))
     pos = np.array([[45.4, -34.1], [96.6, -2.7], [-9.0, -45.5], [41.1, 38.6], [9.7, -96.9]])
     heading = np.array([1.89, 0.3, -1.49, 1.77, 1.88])
     last = np.full(5, 2)
     hidden = jnp.zeros((1, 5, baselines.HIDDEN_DIM))
     closest = np.inf
     for _ in range(5):
-        action, hidden = ACT(observe(pos, heading, last), hidden, None)
+        action, hidden = act(observe(pos, heading, last), hidden, None)
         last = np.asarray(action[0])
         pos, heading, path = move(pos, heading, last)
         gap = np.linalg.norm(path[:, None] - path[None], axis=-1).min(-1)
         closest = min(closest, gap[~np.eye(5, dtype=bool)].min())
     assert closest > 20.0, closest
+
+
+def test_first_step_in_index_order_parts_a_spawn_the_disks_do_not():
+    """Five agents as spawned in episode 253 of bench/spawn_collisions.py's seed 2, without tracks.
+    Each taking its mates to be disks of their travel at the spawn, agents 1 and 3 meet at ~2.5 m;
+    deciding the first step in index order (eval.first_step: each keeps clear of the paths the
+    agents before it take, whatever their headings), every pair keeps 20 m."""
+    pos0 = np.array([[64.1, -70.0], [27.4, 91.7], [-8.8, 38.3], [38.3, 10.9], [12.9, -65.1]])
+    heading0 = np.array([-0.2, -2.07, -2.47, 2.4, -2.07])
+
+    def closest(rule):
+        act = jax.jit(baselines.circle_act(GAIN, SPEED, rule))
+        pos, heading, last = pos0, heading0, np.full(5, 2)
+        hidden = jnp.zeros((1, 5, baselines.HIDDEN_DIM))
+        gaps = []
+        for _ in range(5):
+            action, hidden = act(observe(pos, heading, last), hidden, None)
+            last = np.asarray(action[0])
+            pos, heading, path = move(pos, heading, last)
+            gap = np.linalg.norm(path[:, None] - path[None], axis=-1).min(-1)
+            gaps.append(gap[~np.eye(5, dtype=bool)].min())
+        return min(gaps)
+
+    assert baselines.CIRCLE.first_in_order
+    assert closest(dataclasses.replace(baselines.CIRCLE, first_in_order=False)) < 10.0
+    assert closest(baselines.CIRCLE) > 20.0
 
 
 def test_margin_sets_how_wide_a_pass_is_accepted():
@@ -111,8 +143,10 @@ def test_margin_sets_how_wide_a_pass_is_accepted():
 
 
 def test_memory_dead_reckons_a_mate_whose_link_is_lost():
-    """A mate seen on two steps and then lost is kept at its dead-reckoned position."""
-    act = ACT
+    """A mate seen on two steps and then lost is kept at its dead-reckoned position. (The agents
+    here fly straight whatever they chose, which the first step's reading of the mates' first
+    actions relies on: that reading is off.)"""
+    act = jax.jit(baselines.circle_act(GAIN, SPEED, dataclasses.replace(baselines.CIRCLE, first_in_order=False)))
     pos = np.array([[0.0, 0.0], [150.0, 120.0]])
     heading = np.array([0.0, -0.5 * np.pi])  # agent 1 heads south, across agent 0's bow
     hidden = jnp.zeros((1, 2, baselines.HIDDEN_DIM))
