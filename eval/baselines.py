@@ -30,9 +30,11 @@ unchanged in both worlds. Every step:
    the preferred or the safest choice. Ties go to the lower notch (starboard), so two agents
    meeting head-on turn to the same side of their own courses and pass apart.
 
-At the spawn, before any mate's heading is known, the circle's first action is eval.first_step's
-instead (`KeepClear.first_in_order`): decided in index order, so that each agent can predict the
-ones before it; the orbit preference is left out of that one step.
+An option, off by default (`KeepClear.first_in_order`): at the spawn, before any mate's heading is
+known, the first action is eval.first_step's, decided in index order so that each agent can predict
+the ones before it (and, with `read_first_turns`, the next step reads the mates' first actions off
+their chords). It cut the collisions of many fresh spawns' first steps but not those of whole MJX
+episodes (BENCHMARKS.md "Session 17").
 
 The other baseline, `random`, takes a uniformly random allowed action. `BASELINES[name]` builds the
 act function from the heading gain and the agents' speed; `HIDDEN_DIMS[name]` is the hidden size it needs (zeros at the
@@ -74,6 +76,7 @@ class KeepClear:
     unseen_steps: int  # steps over which a mate seen once may be anywhere within its travel
     margin: float  # m: the clearance a plan must keep to every mate in the worst case
     first_in_order: bool = False  # the first step by eval.first_step (needs the agent's index)
+    read_first_turns: bool = False  # with it, the next step reads the mates' first actions
 
 
 # Circle: a once-seen mate is a disk for one step; by the next the mate has a second fix and a
@@ -84,7 +87,7 @@ class KeepClear:
 # particles, bench/spawn_collisions.py --steps 0) P(coll) 9.5 % at 25 m, 7.4 at 30, 6.9 at 35: the
 # contacts after the spawn's three steps halved (33 -> 15), those in them barely moved (62 -> 54);
 # 3v1 (400 episodes) 4.0 / 2.25 / 1.25 %, tracking no worse (BENCHMARKS.md "Session 16").
-CIRCLE = KeepClear(unseen_steps=1, margin=35.0, first_in_order=True)
+CIRCLE = KeepClear(unseen_steps=1, margin=35.0)
 # Shield: two steps; behind the 3v3 policy, one step collided in 4 % of the 3v3 episodes in both
 # worlds, against none at two. Its margin stays 25 m: no collision in the 3v3 rows with it.
 SHIELD = KeepClear(unseen_steps=2, margin=25.0)
@@ -235,11 +238,11 @@ def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading
     the margin for the likeliest motions; failing that, the one with the largest likeliest
     clearance. Shared by the circle baseline (rank: notches from its orbit action; `CIRCLE`) and
     eval.shield (rank: the order of a learned policy's logits; `SHIELD`). With
-    `rule.first_in_order` and the agent's `agent_index`, the step after the spawn reads the mates'
-    first actions (`_with_first_turns`)."""
+    `rule.read_first_turns` (and `first_in_order`) and the agent's `agent_index`, the step after the
+    spawn reads the mates' first actions (`_with_first_turns`)."""
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
     mates = update_mates(tokens, mask, hidden, n_agents, heading_gain, speed)
-    if rule.first_in_order and agent_index is not None:
+    if rule.first_in_order and rule.read_first_turns and agent_index is not None:
         mates = _with_first_turns(mates, tokens, mask, hidden, agent_index, n_agents, heading_gain, speed)
     worst, likely = plan_clearance(heading, mates, heading_gain, speed, rule.unseen_steps)  # [a0, a1]
     idx = jnp.arange(spaces.N_ACTIONS)

@@ -15,6 +15,7 @@ from rl.surrogate import SurrogateDynamics
 GAIN = heading_gain()
 SPEED = agent_speed()
 ACT = jax.jit(baselines.circle_act(GAIN, SPEED))  # one compile for the two-agent tests
+IN_ORDER = dataclasses.replace(baselines.CIRCLE, first_in_order=True)  # eval.first_step at the spawn
 
 
 def observe(pos, heading, last_action, comm_ok=None):
@@ -71,22 +72,20 @@ def test_head_on_agents_turn_apart():
     assert pos[0, 1] * pos[1, 1] < 0
 
 
-def test_spawn_pair_heading_at_each_other_with_a_mate_beside_passes_clear_of_the_disks():
+def test_spawn_pair_heading_at_each_other_with_a_mate_beside_passes_clear():
     """Five agents as spawned in the 5v5 eval's episode 28 (seed 0), without tracks: agents 2 and 4
     start 55 m apart heading at each other, agent 0 beside them. With a once-seen mate taken to be
     anywhere within its travel for two steps, every plan was blocked, the pair fled each other's
-    start points to the same side and met at 4.8 m; over one step they pass clear. (The circle's
-    first step in index order meets here at 4.8 m again: agent 2's predicted turn flips with its
-    unknown heading, so agent 4 cannot tell which way it goes; over many spawns the order collides
-    less, test_first_step_in_index_order_parts_a_spawn_the_disks_do_not and BENCHMARKS.md.)"""
-    act = jax.jit(baselines.circle_act(GAIN, SPEED, dataclasses.replace(baselines.CIRCLE, first_in_order=False)))
+    start points to the same side and met at 4.8 m; over one step they pass clear. (The first step
+    in index order, eval.first_step, meets here at 4.8 m again: agent 2's predicted turn flips with
+    its unknown heading, so agent 4 cannot tell which way it goes.)"""
     pos = np.array([[45.4, -34.1], [96.6, -2.7], [-9.0, -45.5], [41.1, 38.6], [9.7, -96.9]])
     heading = np.array([1.89, 0.3, -1.49, 1.77, 1.88])
     last = np.full(5, 2)
     hidden = jnp.zeros((1, 5, baselines.HIDDEN_DIM))
     closest = np.inf
     for _ in range(5):
-        action, hidden = act(observe(pos, heading, last), hidden, None)
+        action, hidden = ACT(observe(pos, heading, last), hidden, None)
         last = np.asarray(action[0])
         pos, heading, path = move(pos, heading, last)
         gap = np.linalg.norm(path[:, None] - path[None], axis=-1).min(-1)
@@ -115,9 +114,45 @@ def test_first_step_in_index_order_parts_a_spawn_the_disks_do_not():
             gaps.append(gap[~np.eye(5, dtype=bool)].min())
         return min(gaps)
 
-    assert baselines.CIRCLE.first_in_order
-    assert closest(dataclasses.replace(baselines.CIRCLE, first_in_order=False)) < 10.0
-    assert closest(baselines.CIRCLE) > 20.0
+    assert not baselines.CIRCLE.first_in_order  # the default: not adopted (BENCHMARKS.md "Session 17")
+    assert closest(baselines.CIRCLE) < 10.0
+    assert closest(IN_ORDER) > 20.0
+
+
+def test_the_step_after_the_spawn_reads_each_mates_first_action_off_its_chord():
+    """Fresh 5-agent spawns (rl.spawn, SPEC's 50-200 m), each agent flying the action it chose:
+    at the next step every mate's first action that an agent reads is the one it took (a turning
+    mate: status 3, its turn), and most are read (the rest stay mates with a course)."""
+    from rl.spawn import spawn
+
+    @jax.jit
+    def read(obs, hidden):
+        def one(k):
+            tokens, mask = obs.tokens[0, k], obs.token_mask[0, k]
+            mates = baselines.update_mates(tokens, mask, hidden[0, k], 5, GAIN, SPEED)
+            return baselines._with_first_turns(mates, tokens, mask, hidden[0, k], k, 5, GAIN, SPEED)
+        return jax.vmap(one)(jnp.arange(5))
+
+    act = jax.jit(baselines.circle_act(GAIN, SPEED, dataclasses.replace(IN_ORDER, read_first_turns=True)))
+    turns = GAIN * np.asarray(spaces.RUDDER_ACTIONS)
+    others = observations.others_index(5)
+    right = wrong = unread = 0
+    for key in jax.random.split(jax.random.PRNGKey(4), 12):
+        pos3, heading = spawn(key, 5, 0, 50.0, 200.0, 5.0, 20.0)
+        pos, heading = np.asarray(pos3[:, :2], float), np.asarray(heading, float)
+        action, hidden = act(observe(pos, heading, np.full(5, 2)), jnp.zeros((1, 5, baselines.HIDDEN_DIM)), None)
+        first = np.asarray(action[0])
+        pos, heading, _ = move(pos, heading, first)
+        mates = np.asarray(read(observe(pos, heading, first), hidden))  # [A, A-1, MATE_FIELDS]
+        for k in range(5):
+            for slot, j in enumerate(others[k]):
+                if mates[k, slot, 5] > 2.5:
+                    right += abs(mates[k, slot, 3] - turns[first[j]]) < 1e-4
+                    wrong += abs(mates[k, slot, 3] - turns[first[j]]) >= 1e-4
+                else:
+                    unread += 1
+    assert wrong == 0, (right, wrong, unread)
+    assert right > unread, (right, unread)
 
 
 def test_margin_sets_how_wide_a_pass_is_accepted():
@@ -143,10 +178,8 @@ def test_margin_sets_how_wide_a_pass_is_accepted():
 
 
 def test_memory_dead_reckons_a_mate_whose_link_is_lost():
-    """A mate seen on two steps and then lost is kept at its dead-reckoned position. (The agents
-    here fly straight whatever they chose, which the first step's reading of the mates' first
-    actions relies on: that reading is off.)"""
-    act = jax.jit(baselines.circle_act(GAIN, SPEED, dataclasses.replace(baselines.CIRCLE, first_in_order=False)))
+    """A mate seen on two steps and then lost is kept at its dead-reckoned position."""
+    act = ACT
     pos = np.array([[0.0, 0.0], [150.0, 120.0]])
     heading = np.array([0.0, -0.5 * np.pi])  # agent 1 heads south, across agent 0's bow
     hidden = jnp.zeros((1, 2, baselines.HIDDEN_DIM))
