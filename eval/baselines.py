@@ -33,8 +33,8 @@ unchanged in both worlds. Every step:
 An option, off by default (`KeepClear.first_in_order`): at the spawn, before any mate's heading is
 known, the first action is eval.first_step's, decided in index order so that each agent can predict
 the ones before it (and, with `read_first_turns`, the next step reads the mates' first actions off
-their chords). It cut the collisions of many fresh spawns' first steps but not those of whole MJX
-episodes (BENCHMARKS.md "Session 17").
+their chords). It cut the collisions of many fresh spawns' first steps in the surrogate, not those
+of the eval's MJX episodes (BENCHMARKS.md "Session 17").
 
 The other baseline, `random`, takes a uniformly random allowed action. `BASELINES[name]` builds the
 act function from the heading gain and the agents' speed; `HIDDEN_DIMS[name]` is the hidden size it needs (zeros at the

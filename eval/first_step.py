@@ -23,14 +23,15 @@ predictable, the chord tells which action a mate took (`first_turns`): a mate wh
 spawn was h flew its first chord at h plus half its turn, so of the actions a whose heading (the
 chord less a's half turn) the rule gives a, a single one is the mate's, and the planner takes it
 as a turning mate (within one notch of that turn next: the action mask; `KeepClear.read_first_turns`).
+A mate this agent did not hear at the spawn is left out of every agent's prediction (its mates may
+have heard it: their views differ only through lost links).
 
 Measured (BENCHMARKS.md "Session 17"): over 1000 fresh 5v5 spawns' first three steps (surrogate) the
 order cut the collisions from 5.5 to 3.9 % (seed 2) and 4.6 to 3.4 % (seed 11), the reading to 3.7
 and 2.4 %; over whole episodes the later meetings took most of that back (300 surrogate episodes
-7.3 -> 7.0 % with both), and on the eval's MJX episodes the two together collided in 13 of 100
-against the disks' 10, so the circle keeps the planner's disks at the spawn. A mate this agent did not hear at
-the spawn is left out of every agent's prediction (its mates may have heard it: their views differ
-only through lost links).
+7.3 -> 7.0 % with both), and on the eval's MJX episodes the order collided in 10 of 100 (8 of them
+at the spawn), with the reading 13, against the disks' 10 (6 at the spawn), so the circle keeps the
+planner's disks at the spawn.
 """
 from __future__ import annotations
 
