@@ -101,8 +101,7 @@ def test_first_step_in_index_order_parts_a_spawn_the_disks_do_not():
     pos0 = np.array([[64.1, -70.0], [27.4, 91.7], [-8.8, 38.3], [38.3, 10.9], [12.9, -65.1]])
     heading0 = np.array([-0.2, -2.07, -2.47, 2.4, -2.07])
 
-    def closest(rule):
-        act = jax.jit(baselines.circle_act(GAIN, SPEED, rule))
+    def closest(act):
         pos, heading, last = pos0, heading0, np.full(5, 2)
         hidden = jnp.zeros((1, 5, baselines.HIDDEN_DIM))
         gaps = []
@@ -115,8 +114,8 @@ def test_first_step_in_index_order_parts_a_spawn_the_disks_do_not():
         return min(gaps)
 
     assert not baselines.CIRCLE.first_in_order  # the default: not adopted (BENCHMARKS.md "Session 17")
-    assert closest(baselines.CIRCLE) < 10.0
-    assert closest(IN_ORDER) > 20.0
+    assert closest(ACT) < 10.0
+    assert closest(jax.jit(baselines.circle_act(GAIN, SPEED, IN_ORDER))) > 20.0
 
 
 def test_the_step_after_the_spawn_reads_each_mates_first_action_off_its_chord():
