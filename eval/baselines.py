@@ -94,7 +94,7 @@ SHIELD = KeepClear(unseen_steps=2, margin=25.0)
 MAX_AGE = 3  # steps: a mate not heard from for longer is forgotten
 MAX_AGENTS = 16  # the hidden state has room for this many agents
 MATE_FIELDS = 6  # per mate: fix x, y (m, from the agent now), chord direction, turn, age, status
-HIDDEN_DIM = 2 + MATE_FIELDS * (MAX_AGENTS - 1)  # previous heading, started flag, mates
+HIDDEN_DIM = 2 + MATE_FIELDS * (MAX_AGENTS - 1)  # previous heading, steps taken (to 2), mates
 
 
 def _wrap(angle):
@@ -122,6 +122,13 @@ def _preferred_action(tokens, mask, action_mask, agent_index, n_agents, heading_
     return jnp.argmin(jnp.where(action_mask, cost, jnp.inf)).astype(jnp.int32)
 
 
+def _own_move(hidden, heading, speed):
+    """The agent's own displacement over the last step (m, [2]): the arc between its heading then
+    (in the hidden state) and now; none at the spawn."""
+    started = hidden[1] > 0.5
+    return jnp.where(started, arc(hidden[0], _wrap(heading - hidden[0]), jnp.float32(1.0), speed), 0.0)
+
+
 def update_mates(tokens, mask, hidden, n_agents, heading_gain, speed):
     """The mates' memory after this step's observation, [M, MATE_FIELDS] (M = n_agents - 1): the
     last fix (m, relative to the agent now), the direction of the mate's last chord between two
@@ -129,8 +136,7 @@ def update_mates(tokens, mask, hidden, n_agents, heading_gain, speed):
     1 position, 2 position and course, 3 position, course and turn."""
     m = n_agents - 1
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
-    started = hidden[1] > 0.5
-    moved = jnp.where(started, arc(hidden[0], _wrap(heading - hidden[0]), jnp.float32(1.0), speed), 0.0)
+    moved = _own_move(hidden, heading, speed)
     mates = hidden[2:2 + MATE_FIELDS * m].reshape(m, MATE_FIELDS)
     fix, chord, turn, age, status = mates[:, 0:2] - moved, mates[:, 2], mates[:, 3], mates[:, 4] + 1.0, mates[:, 5]
     known = (status > 0.5) & (age <= MAX_AGE)
@@ -220,7 +226,7 @@ def _with_first_turns(mates, tokens, mask, hidden, agent_index, n_agents, headin
     them off their first chords), so that they count as turning mates: within a notch of that turn
     (the action mask) from a heading known to within SPREAD_TURNING."""
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
-    moved = arc(hidden[0], _wrap(heading - hidden[0]), jnp.float32(1.0), speed)
+    moved = _own_move(hidden, heading, speed)
     old = hidden[2:2 + MATE_FIELDS * (n_agents - 1)].reshape(n_agents - 1, MATE_FIELDS)
     seen = mask[1:n_agents] & (old[:, 5] > 0.5) & (old[:, 5] < 1.5) & (mates[:, 5] > 1.5)
     first = first_step.first_turns(old[:, 0:2] - moved, -moved, mates[:, 2], seen, agent_index, n_agents,
