@@ -42,13 +42,13 @@ SAMPLES = 15  # points per step at which the pair's distance is checked (2 m apa
 CHUNK = 1000  # pairs flown at once (each is 25 x 25 plans x 45 points)
 
 
-def rudder_plans(horizon: int = HORIZON) -> np.ndarray:
-    """[P, horizon] rudder angles (rad): from amidships, one notch of change per step (the 3^horizon
-    change sequences, those that the end stops make equal counted once)."""
-    mid = spaces.N_ACTIONS // 2
+def rudder_plans(horizon: int = HORIZON, start: int = spaces.N_ACTIONS // 2) -> np.ndarray:
+    """[P, horizon] rudder angles (rad): from the notch `start` (amidships at the spawn), one notch
+    of change per step (the 3^horizon change sequences, those that the end stops make equal counted
+    once)."""
     plans = []
     for changes in itertools.product((-1, 0, 1), repeat=horizon):
-        notch = mid + np.cumsum(changes)
+        notch = start + np.cumsum(changes)
         plans.append(np.asarray(spaces.RUDDER_ACTIONS)[np.clip(notch, 0, spaces.N_ACTIONS - 1)])
     return np.unique(np.asarray(plans), axis=0)
 
@@ -66,10 +66,11 @@ def plan_paths(pos, heading, plans, gain, speed):
     return jnp.concatenate(points, axis=1)
 
 
-def best_clearance(pos_a, head_a, pos_b, head_b, plans, gain, speed):
-    """The largest closest approach two agents can keep over the horizon, each flying any plan (m)."""
+def best_clearance(pos_a, head_a, pos_b, head_b, plans, gain, speed, plans_b=None):
+    """The largest closest approach two agents can keep over the horizon, each flying any plan
+    (`plans`, or for the second agent `plans_b` when its rudder starts elsewhere) (m)."""
     path_a = plan_paths(pos_a, head_a, plans, gain, speed)
-    path_b = plan_paths(pos_b, head_b, plans, gain, speed)
+    path_b = plan_paths(pos_b, head_b, plans if plans_b is None else plans_b, gain, speed)
     # the points start after the spawn, whose gap (>= 50 m) is never the closest
     return jnp.linalg.norm(path_a[:, None] - path_b[None], axis=-1).min(-1).max()
 

@@ -46,3 +46,13 @@ def test_close_head_on_pair_cannot_part_and_parallel_pair_can():
 def test_eval_spawns_have_no_unavoidable_pair():
     hit, best = cf.episode_floor("3v3", 8, seed=0)
     assert best.shape == (8, 3) and not hit.any() and np.all(best > 10.0)
+
+
+def test_plans_from_any_notch_are_the_mask_walks():
+    # every walk of two steps the action mask allows from the starting notch, each once
+    for start in range(spaces.N_ACTIONS):
+        walks = {(a, b) for a in range(spaces.N_ACTIONS) for b in range(spaces.N_ACTIONS)
+                 if abs(a - start) <= 1 and abs(b - a) <= 1}
+        plans = cf.rudder_plans(2, start)
+        got = {tuple(int(np.searchsorted(spaces.RUDDER_ACTIONS, round(r, 2))) for r in plan) for plan in plans}
+        assert got == walks and len(plans) == len(walks), start
