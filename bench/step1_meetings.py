@@ -109,6 +109,8 @@ def main(argv=None):
         get_team_config(args.config)
     except ValueError as err:
         raise SystemExit(f"error: {err}") from None
+    if args.episodes < 1 or args.particles < 1:
+        raise SystemExit(f"error: --episodes and --particles must be at least 1, got {args.episodes} and {args.particles}")
     r = step1_meetings(args.config, args.episodes, args.seed, args.particles)
     print(f"{r['config']}, {r['episodes']} spawns of seed {r['seed']}: {r['spawns_meeting']} meet in the first "
           f"{STEPS} steps, {r['step1_meetings']} first in step 1, of which {r['partable']} were partable from "
