@@ -1,20 +1,18 @@
 """How often the circle baseline's agents collide, over many fresh spawns, at a given keep-clear margin.
 
-Many of the circle's collisions begin in the first steps (BENCHMARKS.md "Session 9"): an agent
-knows its mates' positions from the spawn but not their headings until a second fix. The eval's 50
-episodes hold a few such spawns at most, so a change to the keep-clear planner is judged here on
-many more: `--episodes` fresh spawns of `--seed` (not the eval's seed 0, to keep the eval's
-episodes out of the tuning), each run for the first `--steps` steps (the config's whole episode
-with `--steps 0`), in one world, once per `--first` rule of the spawn step (FIRST_STEPS: the
-planner's disks, the circle's default; in index order, eval.first_step; the same with the next
-step reading the mates' first actions) and `--margins` value (the circle's keep-clear margin, m;
-default its own).
+Many of the circle's collisions began in the first steps (BENCHMARKS.md "Session 9"), when an
+agent knew its mates' positions from the spawn but not their headings (they are broadcast now).
+The eval's 50 episodes hold a few such spawns at most, so a change to the keep-clear planner is
+judged here on many more: `--episodes` fresh spawns of `--seed` (not the eval's seed 0, to keep the
+eval's episodes out of the tuning), each run for the first `--steps` steps (the config's whole
+episode with `--steps 0`), in one world, once per `--margins` value (the circle's keep-clear
+margin, m; default its own).
 
     python bench/spawn_collisions.py [--config 5v5] [--world surrogate] [--episodes 1000]
                                      [--steps 6] [--seed 7] [--particles 500] [--margins M ...]
-                                     [--first disks in-order in-order-read] [--out F]
+                                     [--out F]
 
-Prints, per rule and margin, P(collision) with its standard error, the first contacts (episode, step, the
+Prints, per margin, P(collision) with its standard error, the first contacts (episode, step, the
 pair that met) and, for whole episodes, the tracking error and P(lose) (a wider margin must not
 push agents off their targets). The filter's particle count only moves the orbit preference (the
 target estimates) and is kept small.
@@ -23,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import itertools
 import os
 import sys
 import time
@@ -40,13 +37,12 @@ from rl import atomic  # noqa: E402
 
 
 def spawn_collisions(config: str, world: str, episodes: int, steps: int, seed: int, particles: int,
-                     margin: float = CIRCLE.margin, first_step: str = "disks") -> dict:
+                     margin: float = CIRCLE.margin) -> dict:
     """P(collision) (%) over the first `steps` steps of `episodes` fresh spawns, the first
-    contacts, and the tracking metrics of those steps, with the circle keeping `margin` m clear
-    and taking its spawn step by `first_step` (a key of FIRST_STEPS)."""
+    contacts, and the tracking metrics of those steps, with the circle keeping `margin` m clear."""
     cfg = CONFIGS[config]
     env, params = make_env(cfg, make_dynamics(world), n_particles=particles)
-    rule = dataclasses.replace(CIRCLE, margin=margin, **FIRST_STEPS[first_step])
+    rule = dataclasses.replace(CIRCLE, margin=margin)
     act = circle_act(heading_gain(), agent_speed(), rule)
     t0 = time.perf_counter()
     infos, pos, _ = rollout(env, params, act, HIDDEN_DIM, episodes, steps, seed)
@@ -57,7 +53,7 @@ def spawn_collisions(config: str, world: str, episodes: int, steps: int, seed: i
     first = collided[:, hit].argmax(axis=0)
     agent_pos = np.asarray(pos)[:, :, :cfg.n_agents]  # [S, N, A, 3]
     return dict(config=config, world=world, episodes=episodes, steps=steps, seed=seed, particles=particles,
-                margin=margin, first_step=first_step,
+                margin=margin,
                 tracking_error_mean=tracking["tracking_error_mean"],
                 tracking_error_std=tracking["tracking_error_std"], p_lose_target=tracking["p_lose_target"],
                 p_lose_step=tracking["p_lose_step"], p_collision=100 * p,
@@ -67,13 +63,6 @@ def spawn_collisions(config: str, world: str, episodes: int, steps: int, seed: i
                 contacts=[dict(episode=int(e), step=int(s), pair=contact_pair(agent_pos[:, e], s))
                           for e, s in zip(np.flatnonzero(hit), first)],
                 wall_s=time.perf_counter() - t0)
-
-
-# --first: the circle's spawn step by the planner's disks, in index order (eval.first_step), or in
-# index order with the next step reading the mates' first actions off their chords
-FIRST_STEPS = {"disks": dict(first_in_order=False, read_first_turns=False),
-               "in-order": dict(first_in_order=True, read_first_turns=False),
-               "in-order-read": dict(first_in_order=True, read_first_turns=True)}
 
 
 def contact_pair(agent_pos, step):
@@ -95,9 +84,6 @@ def main(argv=None):
     ap.add_argument("--particles", type=int, default=500, help="particles per filter")
     ap.add_argument("--margins", type=float, nargs="+", default=[CIRCLE.margin],
                     help="the circle's keep-clear margins to run, m (one row each)")
-    ap.add_argument("--first", nargs="+", choices=list(FIRST_STEPS), default=["disks"],
-                    help="the circle's spawn step: 'disks' (its default), 'in-order' (eval.first_step), "
-                         "'in-order-read' (and the next step reads the mates' first actions)")
     ap.add_argument("--out", help="write the rows as JSON here")
     args = ap.parse_args(argv)
     try:
@@ -108,11 +94,10 @@ def main(argv=None):
         raise SystemExit(f"error: a keep-clear margin must be positive, got {min(args.margins)}")
     steps = args.steps or cfg.steps
     rows = []
-    for first, margin in itertools.product(args.first, args.margins):
-        row = spawn_collisions(args.config, args.world, args.episodes, steps, args.seed, args.particles, margin,
-                               first)
+    for margin in args.margins:
+        row = spawn_collisions(args.config, args.world, args.episodes, steps, args.seed, args.particles, margin)
         rows.append(row)
-        print(f"{row['config']} {row['world']}, spawn step {first}, margin {margin:g} m: "
+        print(f"{row['config']} {row['world']}, margin {margin:g} m: "
               f"P(collision) {row['p_collision']:.2f} +- "
               f"{row['p_collision_se']:.2f} % ({len(row['colliding_episodes'])} of {row['episodes']} spawns, "
               f"{row['steps']} steps, seed {row['seed']}); tracking error {row['tracking_error_mean']:.2f} +- "

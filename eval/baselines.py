@@ -9,16 +9,16 @@ unchanged in both worlds. Every step:
    grows by `ORBIT_SPACING` for each further agent assigned the same target) gives
    the preferred rudder through the fitted heading model (turn = `heading_gain` * rudder per
    step), the nearest one the action mask allows. Without teammates this is the whole rule.
-2. Memory (`update_mates`): per mate, the last received relative position (the fix), the
-   direction of its chord between its last two fixes, its turn per step (from two chords) and the
-   steps since the fix. The agent's own displacement over a step is the arc between its heading
-   before and after, so a fix stays put while the agent moves; a mate whose link is lost is
+2. Memory (`update_mates`): per mate, the last received relative position and heading (the fix;
+   agents broadcast both, rl.task), its turn over the last step (from two consecutive fixes' headings)
+   and the steps since the fix. The agent's own displacement over a step is the arc between its
+   heading before and after, so a fix stays put while the agent moves; a mate whose link is lost is
    dead-reckoned straight on from its last fix (`mate_forecast`) and forgotten after `MAX_AGE`.
 3. Forecast of each mate over the look-ahead: it starts from its estimated position and heading
    and holds one rudder notch. Which (heading error, notch) hypotheses count: within one notch of
-   its measured turn and `SPREAD_TURNING` of its heading when the turn is known and fresh; any
-   notch within `SPREAD_COURSE` of its chord otherwise; a mate seen only once may be anywhere
-   within its travel for `CIRCLE.unseen_steps` steps (the spawn, a reacquired link).
+   its measured turn when the turn is fresh, any notch otherwise (the spawn, a reacquired link);
+   within `SPREAD_TURNING` of its heading when the fix is this step's, `SPREAD_COURSE` when it was
+   dead-reckoned.
 4. Keep clear (`plan_clearance`): for each action the mask allows now and each one-notch change
    after it (all the mask allows), held for the rest of `HORIZON` steps, the agent's own arc is
    simulated with the heading model; the closest approach to any mate, worst over the hypotheses,
@@ -29,12 +29,6 @@ unchanged in both worlds. Every step:
    cannot undo in time is not started, and full rudder (an ~18 m circle) is held only while it is
    the preferred or the safest choice. Ties go to the lower notch (starboard), so two agents
    meeting head-on turn to the same side of their own courses and pass apart.
-
-An option, off by default (`KeepClear.first_in_order`): at the spawn, before any mate's heading is
-known, the first action is eval.first_step's, decided in index order so that each agent can predict
-the ones before it (and, with `read_first_turns`, the next step reads the mates' first actions off
-their chords). It cut the collisions of many fresh spawns' first steps in the surrogate, not those
-of the eval's MJX episodes (BENCHMARKS.md "Session 17").
 
 The other baseline, `random`, takes a uniformly random allowed action. `BASELINES[name]` builds the
 act function from the heading gain and the agents' speed; `HIDDEN_DIMS[name]` is the hidden size it needs (zeros at the
@@ -48,7 +42,6 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from eval import first_step
 from eval.kinematics import STEP_S, arc
 from rl import observations, spaces
 from rl.evaluate import random_act
@@ -65,35 +58,27 @@ CORRECTION_GAIN = 1.5  # radians of heading correction per orbit radius of dista
 HORIZON = 3  # task steps of look-ahead
 SAMPLES = 6  # points per step at which the clearance is checked
 HEADING_OFFSETS = (-0.8, -0.4, 0.0, 0.4, 0.8)  # rad: hypotheses about a mate's heading error
-SPREAD_TURNING = 0.4  # rad: heading error of a mate whose turn is known
-SPREAD_COURSE = 0.8  # rad: of one whose turn is not (half the largest turn in a step)
+SPREAD_TURNING = 0.4  # rad: heading error of a mate fixed this step (the broadcast yaw is not the course it will fly)
+SPREAD_COURSE = 0.8  # rad: of one dead-reckoned since its last fix (half the largest turn in a step)
 
 
 @dataclass(frozen=True)
 class KeepClear:
     """How cautious the keep-clear planner is, for one of its users (static)."""
 
-    unseen_steps: int  # steps over which a mate seen once may be anywhere within its travel
     margin: float  # m: the clearance a plan must keep to every mate in the worst case
-    first_in_order: bool = False  # the first step by eval.first_step (needs the agent's index)
-    read_first_turns: bool = False  # with it, the next step reads the mates' first actions
 
 
-# Circle: a once-seen mate is a disk for one step; by the next the mate has a second fix and a
-# course, and the plan is made again. Over two, every mate within ~60 m of a spawn blocked every
-# plan, the agents fled the mates' start points, and pairs that fled to the same side met (5v5, the
-# eval's 100 MJX episodes of seeds 0 and 1: P(coll) 16 % at two, 6 % at one; BENCHMARKS.md "Session
-# 9"). The margin, 35 m (25 until session 16): over 1000 whole 5v5 episodes (surrogate, seed 2, 500
-# particles, bench/spawn_collisions.py --steps 0) P(coll) 9.5 % at 25 m, 7.4 at 30, 6.9 at 35: the
-# contacts after the spawn's three steps halved (33 -> 15), those in them barely moved (62 -> 54);
-# 3v1 (400 episodes) 4.0 / 2.25 / 1.25 %, tracking no worse (BENCHMARKS.md "Session 16").
-CIRCLE = KeepClear(unseen_steps=1, margin=35.0)
-# Shield: two steps; behind the 3v3 policy, one step collided in 4 % of the 3v3 episodes in both
-# worlds, against none at two. Its margin stays 25 m: no collision in the 3v3 rows with it.
-SHIELD = KeepClear(unseen_steps=2, margin=25.0)
+# The margin, 35 m (25 until session 16): over 1000 whole 5v5 episodes (surrogate, seed 2, 500
+# particles, bench/spawn_collisions.py --steps 0, before the heading broadcast) P(coll) 9.5 % at 25
+# m, 7.4 at 30, 6.9 at 35; 3v1 (400 episodes) 4.0 / 2.25 / 1.25 %, tracking no worse
+# (BENCHMARKS.md "Session 16").
+CIRCLE = KeepClear(margin=35.0)
+# Shield: no collision in the 3v3 rows at 25 m behind the 3v3 policy.
+SHIELD = KeepClear(margin=25.0)
 MAX_AGE = 3  # steps: a mate not heard from for longer is forgotten
 MAX_AGENTS = 16  # the hidden state has room for this many agents
-MATE_FIELDS = 6  # per mate: fix x, y (m, from the agent now), chord direction, turn, age, status
+MATE_FIELDS = 6  # per mate: fix x, y (m, from the agent now), heading at the fix, turn, age, status
 HIDDEN_DIM = 2 + MATE_FIELDS * (MAX_AGENTS - 1)  # previous heading, steps taken (to 2), mates
 
 
@@ -131,29 +116,27 @@ def _own_move(hidden, heading, speed):
 
 def update_mates(tokens, mask, hidden, n_agents, heading_gain, speed):
     """The mates' memory after this step's observation, [M, MATE_FIELDS] (M = n_agents - 1): the
-    last fix (m, relative to the agent now), the direction of the mate's last chord between two
-    fixes (rad), its turn per step (rad), the steps since the fix, and a status: 0 unknown,
-    1 position, 2 position and course, 3 position, course and turn."""
+    last fix (m, relative to the agent now), the mate's heading then (rad, broadcast with its
+    position), its turn over the step before the fix (rad), the steps since the fix, and a status:
+    0 unknown, 2 position and heading, 3 position, heading and turn."""
     m = n_agents - 1
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
     moved = _own_move(hidden, heading, speed)
     mates = hidden[2:2 + MATE_FIELDS * m].reshape(m, MATE_FIELDS)
-    fix, chord, turn, age, status = mates[:, 0:2] - moved, mates[:, 2], mates[:, 3], mates[:, 4] + 1.0, mates[:, 5]
+    fix, head, turn, age, status = mates[:, 0:2] - moved, mates[:, 2], mates[:, 3], mates[:, 4] + 1.0, mates[:, 5]
     known = (status > 0.5) & (age <= MAX_AGE)
     seen = mask[1:n_agents]
     obs = tokens[1:n_agents, 0:2] * 1000.0
-    step = obs - fix
-    new_chord = jnp.arctan2(step[:, 1], step[:, 0])
-    consecutive = (status > 1.5) & (age < 1.5)
+    new_head = jnp.arctan2(tokens[1:n_agents, 8], tokens[1:n_agents, 7])
+    consecutive = known & (age < 1.5)  # also seen at the step before
     max_turn = heading_gain * max(spaces.RUDDER_ACTIONS)
-    new_turn = jnp.where(consecutive, jnp.clip(_wrap(new_chord - chord), -max_turn, max_turn), 0.0)
-    new_status = jnp.where(known, jnp.where(consecutive, 3.0, 2.0), 1.0)
-    chord = jnp.where(seen & known, new_chord, chord)
+    new_turn = jnp.where(consecutive, jnp.clip(_wrap(new_head - head), -max_turn, max_turn), 0.0)
     turn = jnp.where(seen, new_turn, turn)
-    status = jnp.where(seen, new_status, jnp.where(known, status, 0.0))
+    status = jnp.where(seen, jnp.where(consecutive, 3.0, 2.0), jnp.where(known, status, 0.0))
+    head = jnp.where(seen, new_head, head)
     fix = jnp.where(seen[:, None], obs, fix)
     age = jnp.where(seen, 0.0, age)
-    return jnp.concatenate([fix, chord[:, None], turn[:, None], age[:, None], status[:, None]], axis=1)
+    return jnp.concatenate([fix, head[:, None], turn[:, None], age[:, None], status[:, None]], axis=1)
 
 
 def _pack(heading, mates, steps):
@@ -167,30 +150,28 @@ def _pack(heading, mates, steps):
 def mate_forecast(mates, heading_gain, speed):
     """Each mate's position now (relative to the agent), its heading now, and which (heading
     offset, rudder notch) pairs of `HEADING_OFFSETS` x the five notches it may follow next
-    ([M, 2], [M], [M, O, N_ACTIONS] bool). A mate whose turn was measured at this step's fix keeps
-    within a notch of it and within `SPREAD_TURNING` of the heading that turn implies; any other
-    may turn any way from within `SPREAD_COURSE` of its course (a lost one is dead-reckoned
-    straight on); a mate seen once is handled in `plan_clearance`."""
-    fix, chord, turn, age, status = mates[:, 0:2], mates[:, 2], mates[:, 3], mates[:, 4], mates[:, 5]
-    course = chord + 0.5 * turn  # heading at the fix
-    pos = jnp.where(status[:, None] > 1.5, fix + arc(course, jnp.zeros_like(turn), age, speed), fix)
-    head = course
+    ([M, 2], [M], [M, O, N_ACTIONS] bool). A mate fixed this step is within `SPREAD_TURNING` of
+    its broadcast heading, and within a notch of its measured turn where it has one; a lost one is
+    dead-reckoned straight on, within `SPREAD_COURSE`, and may have changed its turn."""
+    fix, head, turn, age, status = mates[:, 0:2], mates[:, 2], mates[:, 3], mates[:, 4], mates[:, 5]
+    pos = fix + arc(head, jnp.zeros_like(turn), age, speed)
     rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
     notch = jnp.argmin(jnp.abs(turn[:, None] / heading_gain - rudder[None, :]), axis=1)
     near = jnp.abs(jnp.arange(rudder.shape[0])[None, :] - notch[:, None]) <= 1
-    offsets = jnp.abs(jnp.asarray(HEADING_OFFSETS))
-    turning = ((status > 2.5) & (age < 0.5))[:, None, None]  # a lost mate may have changed its turn
-    any_notch = jnp.ones_like(near)
-    plausible = jnp.where(turning, near[:, None, :] & (offsets[None, :, None] <= SPREAD_TURNING),
-                          any_notch[:, None, :] & (offsets[None, :, None] <= SPREAD_COURSE))
+    fresh = age < 0.5
+    turning = (status > 2.5) & fresh
+    notches = jnp.where(turning[:, None], near, True)  # [M, N_ACTIONS]
+    spread = jnp.where(fresh, SPREAD_TURNING, SPREAD_COURSE)
+    offsets = jnp.abs(jnp.asarray(HEADING_OFFSETS))[None, :] <= spread[:, None]  # [M, O]
+    plausible = offsets[:, :, None] & notches[:, None, :]
     return pos, head, plausible & (status > 1.5)[:, None, None]
 
 
-def plan_clearance(heading, mates, heading_gain, speed, unseen_steps):
+def plan_clearance(heading, mates, heading_gain, speed):
     """[N_ACTIONS, N_ACTIONS] smallest predicted distance to any known mate over the look-ahead
     when taking action a0 now and a1 (held) afterwards, the worst over each mate's plausible
-    headings and rudders (inf where no mate is known); a mate seen once may be anywhere within its
-    travel over the first `unseen_steps` steps."""
+    headings and rudders (inf where no mate is known), and the same for each mate's likeliest
+    motion."""
     pos, head, plausible = mate_forecast(mates, heading_gain, speed)
     rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
     n = rudder.shape[0]
@@ -213,44 +194,20 @@ def plan_clearance(heading, mates, heading_gain, speed, unseen_steps):
     notch = jnp.argmin(jnp.abs(mates[:, 3:4] / heading_gain - rudder[None, :]), axis=1)
     likely = gap[:, :, jnp.arange(gap.shape[2]), len(HEADING_OFFSETS) // 2, notch]  # [n, n, M]
     likely = jnp.where((status > 1.5)[None, None], likely, jnp.inf).min(-1)
-    # A mate seen once may be anywhere within its travel of where it was, for `unseen_steps` steps.
-    once = (mates[:, 5] > 0.5) & (mates[:, 5] < 1.5)
-    reach = speed * STEP_S * t[:SAMPLES * unseen_steps]
-    first = jnp.linalg.norm(own_pts[:, :, None, :SAMPLES * unseen_steps] - pos[None, None, :, None], axis=-1) - reach
-    first = jnp.where(once[None, None, :, None], first, jnp.inf).min(axis=(-1, -2))
-    return jnp.minimum(clear, first), jnp.minimum(likely, first)
-
-
-def _with_first_turns(mates, tokens, mask, hidden, agent_index, n_agents, heading_gain, speed):
-    """At the step after the spawn, the mates' first actions as their turns (eval.first_step reads
-    them off their first chords), so that they count as turning mates: within a notch of that turn
-    (the action mask) from a heading known to within SPREAD_TURNING."""
-    heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
-    moved = _own_move(hidden, heading, speed)
-    old = hidden[2:2 + MATE_FIELDS * (n_agents - 1)].reshape(n_agents - 1, MATE_FIELDS)
-    seen = mask[1:n_agents] & (old[:, 5] > 0.5) & (old[:, 5] < 1.5) & (mates[:, 5] > 1.5)
-    first = first_step.first_turns(old[:, 0:2] - moved, -moved, mates[:, 2], seen, agent_index, n_agents,
-                                   heading_gain, speed)
-    read = (first >= 0) & (hidden[1] > 0.5) & (hidden[1] < 1.5)
-    turn = heading_gain * jnp.asarray(spaces.RUDDER_ACTIONS)[jnp.maximum(first, 0)]
-    return mates.at[:, 3].set(jnp.where(read, turn, mates[:, 3])).at[:, 5].set(jnp.where(read, 3.0, mates[:, 5]))
+    return clear, likely
 
 
 def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed,
-                      rule: KeepClear, agent_index=None):
+                      rule: KeepClear):
     """The keep-clear choice of one agent (steps 2-4 above) and its new memory: among the allowed
     actions, the one of lowest `rank` ([N_ACTIONS], each below 10; ties go to the larger worst-case
     clearance) whose plan clears every mate by `rule.margin` in the worst case; failing that, by
     the margin for the likeliest motions; failing that, the one with the largest likeliest
     clearance. Shared by the circle baseline (rank: notches from its orbit action; `CIRCLE`) and
-    eval.shield (rank: the order of a learned policy's logits; `SHIELD`). With
-    `rule.read_first_turns` (and `first_in_order`) and the agent's `agent_index`, the step after the
-    spawn reads the mates' first actions (`_with_first_turns`)."""
+    eval.shield (rank: the order of a learned policy's logits; `SHIELD`)."""
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
     mates = update_mates(tokens, mask, hidden, n_agents, heading_gain, speed)
-    if rule.first_in_order and rule.read_first_turns and agent_index is not None:
-        mates = _with_first_turns(mates, tokens, mask, hidden, agent_index, n_agents, heading_gain, speed)
-    worst, likely = plan_clearance(heading, mates, heading_gain, speed, rule.unseen_steps)  # [a0, a1]
+    worst, likely = plan_clearance(heading, mates, heading_gain, speed)  # [a0, a1]
     idx = jnp.arange(spaces.N_ACTIONS)
     reachable = jnp.abs(idx[:, None] - idx[None, :]) <= 1
     worst = jnp.minimum(jnp.where(reachable, worst, -jnp.inf).max(axis=1), 1e4)  # best continuation of each a0
@@ -269,12 +226,8 @@ def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, head
         heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
         return preferred, hidden.at[0].set(heading).at[1].set(1.0)
     deviation = jnp.abs(jnp.arange(spaces.N_ACTIONS) - preferred).astype(jnp.float32)
-    action, new_hidden = keep_clear_action(deviation, tokens, mask, action_mask, hidden, n_agents,
-                                           heading_gain, speed, rule, agent_index)
-    if rule.first_in_order:
-        first = first_step.first_action(tokens, mask, action_mask, agent_index, n_agents, heading_gain, speed)
-        action = jnp.where(hidden[1] < 0.5, first, action)  # not started: the spawn
-    return action, new_hidden
+    return keep_clear_action(deviation, tokens, mask, action_mask, hidden, n_agents, heading_gain,
+                             speed, rule)
 
 
 def check_team_size(n_agents: int, who: str) -> None:

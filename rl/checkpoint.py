@@ -18,7 +18,7 @@ import jax
 import numpy as np
 from flax import serialization, traverse_util
 
-from rl import atomic
+from rl import atomic, spaces
 from rl.config import TrainConfig
 
 FORMAT = "lrauv-mappo-checkpoint"
@@ -117,13 +117,28 @@ def restore_part(ckpt: Checkpoint, name: str, template):
     return serialization.from_state_dict(template, ckpt.state[name])
 
 
+def upgrade_actor_params(params: dict) -> dict:
+    """Actor parameters of an older token layout made to fit today's: the token embedding's kernel
+    of `spaces.LEGACY_TOKEN_DIM` input rows gets zero rows for the features added since (the
+    mates' broadcast heading went into slots that were zero for mates, the rank is new), so the
+    upgraded actor acts exactly as it did on the observations it knew."""
+    flat = traverse_util.flatten_dict(params, sep="/")
+    for k, v in flat.items():
+        if k.endswith("kernel") and np.ndim(v) == 2 and np.shape(v)[0] == spaces.LEGACY_TOKEN_DIM:
+            pad = np.zeros((spaces.TOKEN_DIM - spaces.LEGACY_TOKEN_DIM, np.shape(v)[1]), np.asarray(v).dtype)
+            flat[k] = np.concatenate([np.asarray(v), pad])
+    return traverse_util.unflatten_dict(flat, sep="/")
+
+
 def restore_params(ckpt: Checkpoint, name: str, template_params):
-    """Only the parameters of network `name` ('actor' or 'critic'), shaped like `template_params`."""
+    """Only the parameters of network `name` ('actor' or 'critic'), shaped like `template_params`
+    (an actor of an older token layout is upgraded first, `upgrade_actor_params`)."""
     part = ckpt.state.get(name)
     if not isinstance(part, dict) or "params" not in part:
         raise CheckpointError(f"checkpoint {ckpt.path} holds no {name} parameters")
-    _check_like(ckpt.path, f"{name} parameters", template_params, part["params"])
-    return serialization.from_state_dict(template_params, part["params"])
+    params = upgrade_actor_params(part["params"]) if name == "actor" else part["params"]
+    _check_like(ckpt.path, f"{name} parameters", template_params, params)
+    return serialization.from_state_dict(template_params, params)
 
 
 def restore(ckpt: Checkpoint, template):

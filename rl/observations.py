@@ -37,9 +37,15 @@ def action_mask(last_action):
     return jnp.abs(jnp.arange(spaces.N_ACTIONS)[None, :] - last_action[:, None]) <= 1
 
 
-def actor_tokens(own_pos, heading, last_action, comm_pos, comm_ok, est, est_ok, target_z):
-    """own_pos [A,3], heading [A], last_action [A], comm_pos [A,A,3] (position of k as received by
-    i), comm_ok [A,A], est [A,T,3], est_ok [A,T], target_z [T] -> tokens [A,E,D], mask [A,E]."""
+def team_rank(n_agents: int, n_targets: int) -> np.ndarray:
+    """[A]: agent i's rank among the agents assigned its target (targets are i mod T): i // T."""
+    return np.arange(n_agents) // n_targets
+
+
+def actor_tokens(own_pos, heading, last_action, comm_pos, comm_heading, comm_ok, est, est_ok, target_z):
+    """own_pos [A,3], heading [A], last_action [A], comm_pos [A,A,3] and comm_heading [A,A] (position
+    and heading of k as received by i), comm_ok [A,A], est [A,T,3], est_ok [A,T], target_z [T] ->
+    tokens [A,E,D], mask [A,E]."""
     n_agents, n_targets = est_ok.shape
     d = spaces.TOKEN_DIM
     eye = jnp.eye(spaces.N_TYPES)
@@ -51,15 +57,19 @@ def actor_tokens(own_pos, heading, last_action, comm_pos, comm_ok, est, est_ok, 
     self_tok = self_tok.at[:, 0, 8].set(jnp.sin(heading))
     self_tok = self_tok.at[:, 0, 9:14].set(jnp.eye(spaces.N_ACTIONS)[last_action])
     self_tok = self_tok.at[:, 0, 14].set(-own_pos[:, 2] * KM)
+    self_tok = self_tok.at[:, 0, 15].set(team_rank(n_agents, n_targets).astype(np.float32))
 
     oth = others_index(n_agents)
     rows = np.arange(n_agents)[:, None]
     o_pos, o_ok = comm_pos[rows, oth], comm_ok[rows, oth]  # [A, A-1, 3], [A, A-1]
+    o_head = comm_heading[rows, oth]
     o_rel = jnp.where(o_ok[..., None], (o_pos - own_pos[:, None, :]) * KM, 0.0)
     agent_tok = jnp.zeros((n_agents, n_agents - 1, d))
     agent_tok = agent_tok.at[..., 0:3].set(o_rel)
     agent_tok = agent_tok.at[..., 3:6].set(eye[spaces.AGENT])
     agent_tok = agent_tok.at[..., 6].set(o_ok.astype(jnp.float32))
+    agent_tok = agent_tok.at[..., 7].set(jnp.where(o_ok, jnp.cos(o_head), 0.0))
+    agent_tok = agent_tok.at[..., 8].set(jnp.where(o_ok, jnp.sin(o_head), 0.0))
     agent_tok = agent_tok.at[..., 14].set(jnp.where(o_ok, -o_pos[..., 2] * KM, 0.0))
 
     t_rel = jnp.where(est_ok[..., None], (est - own_pos[:, None, :]) * KM, 0.0)

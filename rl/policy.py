@@ -37,7 +37,7 @@ class Policy:
         params = ckpt.state.get("actor", {}).get("params")
         if params is None:
             raise checkpoint.CheckpointError(f"checkpoint {path} holds no actor parameters")
-        return cls(ckpt.config, jax.tree.map(jnp.asarray, params))
+        return cls(ckpt.config, jax.tree.map(jnp.asarray, checkpoint.upgrade_actor_params(params)))
 
     def initial_hidden(self, n_agents: int, batch_shape: tuple = ()) -> jax.Array:
         """The hidden state of every agent at the start of an episode."""

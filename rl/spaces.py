@@ -25,10 +25,16 @@ N_TYPES = 3
 #         own tracker estimate)
 #   3:6   one-hot entity type (SELF, AGENT, TARGET)
 #   6     present flag (1 when the information exists this step, 0 when missing)
-#   7:9   cos, sin of this agent's heading (self token only, else 0)
+#   7:9   cos, sin of the entity's heading: self, its own; other agents, the heading they broadcast
+#         with their position (0 when missing); targets 0
 #   9:14  one-hot of this agent's last action (self token only, else 0)
 #   14    depth (km, positive down) of the entity (self: own; targets: known depth; agents: comm)
-TOKEN_DIM = 15
+#   15    this agent's rank among the agents assigned its target (i // n_targets: 0 for the first,
+#         1 for the next, ...; self token only): the role that tells agents sharing one target apart
+TOKEN_DIM = 16
+# The layout before the broadcast heading and the rank (2026-12-17): checkpoints of 15 features load
+# with zero weights for feature 15 (rl.checkpoint.upgrade_actor_params), i.e. unchanged behaviour.
+LEGACY_TOKEN_DIM = 15
 
 # Critic (global state) token features, in order:
 #   0:3   true position (km)

@@ -6,7 +6,9 @@ and metrics live in `rl/`; the only world-specific call is `dynamics.init/kinema
 the leading axis; vmap over environments.
 
 Timing of a step: agents ping the targets at the step's start (ranges from the start positions),
-every vehicle moves for `step_s`, and at the end the agents broadcast their position and ranges;
+every vehicle moves for `step_s`, and at the end the agents broadcast their position, heading and
+ranges (the heading is ours, not the paper's: an LRAUV's state message carries it, and without it
+an agent cannot tell a mate's course until it has two fixes; docs/task.md);
 each agent's trackers take its own and the received ranges and estimate the targets' positions at
 the step's end, which is what the observation and the metrics use.
 
@@ -124,6 +126,7 @@ class TaskState:
     est: jax.Array  # [A, T, 3] each agent's estimate of each target
     est_ok: jax.Array  # [A, T] bool
     comm_pos: jax.Array  # [A, A, 3] last received position of agent k at agent i
+    comm_heading: jax.Array  # [A, A] last received heading of agent k at agent i (broadcast with the position)
     comm_ok: jax.Array  # [A, A] bool
     last_action: jax.Array  # [A] int32
     system_error: jax.Array  # [T] tracking error of the agent nearest each target
@@ -203,6 +206,7 @@ class UTracking:
         return TaskState(dyn=dyn, tracker=tracker_state, countdown=countdown,
                          target_z=kin.pos[cfg.n_agents:, 2], est=est, est_ok=est_ok,
                          comm_pos=jnp.where(received[..., None], kin.pos[None, :cfg.n_agents], 0.0),
+                         comm_heading=jnp.where(received, kin.heading[None, :cfg.n_agents], 0.0),
                          comm_ok=received, last_action=jnp.full(cfg.n_agents, 2, jnp.int32),
                          system_error=system_error, t=jnp.int32(0))
 
@@ -215,7 +219,7 @@ class UTracking:
             shown = shown & observations.visible_targets(n_agents, cfg.n_targets)
         tokens, token_mask = observations.actor_tokens(
             kin.pos[:n_agents], kin.heading[:n_agents], state.last_action, state.comm_pos,
-            state.comm_ok, state.est, shown, state.target_z)
+            state.comm_heading, state.comm_ok, state.est, shown, state.target_z)
         time_left = 1.0 - state.t.astype(jnp.float32) / params.horizon.astype(jnp.float32)
         world = observations.world_tokens(kin.pos, kin.vel, kin.heading, n_agents,
                                           state.system_error, time_left)
@@ -280,6 +284,7 @@ class UTracking:
         stepped = TaskState(dyn=dyn, tracker=tracker_state, countdown=countdown,
                             target_z=state.target_z, est=est, est_ok=est_ok,
                             comm_pos=jnp.where(received[..., None], end.pos[None, :n_agents], 0.0),
+                            comm_heading=jnp.where(received, end.heading[None, :n_agents], 0.0),
                             comm_ok=received, last_action=actions, system_error=error, t=t)
         fresh = self._fresh(k_reset, params, self.tracker.reset(tracker_state, done))
         # Select leaf by leaf; the tracker's buffers are passed through (only flags were reset).

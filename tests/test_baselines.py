@@ -1,5 +1,4 @@
 """The circle baseline: keeping clear of teammates (synthetic encounters, no MJX) and its memory."""
-import dataclasses
 
 import jax
 import jax.numpy as jnp
@@ -15,7 +14,6 @@ from rl.surrogate import SurrogateDynamics
 GAIN = heading_gain()
 SPEED = agent_speed()
 ACT = jax.jit(baselines.circle_act(GAIN, SPEED))  # one compile for the two-agent tests
-IN_ORDER = dataclasses.replace(baselines.CIRCLE, first_in_order=True)  # eval.first_step at the spawn
 
 
 def observe(pos, heading, last_action, comm_ok=None):
@@ -33,7 +31,7 @@ def _observe(pos, heading, last_action, comm_ok):
     est3 = jnp.zeros((n, n_targets, 3))
     est_ok = jnp.zeros((n, n_targets), bool)
     tokens, mask = observations.actor_tokens(
-        pos3, heading, last_action, jnp.broadcast_to(pos3, (n, n, 3)), comm_ok,
+        pos3, heading, last_action, jnp.broadcast_to(pos3, (n, n, 3)), jnp.broadcast_to(heading, (n, n)), comm_ok,
         est3, est_ok, jnp.full(n_targets, -10.0))
     return spaces.Observation(tokens=tokens[None], token_mask=mask[None],
                               action_mask=observations.action_mask(last_action)[None],
@@ -74,11 +72,10 @@ def test_head_on_agents_turn_apart():
 
 def test_spawn_pair_heading_at_each_other_with_a_mate_beside_passes_clear():
     """Five agents as spawned in the 5v5 eval's episode 28 (seed 0), without tracks: agents 2 and 4
-    start 55 m apart heading at each other, agent 0 beside them. With a once-seen mate taken to be
-    anywhere within its travel for two steps, every plan was blocked, the pair fled each other's
-    start points to the same side and met at 4.8 m; over one step they pass clear. (The first step
-    in index order, eval.first_step, meets here at 4.8 m again: agent 2's predicted turn flips with
-    its unknown heading, so agent 4 cannot tell which way it goes.)"""
+    start 55 m apart heading at each other, agent 0 beside them. Before the heading broadcast, a
+    once-seen mate taken to be anywhere within its travel for two steps blocked every plan, and the
+    pair fled each other's start points to the same side and met at 4.8 m; with the mates'
+    headings known from the spawn they pass clear."""
     pos = np.array([[45.4, -34.1], [96.6, -2.7], [-9.0, -45.5], [41.1, 38.6], [9.7, -96.9]])
     heading = np.array([1.89, 0.3, -1.49, 1.77, 1.88])
     last = np.full(5, 2)
@@ -91,67 +88,6 @@ def test_spawn_pair_heading_at_each_other_with_a_mate_beside_passes_clear():
         gap = np.linalg.norm(path[:, None] - path[None], axis=-1).min(-1)
         closest = min(closest, gap[~np.eye(5, dtype=bool)].min())
     assert closest > 20.0, closest
-
-
-def test_first_step_in_index_order_parts_a_spawn_the_disks_do_not():
-    """Five agents as spawned in episode 253 of bench/spawn_collisions.py's seed 2, without tracks.
-    Each taking its mates to be disks of their travel at the spawn, agents 1 and 3 meet at ~2.5 m;
-    deciding the first step in index order (eval.first_step: each keeps clear of the paths the
-    agents before it take, whatever their headings), every pair keeps 20 m."""
-    pos0 = np.array([[64.1, -70.0], [27.4, 91.7], [-8.8, 38.3], [38.3, 10.9], [12.9, -65.1]])
-    heading0 = np.array([-0.2, -2.07, -2.47, 2.4, -2.07])
-
-    def closest(act):
-        pos, heading, last = pos0, heading0, np.full(5, 2)
-        hidden = jnp.zeros((1, 5, baselines.HIDDEN_DIM))
-        gaps = []
-        for _ in range(5):
-            action, hidden = act(observe(pos, heading, last), hidden, None)
-            last = np.asarray(action[0])
-            pos, heading, path = move(pos, heading, last)
-            gap = np.linalg.norm(path[:, None] - path[None], axis=-1).min(-1)
-            gaps.append(gap[~np.eye(5, dtype=bool)].min())
-        return min(gaps)
-
-    assert not baselines.CIRCLE.first_in_order  # the default: not adopted (BENCHMARKS.md "Session 17")
-    assert closest(ACT) < 10.0
-    assert closest(jax.jit(baselines.circle_act(GAIN, SPEED, IN_ORDER))) > 20.0
-
-
-def test_the_step_after_the_spawn_reads_each_mates_first_action_off_its_chord():
-    """Fresh 5-agent spawns (rl.spawn, SPEC's 50-200 m), each agent flying the action it chose:
-    at the next step every mate's first action that an agent reads is the one it took (a turning
-    mate: status 3, its turn), and most are read (the rest stay mates with a course)."""
-    from rl.spawn import spawn
-
-    @jax.jit
-    def read(obs, hidden):
-        def one(k):
-            tokens, mask = obs.tokens[0, k], obs.token_mask[0, k]
-            mates = baselines.update_mates(tokens, mask, hidden[0, k], 5, GAIN, SPEED)
-            return baselines._with_first_turns(mates, tokens, mask, hidden[0, k], k, 5, GAIN, SPEED)
-        return jax.vmap(one)(jnp.arange(5))
-
-    act = jax.jit(baselines.circle_act(GAIN, SPEED, dataclasses.replace(IN_ORDER, read_first_turns=True)))
-    turns = GAIN * np.asarray(spaces.RUDDER_ACTIONS)
-    others = observations.others_index(5)
-    right = wrong = unread = 0
-    for key in jax.random.split(jax.random.PRNGKey(4), 12):
-        pos3, heading = spawn(key, 5, 0, 50.0, 200.0, 5.0, 20.0)
-        pos, heading = np.asarray(pos3[:, :2], float), np.asarray(heading, float)
-        action, hidden = act(observe(pos, heading, np.full(5, 2)), jnp.zeros((1, 5, baselines.HIDDEN_DIM)), None)
-        first = np.asarray(action[0])
-        pos, heading, _ = move(pos, heading, first)
-        mates = np.asarray(read(observe(pos, heading, first), hidden))  # [A, A-1, MATE_FIELDS]
-        for k in range(5):
-            for slot, j in enumerate(others[k]):
-                if mates[k, slot, 5] > 2.5:
-                    right += abs(mates[k, slot, 3] - turns[first[j]]) < 1e-4
-                    wrong += abs(mates[k, slot, 3] - turns[first[j]]) >= 1e-4
-                else:
-                    unread += 1
-    assert wrong == 0, (right, wrong, unread)
-    assert right > unread, (right, unread)
 
 
 def test_margin_sets_how_wide_a_pass_is_accepted():

@@ -63,17 +63,19 @@ def test_permuting_agents_permutes_observations():
     a, t = 4, 2
     args = dict(own_pos=rng.normal(size=(a, 3)) * 100, heading=rng.normal(size=a),
                 last_action=rng.integers(0, 5, a), comm_pos=rng.normal(size=(a, a, 3)) * 100,
-                comm_ok=rng.random((a, a)) > 0.3, est=rng.normal(size=(a, t, 3)) * 100,
+                comm_heading=rng.normal(size=(a, a)), comm_ok=rng.random((a, a)) > 0.3, est=rng.normal(size=(a, t, 3)) * 100,
                 est_ok=rng.random((a, t)) > 0.3, target_z=-rng.random(t) * 20)
     tok, mask = observations.actor_tokens(**{k: jnp.asarray(v) for k, v in args.items()})
     perm = np.array([2, 0, 3, 1])
     p = dict(args, own_pos=args["own_pos"][perm], heading=args["heading"][perm],
              last_action=args["last_action"][perm], comm_pos=args["comm_pos"][perm][:, perm],
-             comm_ok=args["comm_ok"][perm][:, perm], est=args["est"][perm], est_ok=args["est_ok"][perm])
+             comm_heading=args["comm_heading"][perm][:, perm], comm_ok=args["comm_ok"][perm][:, perm], est=args["est"][perm], est_ok=args["est_ok"][perm])
     tok_p, mask_p = observations.actor_tokens(**{k: jnp.asarray(v) for k, v in p.items()})
     for i in range(a):  # agent i of the permuted world is agent perm[i] of the original
         j = perm[i]
-        np.testing.assert_allclose(tok_p[i, 0], tok[j, 0], rtol=1e-6)
+        # the self token, but for the rank among the agents sharing a target, which is the index's
+        np.testing.assert_allclose(tok_p[i, 0, :15], tok[j, 0, :15], rtol=1e-6)
+        assert float(tok_p[i, 0, 15]) == i // t and float(tok[j, 0, 15]) == j // t
         np.testing.assert_allclose(tok_p[i, a:], tok[j, a:], rtol=1e-6)  # targets
         # Other agents: the same set, listed in the permuted index order.
         others_p = [perm[k] for k in range(a) if k != i]
@@ -88,6 +90,23 @@ def test_permuting_agents_permutes_observations():
     np.testing.assert_array_equal(w[:, :a, 8], np.eye(a))
     np.testing.assert_allclose(w[0, a:, 11], [0.3, 2.0])
     np.testing.assert_allclose(w[..., 12], 0.5)
+
+
+def test_mates_tokens_carry_their_broadcast_heading(env23):
+    """From the spawn on, each agent's token of a mate it hears holds that mate's true heading
+    (cos, sin), and zeros where the link was lost; its own token holds its own."""
+    env, params, reset, step = env23
+    obs, state = reset(jax.random.PRNGKey(3), params)
+    for k in range(3):
+        head = np.asarray(env.dynamics.kinematics(state.dyn).heading[:2])
+        ok = np.asarray(state.comm_ok)
+        np.testing.assert_allclose(obs.tokens[:, 0, 7:9], np.stack([np.cos(head), np.sin(head)], -1), atol=1e-6)
+        for i in range(2):
+            j = 1 - i  # agent i's one mate
+            want = np.array([np.cos(head[j]), np.sin(head[j])]) if ok[i, j] else np.zeros(2)
+            np.testing.assert_allclose(obs.tokens[i, 1, 7:9], want, atol=1e-6)
+            assert bool(obs.token_mask[i, 1]) == bool(ok[i, j])
+        obs, state, *_ = step(jax.random.PRNGKey(10 + k), state, jnp.array([1, 3]), params)
 
 
 def test_determinism(env23):

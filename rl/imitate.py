@@ -1,0 +1,406 @@
+"""Behaviour cloning with DAgger: a warm start for the fleet policies that needs no GPU.
+
+    python -m rl.imitate --out runs/imitate --minutes 40          # the 2-core CPU preset
+    python -m rl.imitate --out runs/imitate --set iterations=400   # any ImitateConfig field
+
+One TransfMAPPO actor (one weight set for every team size) imitates a teacher, the keep-clear
+circle planner, on the fitted surrogate over a mix of scenarios (1v1 to 5v5 and 3v1: the curriculum
+presets' tasks and rewards, `rl.presets.PRESETS`), on the states the learner itself visits: each
+iteration every scenario's envs run `num_steps` steps under the mixture that takes the teacher's
+action with probability beta and the student's sampled action otherwise (beta falls linearly from 1
+to 0 over `dagger_iterations`, DAgger's schedule, then the student drives alone); the teacher labels
+every visited state with its own action (its memory of the mates carried along the student's
+trajectory). The actor minimises the cross-entropy to those labels over whole recurrent sequences;
+the critic is fitted on the same rollouts to the GAE(lambda) value targets of the scenario's reward,
+so that a PPO stage started from the checkpoint (`rl.train --init`) has a value function from its
+first update. The gradient of each step is the sum over scenarios (each the mean over its rows).
+
+The run folder holds `checkpoint.msgpack` (an `rl.checkpoint` file: actor and critic with their
+Adam states; written every `checkpoint_every_s`, at the end and on SIGTERM / SIGINT; the same
+command resumes it, with fresh episodes), `history.jsonl` (one line per iteration and scenario) and, at the end, the learning
+curves as a PNG (`--plot`, default docs/learning_imitate.png).
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import signal
+import time
+import types
+from dataclasses import dataclass
+from functools import partial
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from flax import struct
+from flax.training.train_state import TrainState
+
+from rl import atomic, checkpoint, ppo_loss
+from rl.config import TrainConfig
+from rl.gae import gae
+from rl.networks import hidden_dim, make_networks
+from rl.presets import BASE, PRESETS, get_preset, make_env
+from rl.rollout import flat_obs, flatten_agents, per_agent, replay, unflatten_agents
+
+CHECKPOINT = "checkpoint.msgpack"
+HISTORY = "history.jsonl"
+NETWORK_KEYS = ("network", "embed_dim", "n_heads", "n_blocks", "ff_dim", "rnn_hidden_dim", "rnn_mlp_features")
+
+
+@dataclass(frozen=True)
+class ImitateConfig:
+    """Everything that defines an imitation run (sized for the 2-core CPU)."""
+
+    scenarios: tuple = ("1v1slow", "1v1_h1024", "2v2", "3v3", "4v4", "5v5", "2v1", "3v1")
+    """Curriculum presets (rl.presets.PRESETS) whose task and reward each scenario takes."""
+    num_envs: int = 16
+    """Environments per scenario, stepped in parallel."""
+    num_steps: int = 32
+    """Steps per env and scenario collected each iteration (one recurrent sequence per agent)."""
+    iterations: int = 72
+    """Collect-and-fit iterations."""
+    epochs: int = 8
+    """Gradient steps per iteration, each over all of the iteration's sequences."""
+    lr: float = 1e-3
+    """Adam learning rate of actor and critic at the start; cosine-annealed to a tenth of it."""
+    max_grad_norm: float = 1.0
+    """Global-norm gradient clip, per network."""
+    dagger_iterations: int = 24
+    """Iterations over which the teacher's share of the executed actions falls from 1 to 0."""
+    n_particles: int = 500
+    """Particles per filter in the scenarios' trackers (the teacher acts on their estimates)."""
+    seed: int = 0
+    """Seed of the parameters, spawns and sampling."""
+    checkpoint_every_s: float = 120.0
+    """Seconds of wall time between checkpoints."""
+
+    def __post_init__(self):
+        object.__setattr__(self, "scenarios", tuple(self.scenarios))
+        unknown = [s for s in self.scenarios if s not in PRESETS]
+        if unknown:
+            raise ValueError(f"unknown scenarios {unknown}; valid: {sorted(PRESETS)}")
+        for name in ("num_envs", "num_steps", "iterations", "epochs"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if self.n_particles < 1 or self.lr <= 0 or self.dagger_iterations < 0:
+            raise ValueError("n_particles must be at least 1, lr positive, dagger_iterations >= 0")
+
+    @classmethod
+    def from_dict(cls, values: dict) -> "ImitateConfig":
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown ImitateConfig keys {unknown}; valid: {sorted(known)}")
+        return cls(**values)
+
+    def to_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    def beta(self, iteration: int) -> float:
+        """The teacher's share of the executed actions at `iteration` (DAgger's mixture)."""
+        if self.dagger_iterations == 0:
+            return 0.0
+        return max(0.0, 1.0 - iteration / self.dagger_iterations)
+
+
+def network_config(config: ImitateConfig) -> TrainConfig:
+    """The TrainConfig the checkpoint records: the curriculum's network, the n-vs-n task view
+    (`assigned`; with one target it is the same as `all`), and the scenarios' particle count."""
+    return TrainConfig.from_dict({**{k: BASE[k] for k in BASE if k in NETWORK_KEYS}, "preset": "imitate",
+                                  "seed": config.seed, "checkpoint_env_state": False,
+                                  "task": dict(n_agents=5, n_targets=5, target_view="assigned",
+                                               n_particles=config.n_particles)})
+
+
+@struct.dataclass
+class Carry:
+    """One scenario's envs between iterations."""
+
+    env_state: Any  # [N]
+    obs: Any  # Observation [N, A, ...]
+    reset: jax.Array  # [B] True where obs is an episode's first
+    actor_h: jax.Array  # [B, H]
+    critic_h: jax.Array  # [B, H]
+    teacher_h: jax.Array  # [N, A, H_teacher]
+
+
+@struct.dataclass
+class Batch:
+    """One scenario's iteration, time-major [T, B, ...] (rows env-major, rl.rollout)."""
+
+    obs: Any
+    reset: jax.Array
+    label: jax.Array  # the teacher's action
+    value: jax.Array
+    reward: jax.Array
+    done: jax.Array
+    actor_h0: jax.Array  # [B, H]
+    critic_h0: jax.Array
+
+
+class Imitation:
+    """The scenarios' envs, the networks and the jitted collect / gradient functions."""
+
+    def __init__(self, config: ImitateConfig, teacher: Callable, teacher_hidden: int):
+        self.config = config
+        self.net_config = network_config(config)
+        self.actor, self.critic = make_networks(self.net_config)
+        self.hidden = hidden_dim(self.net_config)
+        self.teacher, self.teacher_hidden = teacher, teacher_hidden
+        self.stages = [get_preset(s).replace(
+            task={**get_preset(s).task, "n_particles": config.n_particles, "target_view": "assigned"})
+            for s in config.scenarios]
+        self.envs = [make_env(stage) for stage in self.stages]
+        self.collect = [jax.jit(partial(self._collect, env, params, stage))
+                        for (env, params), stage in zip(self.envs, self.stages)]
+        self.grads = jax.jit(self._grads)
+
+    def reset(self, key, env, params) -> Carry:
+        """Fresh episodes at staggered steps (the phases of an episode in every iteration)."""
+        n = self.config.num_envs
+        k_reset, k_stagger = jax.random.split(key)
+        obs, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_reset, n), params)
+        obs, state = jax.vmap(env.stagger, in_axes=(0, 0, None))(jax.random.split(k_stagger, n), state, params)
+        a = env.config.n_agents
+        h = jnp.zeros((n * a, self.hidden))
+        return Carry(state, obs, jnp.ones(n * a, bool), h, h, jnp.zeros((n, a, self.teacher_hidden)))
+
+    def init(self, key):
+        """(actor, critic, carries) for every scenario."""
+        k_actor, k_critic, k_envs = jax.random.split(key, 3)
+        carries = [self.reset(k, env, params)
+                   for k, (env, params) in zip(jax.random.split(k_envs, len(self.envs)), self.envs)]
+        obs = flat_obs(carries[0].obs)
+        h = carries[0].actor_h
+        actor_params = self.actor.init(k_actor, h, obs.tokens, obs.token_mask, obs.action_mask, carries[0].reset)
+        critic_params = self.critic.init(k_critic, h, obs.world_tokens, carries[0].reset)
+        c = self.config
+        lr = optax.cosine_decay_schedule(c.lr, c.iterations * c.epochs, alpha=0.1)
+        tx = optax.chain(optax.clip_by_global_norm(c.max_grad_norm), optax.adam(lr))
+        actor = TrainState.create(apply_fn=self.actor.apply, params=actor_params, tx=tx)
+        critic = TrainState.create(apply_fn=self.critic.apply, params=critic_params, tx=tx)
+        return actor, critic, carries
+
+    def _collect(self, env, params, stage: TrainConfig, actor_params, critic_params, carry: Carry, key, beta):
+        """`num_steps` steps of the DAgger mixture: (carry, Batch, metrics of the steps); the value
+        targets use the stage's reward scale, discount and lambda, as its PPO stage will."""
+        n_agents = env.config.n_agents
+        step_env = jax.vmap(env.step, in_axes=(0, 0, 0, None))
+
+        def step(c: Carry, key):
+            k_mix, k_act, k_env = jax.random.split(key, 3)
+            obs = flat_obs(c.obs)
+            actor_h, logits = self.actor.apply(actor_params, c.actor_h, obs.tokens, obs.token_mask,
+                                               obs.action_mask, c.reset)
+            critic_h, value = self.critic.apply(critic_params, c.critic_h, obs.world_tokens, c.reset)
+            label, teacher_h = self.teacher(c.obs, c.teacher_h, None)
+            label = flatten_agents(label)
+            student = jax.random.categorical(k_act, logits).astype(jnp.int32)
+            action = jnp.where(jax.random.uniform(k_mix, student.shape) < beta, label, student)
+            next_obs, state, reward, done, info = step_env(
+                jax.random.split(k_env, c.teacher_h.shape[0]), c.env_state, unflatten_agents(action, n_agents), params)
+            teacher_h = jnp.where(done[:, None, None], 0.0, teacher_h)  # a fresh episode: no memory
+            done_rows = per_agent(done, n_agents)
+            out = (Batch(obs, c.reset, label, value, flatten_agents(reward), done_rows, c.actor_h, c.critic_h),
+                   {"tracking_error": info["tracking_error"].mean(),
+                    "collision": info["collision"].astype(jnp.float32).mean(),
+                    "agree": (jnp.argmax(logits, -1) == label).mean(),
+                    "reward": reward.mean()})
+            return Carry(state, next_obs, done_rows, actor_h, critic_h, teacher_h), out
+
+        h0 = (carry.actor_h, carry.critic_h)
+        carry, (batch, metrics) = jax.lax.scan(step, carry, jax.random.split(key, self.config.num_steps))
+        _, last_value = self.critic.apply(critic_params, carry.critic_h, flat_obs(carry.obs).world_tokens,
+                                          carry.reset)
+        _, targets = gae(batch.reward * stage.reward_scale, batch.value, batch.done, last_value,
+                         stage.gamma, stage.gae_lambda)
+        batch = batch.replace(value=targets, actor_h0=h0[0], critic_h0=h0[1])
+        return carry, batch, jax.tree.map(jnp.mean, metrics)
+
+    def _grads(self, actor_params, critic_params, batch: Batch):
+        """Gradients of the cross-entropy to the teacher's labels and of the value loss on one
+        scenario's batch (value holds the GAE targets)."""
+        obs = batch.obs
+
+        def actor_loss(p):
+            logits = replay(partial(self.actor.apply, p), batch.actor_h0,
+                            (obs.tokens, obs.token_mask, obs.action_mask), batch.reset)
+            return -ppo_loss.log_prob(logits, batch.label).mean()
+
+        def critic_loss(p):
+            values = replay(partial(self.critic.apply, p), batch.critic_h0, (obs.world_tokens,), batch.reset)
+            return 0.5 * ((values - batch.value) ** 2).mean()
+
+        ce, g_actor = jax.value_and_grad(actor_loss)(actor_params)
+        vl, g_critic = jax.value_and_grad(critic_loss)(critic_params)
+        return g_actor, g_critic, {"cross_entropy": ce, "value_loss": vl}
+
+
+def _add(a, b):
+    return jax.tree.map(jnp.add, a, b)
+
+
+@jax.jit
+def _apply(actor: TrainState, critic: TrainState, g_actor, g_critic):
+    return actor.apply_gradients(grads=g_actor), critic.apply_gradients(grads=g_critic)
+
+
+def save(path: str, actor, critic, key, iteration: int, net_config: TrainConfig, meta: dict) -> None:
+    """An rl.checkpoint file (no env state) that rl.train --init and rl.policy.Policy read."""
+    state = types.SimpleNamespace(actor=actor, critic=critic, key=key, update=jnp.asarray(iteration, jnp.int32))
+    checkpoint.save(path, state, net_config, meta)
+
+
+def plot_history(path: str, history: list[dict], title: str) -> None:
+    """Learning curves (agreement with the teacher, return per step, tracking error, collision
+    rate) against env steps and wall time, one line per scenario, as a PNG (atomically)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = (("agree", "agreement with the teacher"), ("reward", "reward per step"),
+              ("tracking_error", "tracking error (m)"), ("collision", "collision rate per step"))
+    fig, axes = plt.subplots(2, len(panels), figsize=(4.2 * len(panels), 6.4))
+    for scenario in dict.fromkeys(h["scenario"] for h in history):
+        rows = [h for h in history if h["scenario"] == scenario]
+        for col, (key, label) in enumerate(panels):
+            for row, x in enumerate(("env_steps", "wall_s")):
+                ax = axes[row, col]
+                ax.plot([r[x] for r in rows], [r[key] for r in rows], label=scenario, lw=1)
+                ax.set_xlabel("env steps (this scenario)" if x == "env_steps" else "wall time (s)")
+                ax.set_ylabel(label)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    atomic.save_figure(path, fig, dpi=90)
+    plt.close(fig)
+
+
+def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: int,
+            minutes: float | None = None, plot: str | None = None, quiet: bool = False):
+    """Run (or resume) the imitation in folder `out`; returns (actor params, history)."""
+    start = time.time()
+    say = (lambda s: None) if quiet else (lambda s: print(s, flush=True))
+    run = Imitation(config, teacher, teacher_hidden)
+    key = jax.random.PRNGKey(config.seed)
+    key, k_init = jax.random.split(key)
+    actor, critic, carries = run.init(k_init)
+    ckpt_path, history_path = os.path.join(out, CHECKPOINT), os.path.join(out, HISTORY)
+    iteration, meta, history = 0, {"imitate": config.to_dict()}, []
+    if os.path.exists(ckpt_path):
+        ckpt = checkpoint.load(ckpt_path)
+        if ckpt.meta.get("imitate") != json.loads(json.dumps(config.to_dict())):
+            raise checkpoint.CheckpointError(f"{ckpt_path} was written by another imitation config; "
+                                             f"use another --out or the same settings")
+        actor = checkpoint.restore_part(ckpt, "actor", actor)
+        critic = checkpoint.restore_part(ckpt, "critic", critic)
+        key = jnp.asarray(ckpt.state["key"], jnp.uint32)
+        iteration, meta = ckpt.update, ckpt.meta
+        if os.path.exists(history_path):
+            with open(history_path) as f:
+                history = [json.loads(line) for line in f if line.strip()]
+            history = [h for h in history if h["iteration"] < iteration]
+        say(f"imitate: resuming {ckpt_path} at iteration {iteration}")
+    stop = {"signal": None}
+
+    def on_signal(signum, frame):  # finish the iteration, checkpoint, exit
+        stop["signal"] = signum
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
+    wall0 = meta.get("wall_s", 0.0)
+    say(f"imitate: {len(config.scenarios)} scenarios ({', '.join(config.scenarios)}) x {config.num_envs} envs x "
+        f"{config.num_steps} steps per iteration, {config.iterations} iterations, teacher share 1 -> 0 "
+        f"over {config.dagger_iterations}, {config.n_particles} particles, on {jax.default_backend()}")
+    last_save, chunk_s = time.time(), 0.0
+    os.makedirs(out, exist_ok=True)
+
+    def checkpoint_now():
+        meta["wall_s"] = wall0 + time.time() - start
+        save(ckpt_path, actor, critic, key, iteration, run.net_config, meta)
+        atomic.write_bytes(history_path, "".join(json.dumps(h) + "\n" for h in history).encode())
+
+    try:
+        while iteration < config.iterations and stop["signal"] is None:
+            if minutes is not None and time.time() + chunk_s > start + 60.0 * minutes:
+                say(f"imitate: --minutes {minutes:g} reached")
+                break
+            t0 = time.time()
+            key, k_iter = jax.random.split(key)
+            beta = config.beta(iteration)
+            batches, rows = [], []
+            for s, k in enumerate(jax.random.split(k_iter, len(run.envs))):
+                carries[s], batch, metrics = run.collect[s](actor.params, critic.params, carries[s], k, beta)
+                batches.append(batch)
+                rows.append({k2: float(v) for k2, v in metrics.items()})
+            for _ in range(config.epochs):
+                g_actor = g_critic = None
+                losses = []
+                for batch in batches:
+                    ga, gc, info = run.grads(actor.params, critic.params, batch)
+                    g_actor = ga if g_actor is None else _add(g_actor, ga)
+                    g_critic = gc if g_critic is None else _add(g_critic, gc)
+                    losses.append(info)
+                actor, critic = _apply(actor, critic, g_actor, g_critic)
+            iteration += 1
+            wall = wall0 + time.time() - start
+            for name, row, loss in zip(config.scenarios, rows, losses):
+                history.append({"iteration": iteration, "scenario": name, "beta": beta,
+                                "env_steps": iteration * config.num_envs * config.num_steps,
+                                "wall_s": round(wall, 2), **row,
+                                **{k2: float(v) for k2, v in loss.items()}})
+            chunk_s = time.time() - t0 if iteration > 1 else 0.0
+            say(f"iteration {iteration}/{config.iterations}  teacher share {beta:.2f}  {time.time() - t0:.1f} s  "
+                + "  ".join(f"{n}: agree {r['agree']:.2f} err {r['tracking_error']:.0f} m coll {r['collision']:.4f}"
+                            for n, r in zip(config.scenarios, rows)))
+            if time.time() - last_save > config.checkpoint_every_s:
+                checkpoint_now()
+                last_save = time.time()
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    checkpoint_now()
+    if plot and history:
+        plot_history(plot, history, f"rl.imitate: DAgger from the circle planner, iteration {iteration}")
+    say(f"imitate: iteration {iteration}, checkpoint {ckpt_path}" + (f", curves {plot}" if plot and history else ""))
+    if stop["signal"] is not None:
+        raise SystemExit(128 + stop["signal"])
+    return actor.params, history
+
+
+def circle_teacher():
+    """The keep-clear circle planner of eval.baselines, with the fitted heading model's gain and the
+    agents' speed (the teacher lives with the other baselines; imported here only to build it)."""
+    from eval.baselines import HIDDEN_DIM, circle_act
+    from eval.gazebo_like import agent_speed, heading_gain
+    return circle_act(heading_gain(), agent_speed()), HIDDEN_DIM
+
+
+def main(argv=None):
+    from rl.train import parse_set
+    p = argparse.ArgumentParser(prog="python -m rl.imitate", description=__doc__.split("\n")[0])
+    p.add_argument("--out", default="runs/imitate", help="run folder (resumed if it holds a checkpoint)")
+    p.add_argument("--minutes", type=float, help="stop (with a checkpoint) after this wall time")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="ImitateConfig fields, value as JSON: " + ", ".join(f.name for f in dataclasses.fields(ImitateConfig)))
+    p.add_argument("--plot", default="docs/learning_imitate.png", help="learning curves PNG ('' to skip)")
+    args = p.parse_args(argv)
+    if args.minutes is not None and args.minutes <= 0:
+        p.error(f"--minutes must be positive, got {args.minutes:g}")
+    try:
+        config = ImitateConfig.from_dict(parse_set(args.set))
+    except (ValueError, TypeError) as e:
+        p.error(str(e))
+    teacher, teacher_hidden = circle_teacher()
+    try:
+        imitate(config, args.out, teacher, teacher_hidden, args.minutes, args.plot or None)
+    except checkpoint.CheckpointError as e:
+        raise SystemExit(f"rl.imitate: {e}") from None
+
+
+if __name__ == "__main__":
+    main()
