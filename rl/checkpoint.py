@@ -59,6 +59,17 @@ def save(path: str, state, config: TrainConfig, meta: dict | None = None) -> Non
     atomic.write_bytes(path, serialization.msgpack_serialize(record))
 
 
+def save_actor(path: str, actor_params, config: TrainConfig, update: int, meta: dict | None = None) -> None:
+    """A policy file: the actor's parameters only (no critic, optimiser states or envs), with the
+    config and `meta` (e.g. the lineage); `rl.policy.Policy.load` reads it, `--init` does not."""
+    payload = serialization.to_state_dict(jax.device_get({"actor": {"params": actor_params}}))
+    state_bytes = serialization.msgpack_serialize(payload)
+    record = {"format": FORMAT, "version": VERSION, "config": config.to_json(),
+              "meta": json.dumps({**(meta or {}), "actor_only": True}), "update": int(update),
+              "has_env": False, "sha256": hashlib.sha256(state_bytes).hexdigest(), "state": state_bytes}
+    atomic.write_bytes(path, serialization.msgpack_serialize(record))
+
+
 def load(path: str) -> Checkpoint:
     """Read and verify a checkpoint file."""
     if not os.path.isfile(path):

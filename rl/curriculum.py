@@ -10,7 +10,8 @@ env steps. A finished stage is skipped and an unfinished one resumes, so a seque
 time-limited jobs (--minutes bounds each one over all its stages) runs the curriculum once.
 Each stage appends its record to DIR/results.jsonl (see rl.train); DIR/curriculum.json keeps the
 latest record of every stage. `--export DEST` copies the checkpoint of the stage behind each eval
-config (`EXPORT`) to DEST/<config>.msgpack, atomically, and prints its row for policies/README.md.
+config (`EXPORT`) to DEST/<config>.msgpack, actor only (rl.export), and prints its row for
+policies/README.md.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ import os
 import time
 
 from rl import atomic, checkpoint
+from rl.export import export as export_actor
 from rl.presets import PARENT, RESET_CRITIC, get_preset
 from rl.task import TaskConfig
 from rl.train import CHECKPOINT, device_name, enable_compile_cache, parse_set, train
@@ -143,8 +145,7 @@ def export(out: str, dest: str, mapping: dict = EXPORT) -> list[str]:
         if ckpt.update < ckpt.config.num_updates:
             raise CurriculumError(f"stage {stage} ({path}) is not finished: update {ckpt.update} "
                                   f"of {ckpt.config.num_updates}; run the curriculum on first")
-        with open(path, "rb") as f:
-            atomic.write_bytes(os.path.join(dest, f"{config_name}.msgpack"), f.read())
+        export_actor(path, os.path.join(dest, f"{config_name}.msgpack"), f"rl.curriculum stage {stage}")
         record = records.get(stage, {})
         greedy = record.get("greedy_eval") or {}
         evaluation = (f"greedy tracking error {greedy['tracking_error']:.2f} m, collisions "

@@ -42,6 +42,7 @@ from flax.training.train_state import TrainState
 
 from rl import atomic, checkpoint, ppo_loss
 from rl.config import TrainConfig
+from rl.curves import plot_curves
 from rl.gae import gae
 from rl.networks import hidden_dim, make_networks
 from rl.presets import BASE, PRESETS, get_preset, make_env
@@ -49,6 +50,8 @@ from rl.rollout import flat_obs, flatten_agents, per_agent, replay, unflatten_ag
 
 CHECKPOINT = "checkpoint.msgpack"
 HISTORY = "history.jsonl"
+PANELS = (("agree", "agreement with the teacher"), ("reward", "reward per agent-step"),
+          ("tracking_error", "tracking error (m)"), ("collision", "collision rate per step"))
 NETWORK_KEYS = ("network", "embed_dim", "n_heads", "n_blocks", "ff_dim", "rnn_hidden_dim", "rnn_mlp_features")
 
 
@@ -256,31 +259,6 @@ def save(path: str, actor, critic, key, iteration: int, net_config: TrainConfig,
     checkpoint.save(path, state, net_config, meta)
 
 
-def plot_history(path: str, history: list[dict], title: str) -> None:
-    """Learning curves (agreement with the teacher, return per step, tracking error, collision
-    rate) against env steps and wall time, one line per scenario, as a PNG (atomically)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    panels = (("agree", "agreement with the teacher"), ("reward", "reward per step"),
-              ("tracking_error", "tracking error (m)"), ("collision", "collision rate per step"))
-    fig, axes = plt.subplots(2, len(panels), figsize=(4.2 * len(panels), 6.4))
-    for scenario in dict.fromkeys(h["scenario"] for h in history):
-        rows = [h for h in history if h["scenario"] == scenario]
-        for col, (key, label) in enumerate(panels):
-            for row, x in enumerate(("env_steps", "wall_s")):
-                ax = axes[row, col]
-                ax.plot([r[x] for r in rows], [r[key] for r in rows], label=scenario, lw=1)
-                ax.set_xlabel("env steps (this scenario)" if x == "env_steps" else "wall time (s)")
-                ax.set_ylabel(label)
-    axes[0, 0].legend(fontsize=7)
-    fig.suptitle(title)
-    fig.tight_layout()
-    atomic.save_figure(path, fig, dpi=90)
-    plt.close(fig)
-
-
 def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: int,
             minutes: float | None = None, plot: str | None = None, quiet: bool = False):
     """Run (or resume) the imitation in folder `out`; returns (actor params, history)."""
@@ -365,7 +343,8 @@ def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: 
             signal.signal(s, handler)
     checkpoint_now()
     if plot and history:
-        plot_history(plot, history, f"rl.imitate: DAgger from the circle planner, iteration {iteration}")
+        plot_curves(plot, history, PANELS, f"rl.imitate: DAgger from the circle planner, {iteration} iterations "
+                    f"of {config.num_envs} envs x {config.num_steps} steps per scenario", group="scenario")
     say(f"imitate: iteration {iteration}, checkpoint {ckpt_path}" + (f", curves {plot}" if plot and history else ""))
     if stop["signal"] is not None:
         raise SystemExit(128 + stop["signal"])
@@ -398,8 +377,8 @@ def main(argv=None):
     teacher, teacher_hidden = circle_teacher()
     try:
         imitate(config, args.out, teacher, teacher_hidden, args.minutes, args.plot or None)
-    except checkpoint.CheckpointError as e:
-        raise SystemExit(f"rl.imitate: {e}") from None
+    except checkpoint.CheckpointError as e:  # a corrupt checkpoint, or one of other settings
+        p.exit(2, f"{p.prog}: error: {e}\n")
 
 
 if __name__ == "__main__":

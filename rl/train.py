@@ -25,14 +25,18 @@ import time
 import jax
 import numpy as np
 
-from rl import checkpoint, sharding
+from rl import atomic, checkpoint, sharding
 from rl.config import TrainConfig
+from rl.curves import plot_curves
 from rl.evaluate import evaluate, policy_act
 from rl.mappo import MAPPO
 from rl.policy import Policy
 from rl.presets import PARENT, RESET_CRITIC, get_preset, make_env
 
 CHECKPOINT = "checkpoint.msgpack"
+HISTORY = "history.jsonl"  # one line per chunk of updates: the learning curves' data
+PANELS = (("return", "episode return"), ("tracking_error", "tracking error (m)"),
+          ("collision_rate", "collision rate per step"), ("entropy", "policy entropy"))
 # Fields that may change between a run and its resumption without changing its result.
 RESUMABLE_CHANGES = ("log_every", "checkpoint_every_s")
 # Fields that must agree between an --init checkpoint and the new stage (weights must fit).
@@ -98,10 +102,21 @@ def greedy_eval(config: TrainConfig, state, env, env_params, n_envs: int) -> dic
     return evaluate(env, env_params, policy_act(policy), n_envs, horizon, key, policy.hidden_dim)
 
 
+def read_history(path: str, before_update: int) -> list[dict]:
+    """The history lines of a run up to its checkpoint's update (a resumed run rewrites the rest)."""
+    if not os.path.exists(path):
+        return []
+    with open(path) as f:
+        rows = [json.loads(line) for line in f if line.strip()]
+    return [r for r in rows if r["update"] <= before_update]
+
+
 def train(config: TrainConfig, out: str, minutes: float | None = None, init: str | None = None,
           reset_critic: bool = False, results: str | None = None, env=None, env_params=None,
-          quiet: bool = False, eval_envs: int = 0):
+          quiet: bool = False, eval_envs: int = 0, plot: str | None = None):
     """Run (or resume) the training in folder `out`. Returns (state, last training metrics).
+    Each chunk's metrics go to out/history.jsonl; the learning curves to `plot` (default
+    out/learning.png) at the end of every invocation.
 
     `env`/`env_params` default to the task of `config` (`rl.presets.make_env`). With `eval_envs`,
     the greedy policy is evaluated at the end over one episode of that many envs (in the record).
@@ -125,7 +140,11 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
         host = sharding.to_host(state)  # every process takes part in gathering the envs
         if main:
             checkpoint.save(ckpt_path, host, config, meta)
+            atomic.write_bytes(history_path, "".join(json.dumps(h) + "\n" for h in history).encode())
 
+    history_path = os.path.join(out, HISTORY)
+    history = read_history(history_path, int(state.update))
+    wall0 = meta.get("wall_s", 0.0)
     say(f"{config.preset}: {config.num_updates} updates of {config.steps_per_update} env steps, "
         f"{config.network}, {config.num_envs} envs, on {device_name()}; starting at update "
         f"{int(state.update)}")
@@ -153,6 +172,8 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
                 f"checkpoint ({ckpt_path}, if any) is kept. Lower the learning rates or check the env")
         say(progress_line(update, config.num_updates, update * config.steps_per_update,
                           n * config.steps_per_update / elapsed, metrics, first))
+        history.append({"update": update, "env_steps": update * config.steps_per_update,
+                        "wall_s": round(wall0 + time.time() - start, 2), **metrics})
         if bool(sharding.agree(np.asarray(time.time() - last_save > config.checkpoint_every_s))):
             save()
             last_save = time.time()
@@ -161,6 +182,10 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
     save()
     update = int(state.update)
     complete = update >= config.num_updates
+    if main and history:
+        plot_curves(plot or os.path.join(out, "learning.png"), history, PANELS,
+                    f"{config.preset}: {update} updates of {config.num_envs} envs x {config.num_steps} steps "
+                    f"({meta.get('init') or 'from scratch'})")
     evaluation = greedy_eval(config, state, env, env_params, eval_envs) if eval_envs else {}
     record = {"preset": config.preset, "seed": config.seed, "network": config.network,
               "steps": update * config.steps_per_update, "updates": update,
@@ -213,6 +238,7 @@ def main(argv=None):
                         f"{sharding.DISTRIBUTED_ENV}=1; see rl.sharding)")
     p.add_argument("--compile-cache", metavar="DIR",
                    help="keep compiled programs in DIR, so resuming the run skips compiling")
+    p.add_argument("--plot", metavar="PNG", help="learning curves (default <out>/learning.png)")
     args = p.parse_args(argv)
     sharding.initialize_distributed(args.distributed or None)
     enable_compile_cache(args.compile_cache)
@@ -224,7 +250,7 @@ def main(argv=None):
     config = get_preset(args.preset, cpu=args.cpu, **overrides)
     out = args.out or os.path.join("runs", f"{args.preset}_s{args.seed}")
     train(config, out, args.minutes, args.init, args.reset_critic, args.results,
-          eval_envs=args.eval_envs)
+          eval_envs=args.eval_envs, plot=args.plot)
 
 
 if __name__ == "__main__":

@@ -43,6 +43,16 @@ def test_stages_in_order_from_the_parent(trained):
     assert summary["stages"]["1v1_h256"]["steps"] == 256
 
 
+def test_each_stage_writes_its_learning_curves(trained):
+    """rl.train keeps one history line per chunk (env steps, wall time, return, tracking error,
+    collisions) and draws them to the stage's learning.png."""
+    out, _ = trained
+    history = [json.loads(line) for line in lines(os.path.join(out, "1v1_h256", "history.jsonl"))]
+    assert [h["update"] for h in history] == [1, 2] and history[1]["env_steps"] == 256
+    assert {"return", "tracking_error", "collision_rate", "wall_s"} <= set(history[0])
+    assert os.path.getsize(os.path.join(out, "1v1_h256", "learning.png")) > 1000
+
+
 def test_finished_stages_are_skipped(trained):
     out, _ = trained
     before = lines(os.path.join(out, "results.jsonl"))
@@ -75,7 +85,13 @@ def test_export_ships_a_loadable_policy(trained, tmp_path):
     out, _ = trained
     rows = curriculum.export(out, str(tmp_path), {"1v1fast": "1v1_h256"})
     assert len(rows) == 1 and rows[0].startswith("| 1v1fast.msgpack | 1v1_h256 | 1v1 | 256 |")
-    assert Policy.load(os.path.join(tmp_path, "1v1fast.msgpack")) is not None
+    shipped = os.path.join(tmp_path, "1v1fast.msgpack")
+    assert Policy.load(shipped) is not None
+    # actor only: no critic or optimiser state, so less than half the full checkpoint
+    ckpt = curriculum.checkpoint.load(shipped)
+    assert set(ckpt.state) == {"actor"} and set(ckpt.state["actor"]) == {"params"}
+    assert ckpt.meta["actor_only"] and ckpt.meta["lineage"]["source"].endswith(os.path.join("1v1_h256", CHECKPOINT))
+    assert os.path.getsize(shipped) < 0.5 * os.path.getsize(os.path.join(out, "1v1_h256", CHECKPOINT))
     with pytest.raises(CheckpointError, match="not found"):
         curriculum.export(out, str(tmp_path), {"3v3": "3v3"})
 

@@ -113,6 +113,14 @@ def test_a_crossing_between_step_ends_is_a_collision(world, both_worlds):
     assert float(trace.min_agent_distance) < 10.0  # but there was one along it
 
 
+def test_both_worlds_agree_on_the_closest_approach_along_the_step(both_worlds):
+    """The 2 m-offset head-on pass: the surrogate's exact closest approach along its arcs and the
+    MJX world's minimum over physics substeps are the same pass (the collision metric and the
+    training penalty read the same event in both worlds)."""
+    sur, mjx = (float(both_worlds[w][0].min_agent_distance) for w in ("surrogate", "mjx"))
+    assert abs(sur - 2.0) < 0.1 and abs(mjx - sur) < 1.5, (sur, mjx)
+
+
 def test_unknown_config_lists_the_valid_ones(capsys):
     with pytest.raises(SystemExit):
         gazebo_like.main(["--config", "7v7"])

@@ -1,0 +1,40 @@
+"""Ship a policy: `python -m rl.export SRC DEST [--note TEXT]`.
+
+Writes the actor of the checkpoint SRC (an rl.train, rl.curriculum or rl.imitate run) to DEST as
+an actor-only file (`rl.checkpoint.save_actor`: no critic, optimiser state or envs; a third of the
+size), upgraded to today's token layout, with SRC's config and its meta plus `lineage`: SRC's path,
+update count, meta and the note.
+"""
+from __future__ import annotations
+
+import argparse
+
+from rl import checkpoint
+
+
+def export(src: str, dest: str, note: str = "") -> dict:
+    """Write the actor-only file; returns its meta."""
+    ckpt = checkpoint.load(src)
+    params = ckpt.state.get("actor", {}).get("params")
+    if params is None:
+        raise checkpoint.CheckpointError(f"checkpoint {src} holds no actor parameters")
+    meta = {**ckpt.meta, "lineage": {"source": src, "update": ckpt.update, "note": note}}
+    checkpoint.save_actor(dest, checkpoint.upgrade_actor_params(params), ckpt.config, ckpt.update, meta)
+    return meta
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m rl.export", description=__doc__.split("\n")[0])
+    p.add_argument("src", help="checkpoint to take the actor from")
+    p.add_argument("dest", help="policy file to write (e.g. policies/5v5.msgpack)")
+    p.add_argument("--note", default="", help="a line of lineage kept in the file's meta")
+    args = p.parse_args(argv)
+    try:
+        export(args.src, args.dest, args.note)
+    except checkpoint.CheckpointError as e:
+        p.exit(2, f"{p.prog}: error: {e}\n")
+    print(f"wrote {args.dest} (actor only) from {args.src}")
+
+
+if __name__ == "__main__":
+    main()

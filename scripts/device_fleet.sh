@@ -1,0 +1,93 @@
+#!/usr/bin/env bash
+# The fleet policies' GPU work, as steps of one resumable job for machines whose files do not
+# persist between jobs (each starts with an empty $OUT and brings back a few files of it):
+#
+#     OUT=... bash scripts/device_fleet.sh STEP [STEP ...]
+#
+# The work folder is runs/fleet.tar unpacked (the previous job's $OUT/fleet.tar, carried back), and
+# is packed again into $OUT/fleet.tar every 100 s and at the end, with the log as $OUT/fleet.log. A step whose
+# results are in the folder is skipped, so the same command carries on where the last job stopped.
+#   circle   the circle baseline, MJX, EPISODES (default 300) episodes, seeds 0 and 1, 3v1 3v3 5v5
+#   bench    bench/bench_train.py: TransfMAPPO 5v5 at several env counts and particle counts, and the
+#            circle's 5v5 tracking on 200 surrogate episodes at each particle count (is it unchanged?)
+#   train    PPO from the imitation checkpoint INIT (default runs/imitate/checkpoint.msgpack) for
+#            each of STAGES (default 5v5 3v1 3v3; rl.train --init, the critic kept), TRAIN_MINUTES
+#            each (default 2.5); a stage's run resumes from its checkpoint in the folder
+#   eval     each candidate (the imitation start and the fine-tunes) beside the circle, MJX, EPISODES
+#            episodes, seeds 0 and 1 (bench/policy_gap.py rows)
+# LANES (default 3) evaluations share the GPU at once.
+set -uo pipefail
+out=${OUT:?set OUT to the folder this job leaves its results in}
+episodes=${EPISODES:-300}
+lanes=${LANES:-3}
+init=${INIT:-runs/imitate/checkpoint.msgpack}
+work=runs/fleet
+mkdir -p "$work"
+if [ -f runs/fleet.tar ]; then tar -xf runs/fleet.tar -C "$work"; fi
+pack() { tar -cf "$out/fleet.tar.part" -C "$work" . && mv "$out/fleet.tar.part" "$out/fleet.tar"; }
+# every 100 s as well, so a job killed at its limit still brings back the checkpoints of <= 2 minutes ago
+(while sleep 100; do pack; done) & packer=$!
+trap 'kill $packer 2>/dev/null; pack' EXIT
+log="$out/fleet.log"
+[ -f "$work/fleet.log" ] && cp "$work/fleet.log" "$log"
+say() { echo "$(date +%T) $*" | tee -a "$log"; }
+export PYTHONUNBUFFERED=1
+
+in_lanes() {  # run the commands given one per line, LANES at a time, each with 1/LANES of the memory
+    local frac; frac=$(python3 -c "print(round(0.9 / $lanes, 2))")
+    XLA_PYTHON_CLIENT_MEM_FRACTION=$frac xargs -P "$lanes" -I{} bash -c '{}'
+}
+
+step_circle() {
+    for cfg in 3v1 3v3 5v5; do for seed in 0 1; do
+        d="$work/circle/${cfg}_s$seed"
+        [ -f "$d/results.json" ] || echo "python3 -m eval.gazebo_like --config $cfg --policy circle --world mjx --episodes $episodes --seed $seed --out $d > $d.log 2>&1; echo circle $cfg s$seed rc \$?"
+    done; done | (mkdir -p "$work/circle"; in_lanes) | tee -a "$log"
+    grep -h "^mjx " "$work"/circle/*.log | tee -a "$log"
+}
+
+step_bench() {
+    mkdir -p "$work/particles"
+    for p in 500 1000 2000; do
+        d="$work/particles/p$p"
+        [ -f "$d/results.json" ] || python3 -m eval.gazebo_like --config 5v5 --policy circle --world surrogate \
+            --episodes 200 --particles $p --out "$d" > "$d.log" 2>&1
+        grep -H "^surrogate " "$d.log" | tee -a "$log"
+    done
+    [ -f "$work/bench_train.json" ] || python3 bench/bench_train.py --out "$work/bench_train.json" --networks transformer --presets 5v5 \
+        --num-envs 384,2048 --updates 2 --repeats 2 2>&1 | tee -a "$log"
+    for p in 1000 500; do
+        [ -f "$work/bench_train_p$p.json" ] || python3 bench/bench_train.py --out "$work/bench_train_p$p.json" --networks transformer --presets 5v5 \
+            --num-envs 2048 --updates 2 --repeats 2 \
+            --set "task={\"n_agents\":5,\"n_targets\":5,\"target_view\":\"assigned\",\"n_particles\":$p}" 2>&1 | tee -a "$log"
+    done
+}
+
+step_train() {
+    for stage in ${STAGES:-5v5 3v1 3v3}; do
+        python3 -m rl.train --preset "$stage" --init "$init" --out "$work/ppo/$stage" --minutes "${TRAIN_MINUTES:-2.5}" \
+            --eval-envs 0 --results "$work/ppo/results.jsonl" --plot "$work/ppo/learning_$stage.png" \
+            --set checkpoint_env_state=false actor_lr=1e-4 critic_lr=2.5e-4 2>&1 | tee -a "$log"
+    done
+}
+
+step_eval() {
+    for cfg in 3v1 3v3 5v5; do
+        for cand in imitate "ppo_$cfg"; do
+            if [ "$cand" = imitate ]; then ckpt=$init; else ckpt="$work/ppo/$cfg/checkpoint.msgpack"; fi
+            [ -f "$ckpt" ] || continue
+            for seed in 0 1; do
+                d="$work/eval/${cand}_${cfg}_s$seed"
+                [ -f "$d/results.json" ] || echo "mkdir -p $d; python3 -m eval.gazebo_like --config $cfg --policy $ckpt --no-shield --world mjx --episodes $episodes --seed $seed --out $d > $d.log 2>&1; echo $cand $cfg s$seed rc \$?"
+            done
+        done
+    done | (mkdir -p "$work/eval"; in_lanes) | tee -a "$log"
+    grep -H "^mjx " "$work"/eval/*.log | tee -a "$log"
+}
+
+for step in "$@"; do
+    say "step $step"
+    "step_$step"
+    say "step $step done"
+done
+cp "$log" "$work/fleet.log"
