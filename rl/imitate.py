@@ -40,7 +40,7 @@ import optax
 from flax import struct
 from flax.training.train_state import TrainState
 
-from rl import atomic, checkpoint, ppo_loss
+from rl import atomic, checkpoint, observations, ppo_loss, spaces
 from rl.config import TrainConfig
 from rl.curves import plot_curves
 from rl.gae import gae
@@ -77,6 +77,11 @@ class ImitateConfig:
     """Iterations over which the teacher's share of the executed actions falls from 1 to 0."""
     n_particles: int = 500
     """Particles per filter in the scenarios' trackers (the teacher acts on their estimates)."""
+    near_weight: float = 4.0
+    """Extra weight of a row's cross-entropy when a mate it hears is within `near_distance`: the
+    states where the planner keeps clear are rare, and a wrong action there is a collision."""
+    near_distance: float = 60.0
+    """m: how close a mate makes a state one of those."""
     seed: int = 0
     """Seed of the parameters, spawns and sampling."""
     checkpoint_every_s: float = 120.0
@@ -90,8 +95,9 @@ class ImitateConfig:
         for name in ("num_envs", "num_steps", "iterations", "epochs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
-        if self.n_particles < 1 or self.lr <= 0 or self.dagger_iterations < 0:
-            raise ValueError("n_particles must be at least 1, lr positive, dagger_iterations >= 0")
+        if self.n_particles < 1 or self.lr <= 0 or self.dagger_iterations < 0 or self.near_weight < 0:
+            raise ValueError("n_particles must be at least 1, lr positive, dagger_iterations and "
+                             "near_weight at least 0")
 
     @classmethod
     def from_dict(cls, values: dict) -> "ImitateConfig":
@@ -226,14 +232,19 @@ class Imitation:
         return carry, batch, jax.tree.map(jnp.mean, metrics)
 
     def _grads(self, actor_params, critic_params, batch: Batch):
-        """Gradients of the cross-entropy to the teacher's labels and of the value loss on one
-        scenario's batch (value holds the GAE targets)."""
+        """Gradients of the cross-entropy to the teacher's labels (rows near a mate weighed up) and
+        of the value loss on one scenario's batch (value holds the GAE targets)."""
         obs = batch.obs
+
+        mate = obs.token_mask & (obs.tokens[..., 3 + spaces.AGENT] > 0.5)  # [T, B, E]
+        gap = jnp.linalg.norm(obs.tokens[..., 0:2], axis=-1) / observations.KM  # m
+        near = jnp.any(mate & (gap < self.config.near_distance), axis=-1)
+        weight = 1.0 + self.config.near_weight * near.astype(jnp.float32)
 
         def actor_loss(p):
             logits = replay(partial(self.actor.apply, p), batch.actor_h0,
                             (obs.tokens, obs.token_mask, obs.action_mask), batch.reset)
-            return -ppo_loss.log_prob(logits, batch.label).mean()
+            return -(weight * ppo_loss.log_prob(logits, batch.label)).sum() / weight.sum()
 
         def critic_loss(p):
             values = replay(partial(self.critic.apply, p), batch.critic_h0, (obs.world_tokens,), batch.reset)
@@ -260,8 +271,10 @@ def save(path: str, actor, critic, key, iteration: int, net_config: TrainConfig,
 
 
 def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: int,
-            minutes: float | None = None, plot: str | None = None, quiet: bool = False):
-    """Run (or resume) the imitation in folder `out`; returns (actor params, history)."""
+            minutes: float | None = None, plot: str | None = None, quiet: bool = False,
+            init: str | None = None):
+    """Run (or resume) the imitation in folder `out`, a fresh one from the weights of the
+    checkpoint `init` if given; returns (actor params, history)."""
     start = time.time()
     say = (lambda s: None) if quiet else (lambda s: print(s, flush=True))
     run = Imitation(config, teacher, teacher_hidden)
@@ -272,7 +285,7 @@ def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: 
     iteration, meta, history = 0, {"imitate": config.to_dict()}, []
     if os.path.exists(ckpt_path):
         ckpt = checkpoint.load(ckpt_path)
-        if ckpt.meta.get("imitate") != json.loads(json.dumps(config.to_dict())):
+        if ckpt.meta.get("imitate") != json.loads(json.dumps(config.to_dict())) or ckpt.meta.get("init") != init:
             raise checkpoint.CheckpointError(f"{ckpt_path} was written by another imitation config; "
                                              f"use another --out or the same settings")
         actor = checkpoint.restore_part(ckpt, "actor", actor)
@@ -284,6 +297,12 @@ def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: 
                 history = [json.loads(line) for line in f if line.strip()]
             history = [h for h in history if h["iteration"] < iteration]
         say(f"imitate: resuming {ckpt_path} at iteration {iteration}")
+    elif init:
+        ckpt = checkpoint.load(init)
+        actor = actor.replace(params=checkpoint.restore_params(ckpt, "actor", actor.params))
+        critic = critic.replace(params=checkpoint.restore_params(ckpt, "critic", critic.params))
+        meta["init"] = init
+        say(f"imitate: starting from the weights of {init}")
     stop = {"signal": None}
 
     def on_signal(signum, frame):  # finish the iteration, checkpoint, exit
@@ -364,6 +383,7 @@ def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m rl.imitate", description=__doc__.split("\n")[0])
     p.add_argument("--out", default="runs/imitate", help="run folder (resumed if it holds a checkpoint)")
     p.add_argument("--minutes", type=float, help="stop (with a checkpoint) after this wall time")
+    p.add_argument("--init", help="start from this checkpoint's actor and critic (e.g. an earlier imitation)")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                    help="ImitateConfig fields, value as JSON: " + ", ".join(f.name for f in dataclasses.fields(ImitateConfig)))
     p.add_argument("--plot", default="docs/learning_imitate.png", help="learning curves PNG ('' to skip)")
@@ -376,7 +396,7 @@ def main(argv=None):
         p.error(str(e))
     teacher, teacher_hidden = circle_teacher()
     try:
-        imitate(config, args.out, teacher, teacher_hidden, args.minutes, args.plot or None)
+        imitate(config, args.out, teacher, teacher_hidden, args.minutes, args.plot or None, init=args.init)
     except checkpoint.CheckpointError as e:  # a corrupt checkpoint, or one of other settings
         p.exit(2, f"{p.prog}: error: {e}\n")
 

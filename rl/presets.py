@@ -4,7 +4,8 @@ Stages (`task` -> `rl.task.TaskConfig`, `task_params` -> `UTracking.default_para
 '1v1' (tracking, erratic fast 0.6x target, horizon 128) and '1v1slow' (0.3x target);
 horizon extensions '1v1_h256', '1v1_h512', '1v1_h1024'; '1v1_near' (1v1_h1024 with the
 training-only proximity term: the 1v1fast policy); n-vs-n follow '2v2'..'5v5' (0.5x
-targets, as the 3v3 and 5v5 eval configs); n-vs-1 very fast (0.8x) tracking '2v1', '3v1'.
+targets, as the 3v3 and 5v5 eval configs); n-vs-1 very fast (0.8x) tracking '2v1', '3v1'; the fleet rows fine-tuned from the imitation start
+(rl.imitate) '3v1_ft', '3v3_ft', '5v5_ft'.
 `PARENT[name]` is the stage whose checkpoint a stage is meant to start from (`python -m rl.train
 --preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack --reset-critic`); `RESET_CRITIC` lists the
 stages where the paper resets the critic.
@@ -61,6 +62,18 @@ def _near_stage():
     return stage
 
 
+def _fine_tune_stage(n_agents, n_targets, speed, view):
+    """A fleet row fine-tuned by PPO from the imitation start (rl.imitate: the circle planner
+    cloned): the tracking reward whatever the row (the rows are judged on the tracking error), a
+    collision within the 25 m keep-clear margin at any instant of a step costs 3 (the policy runs
+    without the shield), and a small constant learning rate so that the first updates, with a
+    critic fitted to another reward, do not undo the cloned behaviour."""
+    stage = _team_stage(n_agents, n_targets, "tracking", speed, 1024, view,
+                        num_envs=1024 if n_agents <= 3 else 512, actor_lr=1e-4, critic_lr=2.5e-4)
+    stage["task_params"]["collision_penalty"] = 3.0
+    return stage
+
+
 PRESETS: dict[str, dict] = {
     "1v1": _stage(1, 1, "tracking", FAST),
     "1v1slow": _stage(1, 1, "tracking", SLOW, total_steps=30_000_000),
@@ -73,11 +86,18 @@ PRESETS: dict[str, dict] = {
     **{f"{n}v{n}": _team_stage(n, n, "follow", MODERATE, 1024, "assigned", num_envs=envs)
        for n, envs in ((2, 1024), (3, 640), (4, 512), (5, 384))},
     **{f"{n}v1": _team_stage(n, 1, "tracking", VERY_FAST, 1024, "all", num_envs=1024) for n in (2, 3)},
+    # the shipped fleet rows: PPO from `python -m rl.imitate` (PARENT "imitate")
+    "3v1_ft": _fine_tune_stage(3, 1, VERY_FAST, "assigned"),
+    "3v3_ft": _fine_tune_stage(3, 3, MODERATE, "assigned"),
+    "5v5_ft": _fine_tune_stage(5, 5, MODERATE, "assigned"),
 }
 
 PARENT = {"1v1": None, "1v1slow": None, "1v1_h256": "1v1", "1v1_h512": "1v1_h256",
           "1v1_h1024": "1v1_h512", "1v1_near": "1v1_h1024", "2v2": "1v1_h1024", "3v3": "2v2",
-          "4v4": "3v3", "5v5": "4v4", "2v1": "1v1_h1024", "3v1": "2v1"}
+          "4v4": "3v3", "5v5": "4v4", "2v1": "1v1_h1024", "3v1": "2v1",
+          "3v1_ft": "imitate", "3v3_ft": "imitate", "5v5_ft": "imitate"}
+# The pseudo-parent of the fine-tune stages: the checkpoint of an rl.imitate run (rl/imitate.py).
+IMITATION = "imitate"
 RESET_CRITIC = ("2v2", "2v1")
 
 CPU_OVERRIDES = dict(num_envs=16, num_steps=64, num_minibatches=2, log_every=2)

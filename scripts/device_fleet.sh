@@ -7,14 +7,15 @@
 # The work folder is runs/fleet.tar unpacked (the previous job's $OUT/fleet.tar, carried back), and
 # is packed again into $OUT/fleet.tar every 100 s and at the end, with the log as $OUT/fleet.log. A step whose
 # results are in the folder is skipped, so the same command carries on where the last job stopped.
-#   circle   the circle baseline, MJX, EPISODES (default 300) episodes, seeds 0 and 1, 3v1 3v3 5v5
-#   bench    bench/bench_train.py: TransfMAPPO 5v5 at several env counts and particle counts, and the
-#            circle's 5v5 tracking on 200 surrogate episodes at each particle count (is it unchanged?)
-#   train    PPO from the imitation checkpoint INIT (default runs/imitate/checkpoint.msgpack) for
-#            each of STAGES (default 5v5 3v1 3v3; rl.train --init, the critic kept), TRAIN_MINUTES
+#   circle   the circle baseline, MJX and surrogate, EPISODES (default 300) episodes, seeds 0 and 1, 3v1 3v3 5v5
+#   particles  the circle's 5v5 tracking on 200 surrogate episodes at 500, 1000, 2000 particles
+#   bench    bench/bench_train.py: TransfMAPPO 5v5 at several env counts and particle counts
+#   train    PPO from the imitation checkpoint INIT (default runs/imitate/checkpoint.msgpack), the
+#            preset <row>_ft for each row of STAGES (default 5v5 3v1 3v3; rl.train --init, the
+#            critic kept), TRAIN_MINUTES
 #            each (default 2.5); a stage's run resumes from its checkpoint in the folder
 #   eval     each candidate (the imitation start and the fine-tunes) beside the circle, MJX, EPISODES
-#            episodes, seeds 0 and 1 (bench/policy_gap.py rows)
+#            episodes, seeds 0 and 1, both worlds
 # LANES (default 3) evaluations share the GPU at once.
 set -uo pipefail
 out=${OUT:?set OUT to the folder this job leaves its results in}
@@ -41,12 +42,12 @@ in_lanes() {  # run the commands given one per line, LANES at a time, each with 
 step_circle() {
     for cfg in 3v1 3v3 5v5; do for seed in 0 1; do
         d="$work/circle/${cfg}_s$seed"
-        [ -f "$d/results.json" ] || echo "python3 -m eval.gazebo_like --config $cfg --policy circle --world mjx --episodes $episodes --seed $seed --out $d > $d.log 2>&1; echo circle $cfg s$seed rc \$?"
+        [ -f "$d/results.json" ] || echo "python3 -m eval.gazebo_like --config $cfg --policy circle --world both --episodes $episodes --seed $seed --out $d > $d.log 2>&1; echo circle $cfg s$seed rc \$?"
     done; done | (mkdir -p "$work/circle"; in_lanes) | tee -a "$log"
-    grep -h "^mjx " "$work"/circle/*.log | tee -a "$log"
+    grep -H -E "^(mjx|surrogate) " "$work"/circle/*.log | tee -a "$log"
 }
 
-step_bench() {
+step_particles() {
     mkdir -p "$work/particles"
     for p in 500 1000 2000; do
         d="$work/particles/p$p"
@@ -54,6 +55,9 @@ step_bench() {
             --episodes 200 --particles $p --out "$d" > "$d.log" 2>&1
         grep -H "^surrogate " "$d.log" | tee -a "$log"
     done
+}
+
+step_bench() {
     [ -f "$work/bench_train.json" ] || python3 bench/bench_train.py --out "$work/bench_train.json" --networks transformer --presets 5v5 \
         --num-envs 384,2048 --updates 2 --repeats 2 2>&1 | tee -a "$log"
     for p in 1000 500; do
@@ -65,9 +69,9 @@ step_bench() {
 
 step_train() {
     for stage in ${STAGES:-5v5 3v1 3v3}; do
-        python3 -m rl.train --preset "$stage" --init "$init" --out "$work/ppo/$stage" --minutes "${TRAIN_MINUTES:-2.5}" \
+        python3 -m rl.train --preset "${stage}_ft" --init "$init" --out "$work/ppo/$stage" --minutes "${TRAIN_MINUTES:-2.5}" \
             --eval-envs 0 --results "$work/ppo/results.jsonl" --plot "$work/ppo/learning_$stage.png" \
-            --set checkpoint_env_state=false actor_lr=1e-4 critic_lr=2.5e-4 2>&1 | tee -a "$log"
+            --set checkpoint_env_state=false 2>&1 | tee -a "$log"
     done
 }
 
@@ -78,11 +82,11 @@ step_eval() {
             [ -f "$ckpt" ] || continue
             for seed in 0 1; do
                 d="$work/eval/${cand}_${cfg}_s$seed"
-                [ -f "$d/results.json" ] || echo "mkdir -p $d; python3 -m eval.gazebo_like --config $cfg --policy $ckpt --no-shield --world mjx --episodes $episodes --seed $seed --out $d > $d.log 2>&1; echo $cand $cfg s$seed rc \$?"
+                [ -f "$d/results.json" ] || echo "mkdir -p $d; python3 -m eval.gazebo_like --config $cfg --policy $ckpt --no-shield --world both --episodes $episodes --seed $seed --out $d > $d.log 2>&1; echo $cand $cfg s$seed rc \$?"
             done
         done
     done | (mkdir -p "$work/eval"; in_lanes) | tee -a "$log"
-    grep -H "^mjx " "$work"/eval/*.log | tee -a "$log"
+    grep -H -E "^(mjx|surrogate) " "$work"/eval/*.log | tee -a "$log"
 }
 
 for step in "$@"; do

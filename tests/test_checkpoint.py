@@ -144,3 +144,22 @@ def test_non_finite_training_stops_without_writing(tmp_path):
         train(config_for(actor_lr=float("nan")), str(tmp_path), env=env, env_params=params,
               quiet=True)
     assert not os.path.exists(os.path.join(tmp_path, CHECKPOINT))
+
+
+def test_an_actor_of_the_older_token_layout_acts_as_before():
+    """The shipped 1v1slow policy was trained on 15 token features: it loads with a zero row for
+    the rank (feature 15), so its logits do not depend on it, and the mates' heading slots (7:9,
+    zero for mates before) reach only entities it never had."""
+    from rl import spaces
+    policy = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "1v1slow.msgpack"))
+    kernel = np.asarray(policy.params["params"]["body"]["Dense_0"]["kernel"])
+    assert kernel.shape[0] == spaces.TOKEN_DIM and not kernel[spaces.LEGACY_TOKEN_DIM:].any()
+    rng = np.random.default_rng(0)
+    tokens = rng.normal(size=(1, 2, spaces.TOKEN_DIM)).astype(np.float32)
+    obs = spaces.Observation(tokens=tokens, token_mask=np.ones((1, 2), bool),
+                             action_mask=np.ones((1, spaces.N_ACTIONS), bool),
+                             world_tokens=np.zeros((1, 2, spaces.WORLD_TOKEN_DIM), np.float32))
+    other = obs.replace(tokens=tokens.copy())
+    other.tokens[..., 15] += 3.0
+    h = policy.initial_hidden(1)
+    np.testing.assert_array_equal(policy.logits(obs, h)[0], policy.logits(other, h)[0])

@@ -9,7 +9,7 @@ import pytest
 from rl import curriculum
 from rl.checkpoint import CheckpointError
 from rl.policy import Policy
-from rl.presets import PARENT, PRESETS, get_preset
+from rl.presets import IMITATION, PARENT, PRESETS, get_preset
 from rl.train import CHECKPOINT
 
 # Tiny networks and batches: one or two CPU updates of 8 envs x 16 steps per stage.
@@ -97,7 +97,8 @@ def test_export_ships_a_loadable_policy(trained, tmp_path):
 
 
 def test_stage_budgets_are_whole_updates_of_each_preset():
-    assert set(curriculum.STAGES) == set(curriculum.STEPS) == {s for s in PRESETS if s != "1v1slow"}
+    assert set(curriculum.STAGES) == set(curriculum.STEPS) == {
+        s for s in PRESETS if s != "1v1slow" and PARENT[s] != IMITATION}
     for stage in curriculum.STAGES:
         config = get_preset(stage, total_steps=curriculum.STEPS[stage])
         assert curriculum.STEPS[stage] % config.steps_per_update == 0, stage
