@@ -59,13 +59,18 @@ def save(path: str, state, config: TrainConfig, meta: dict | None = None) -> Non
     atomic.write_bytes(path, serialization.msgpack_serialize(record))
 
 
-def save_actor(path: str, actor_params, config: TrainConfig, update: int, meta: dict | None = None) -> None:
-    """A policy file: the actor's parameters only (no critic, optimiser states or envs), with the
-    config and `meta` (e.g. the lineage); `rl.policy.Policy.load` reads it, `--init` does not."""
-    payload = serialization.to_state_dict(jax.device_get({"actor": {"params": actor_params}}))
+def save_actor(path: str, actor_params, config: TrainConfig, update: int, meta: dict | None = None,
+               critic_params=None) -> None:
+    """A policy file: the actor's parameters only (no optimiser states or envs; the critic's
+    parameters too where given, for a warm start), with the config and `meta` (e.g. the lineage);
+    `rl.policy.Policy.load` reads it, `rl.train --init` too where it holds the critic."""
+    parts = {"actor": {"params": actor_params}}
+    if critic_params is not None:
+        parts["critic"] = {"params": critic_params}
+    payload = serialization.to_state_dict(jax.device_get(parts))
     state_bytes = serialization.msgpack_serialize(payload)
     record = {"format": FORMAT, "version": VERSION, "config": config.to_json(),
-              "meta": json.dumps({**(meta or {}), "actor_only": True}), "update": int(update),
+              "meta": json.dumps({**(meta or {}), "actor_only": critic_params is None}), "update": int(update),
               "has_env": False, "sha256": hashlib.sha256(state_bytes).hexdigest(), "state": state_bytes}
     atomic.write_bytes(path, serialization.msgpack_serialize(record))
 

@@ -1,7 +1,7 @@
 """Ship a policy: `python -m rl.export SRC DEST [--note TEXT]`.
 
 Writes the actor of the checkpoint SRC (an rl.train, rl.curriculum or rl.imitate run) to DEST as
-an actor-only file (`rl.checkpoint.save_actor`: no critic, optimiser state or envs; a third of the
+an actor-only file (with `--critic`, the critic's parameters too: a warm start for rl.train --init) (`rl.checkpoint.save_actor`: no critic, optimiser state or envs; a third of the
 size), upgraded to today's token layout, with SRC's config and its meta plus `lineage`: SRC's path,
 update count, meta and the note.
 """
@@ -12,14 +12,18 @@ import argparse
 from rl import checkpoint
 
 
-def export(src: str, dest: str, note: str = "") -> dict:
-    """Write the actor-only file; returns its meta."""
+def export(src: str, dest: str, note: str = "", critic: bool = False) -> dict:
+    """Write the actor-only file (with the critic's parameters where `critic`); returns its meta."""
     ckpt = checkpoint.load(src)
     params = ckpt.state.get("actor", {}).get("params")
     if params is None:
         raise checkpoint.CheckpointError(f"checkpoint {src} holds no actor parameters")
     meta = {**ckpt.meta, "lineage": {"source": src, "update": ckpt.update, "note": note}}
-    checkpoint.save_actor(dest, checkpoint.upgrade_actor_params(params), ckpt.config, ckpt.update, meta)
+    critic_params = ckpt.state.get("critic", {}).get("params") if critic else None
+    if critic and critic_params is None:
+        raise checkpoint.CheckpointError(f"checkpoint {src} holds no critic parameters")
+    checkpoint.save_actor(dest, checkpoint.upgrade_actor_params(params), ckpt.config, ckpt.update, meta,
+                          critic_params)
     return meta
 
 
@@ -28,12 +32,14 @@ def main(argv=None):
     p.add_argument("src", help="checkpoint to take the actor from")
     p.add_argument("dest", help="policy file to write (e.g. policies/5v5.msgpack)")
     p.add_argument("--note", default="", help="a line of lineage kept in the file's meta")
+    p.add_argument("--critic", action="store_true",
+                   help="keep the critic's parameters too (a warm start that rl.train --init reads)")
     args = p.parse_args(argv)
     try:
-        export(args.src, args.dest, args.note)
+        export(args.src, args.dest, args.note, args.critic)
     except checkpoint.CheckpointError as e:
         p.exit(2, f"{p.prog}: error: {e}\n")
-    print(f"wrote {args.dest} (actor only) from {args.src}")
+    print(f"wrote {args.dest} ({'actor and critic' if args.critic else 'actor only'}) from {args.src}")
 
 
 if __name__ == "__main__":

@@ -19,7 +19,8 @@ SMALL = dict(num_envs=2, num_steps=6, n_particles=16, iterations=2, epochs=2, da
 
 @pytest.fixture(scope="module")
 def run2v1():
-    config = ImitateConfig(scenarios=("2v1",), **SMALL)
+    # 40 iterations of one gradient step: the learning rate's schedule spans the fitting test's 40 steps
+    config = ImitateConfig(scenarios=("2v1",), **{**SMALL, "iterations": 40, "epochs": 1})
     teacher, hidden = circle_teacher()
     run = Imitation(config, teacher, hidden)
     actor, critic, carries = run.init(jax.random.PRNGKey(0))
@@ -78,6 +79,13 @@ def test_cli_checkpoint_history_curves_and_init(tmp_path, capsys):
     ckpt = checkpoint.load(str(out / "checkpoint.msgpack"))
     for name in ("actor", "critic"):
         checkpoint.restore_params(ckpt, name, getattr(fresh, name).params)
+    # so does its slim warm-start file (rl.export --critic: the parameters, no optimiser states)
+    from rl.export import export
+    export(str(out / "checkpoint.msgpack"), str(tmp_path / "warm.msgpack"), "test", critic=True)
+    warm = checkpoint.load(str(tmp_path / "warm.msgpack"))
+    for name in ("actor", "critic"):
+        checkpoint.restore_params(warm, name, getattr(fresh, name).params)
+    assert os.path.getsize(tmp_path / "warm.msgpack") < 0.5 * os.path.getsize(out / "checkpoint.msgpack")
     # the same command again finds the run finished; other settings are refused for that folder
     main(["--out", str(out), "--plot", "", "--set", *sets])
     with pytest.raises(SystemExit) as err:
