@@ -71,8 +71,8 @@ def best_clearance(pos_a, head_a, pos_b, head_b, plans, gain, speed, plans_b=Non
     (`plans`, or for the second agent `plans_b` when its rudder starts elsewhere) (m)."""
     path_a = plan_paths(pos_a, head_a, plans, gain, speed)
     path_b = plan_paths(pos_b, head_b, plans if plans_b is None else plans_b, gain, speed)
-    # the points start after the pair's starting point, whose gap (>= 50 m at the spawn; over
-    # d_safe for the step-1 pairs of session 18) is not what decides
+    # the points start after the pair's starting point, whose gap (>= 50 m at the spawn, over
+    # d_safe for any pair that has not met yet) is not what decides
     return jnp.linalg.norm(path_a[:, None] - path_b[None], axis=-1).min(-1).max()
 
 

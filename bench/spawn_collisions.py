@@ -1,6 +1,6 @@
 """How often the circle baseline's agents collide, over many fresh spawns, at a given keep-clear margin.
 
-Many of the circle's collisions began in the first steps (BENCHMARKS.md "Session 9"), when an
+Many of the circle's collisions began in the first steps (BENCHMARKS.md), when an
 agent knew its mates' positions from the spawn but not their headings (they are broadcast now).
 The eval's 50 episodes hold a few such spawns at most, so a change to the keep-clear planner is
 judged here on many more: `--episodes` fresh spawns of `--seed` (not the eval's seed 0, to keep the

@@ -69,10 +69,10 @@ class KeepClear:
     margin: float  # m: the clearance a plan must keep to every mate in the worst case
 
 
-# The margin, 35 m (25 until session 16): over 1000 whole 5v5 episodes (surrogate, seed 2, 500
-# particles, bench/spawn_collisions.py --steps 0, before the heading broadcast) P(coll) 9.5 % at 25
-# m, 7.4 at 30, 6.9 at 35; 3v1 (400 episodes) 4.0 / 2.25 / 1.25 %, tracking no worse
-# (BENCHMARKS.md "Session 16").
+# The margin, 35 m: over 1000 whole 5v5 episodes (surrogate, seed 2, 500 particles,
+# bench/spawn_collisions.py --steps 0, before the heading broadcast) P(coll) 9.5 % at 25 m, 7.4 at
+# 30, 6.9 at 35; 3v1 (400 episodes) 4.0 / 2.25 / 1.25 %, tracking no worse (BENCHMARKS.md, the
+# circle's margin).
 CIRCLE = KeepClear(margin=35.0)
 # Shield: no collision in the 3v3 rows at 25 m behind the 3v3 policy.
 SHIELD = KeepClear(margin=25.0)
