@@ -17,7 +17,7 @@
 #   eval     each candidate (the imitation start and the fine-tunes) beside the circle, MJX, EPISODES
 #            episodes, seeds 0 and 1, both worlds
 # LANES (default 3) evaluations share the GPU at once; SEEDS (default "0 1") are the eval seeds,
-# CONFIGS (default "3v1 3v3 5v5") the rows the eval step runs.
+# CONFIGS (default "3v1 3v3 5v5") the rows the circle and eval steps run.
 set -uo pipefail
 out=${OUT:?set OUT to the folder this job leaves its results in}
 episodes=${EPISODES:-300}
@@ -41,7 +41,7 @@ in_lanes() {  # run the commands given one per line, LANES at a time, each with 
 }
 
 step_circle() {
-    for cfg in 3v1 3v3 5v5; do for seed in ${SEEDS:-0 1}; do
+    for cfg in ${CONFIGS:-3v1 3v3 5v5}; do for seed in ${SEEDS:-0 1}; do
         d="$work/circle/${cfg}_s$seed"
         [ -f "$d/results.json" ] || echo "python3 -m eval.gazebo_like --config $cfg --policy circle --world both --episodes $episodes --seed $seed --out $d > $d.log 2>&1; echo circle $cfg s$seed rc \$?"
     done; done | (mkdir -p "$work/circle"; in_lanes) | tee -a "$log"
