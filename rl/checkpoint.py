@@ -136,8 +136,8 @@ def restore_part(ckpt: Checkpoint, name: str, template):
 def upgrade_actor_params(params: dict) -> dict:
     """Actor parameters of an older token layout made to fit today's: the token embedding's kernel
     of `spaces.LEGACY_TOKEN_DIM` input rows gets zero rows for the features added since (the
-    mates' broadcast heading went into slots that were zero for mates, the rank is new), so the
-    upgraded actor acts exactly as it did on the observations it knew."""
+    mates' broadcast heading went into slots that were zero for mates, the rank is new);
+    rl.policy.Policy also zeroes those slots for such an actor, so it acts exactly as it did."""
     flat = traverse_util.flatten_dict(params, sep="/")
     for k, v in flat.items():
         if k.endswith("kernel") and np.ndim(v) == 2 and np.shape(v)[0] == spaces.LEGACY_TOKEN_DIM:

@@ -17,15 +17,18 @@ import jax.numpy as jnp
 from rl import checkpoint
 from rl.config import TrainConfig
 from rl.networks import hidden_dim, make_networks
-from rl.spaces import Observation
+from rl.spaces import SELF, Observation
 
 
 class Policy:
     """A loaded actor: `act(obs, hidden, key=None) -> (action int32 [..., A], hidden [..., A, H])`."""
 
-    def __init__(self, config: TrainConfig, params):
+    def __init__(self, config: TrainConfig, params, legacy: bool = False):
         self.config = config
         self.params = params
+        # trained on the token layout before the broadcast heading (rl.spaces.LEGACY_TOKEN_DIM):
+        # it is shown the observation of that layout, mates' heading slots zero
+        self.legacy = legacy
         self.actor, _ = make_networks(config)
         self.hidden_dim = hidden_dim(config)
         self._act = jax.jit(self._act_impl)
@@ -37,7 +40,10 @@ class Policy:
         params = ckpt.state.get("actor", {}).get("params")
         if params is None:
             raise checkpoint.CheckpointError(f"checkpoint {path} holds no actor parameters")
-        return cls(ckpt.config, jax.tree.map(jnp.asarray, checkpoint.upgrade_actor_params(params)))
+        upgraded = checkpoint.upgrade_actor_params(params)
+        legacy = jax.tree.leaves(upgraded) != [] and any(
+            jnp.shape(a) != jnp.shape(b) for a, b in zip(jax.tree.leaves(params), jax.tree.leaves(upgraded)))
+        return cls(ckpt.config, jax.tree.map(jnp.asarray, upgraded), legacy)
 
     def initial_hidden(self, n_agents: int, batch_shape: tuple = ()) -> jax.Array:
         """The hidden state of every agent at the start of an episode."""
@@ -47,8 +53,12 @@ class Policy:
         """(masked logits [..., A, N_ACTIONS], next hidden [..., A, H])."""
         lead = obs.tokens.shape[:-2]
         flat = lambda x, keep: x.reshape((-1,) + x.shape[len(x.shape) - keep:])  # noqa: E731
+        tokens = jnp.asarray(obs.tokens)
+        if self.legacy:  # the older layout: only the self token carried a heading
+            own = tokens[..., 3 + SELF:4 + SELF] > 0.5
+            tokens = tokens.at[..., 7:9].set(jnp.where(own, tokens[..., 7:9], 0.0))
         h, logits = self.actor.apply(
-            self.params, flat(hidden, 1), flat(obs.tokens, 2), flat(obs.token_mask, 1),
+            self.params, flat(hidden, 1), flat(tokens, 2), flat(obs.token_mask, 1),
             flat(obs.action_mask, 1), jnp.zeros((flat(hidden, 1).shape[0],), bool))
         return logits.reshape(lead + logits.shape[-1:]), h.reshape(lead + h.shape[-1:])
 

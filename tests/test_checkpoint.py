@@ -147,9 +147,9 @@ def test_non_finite_training_stops_without_writing(tmp_path):
 
 
 def test_an_actor_of_the_older_token_layout_acts_as_before():
-    """The shipped 1v1slow policy was trained on 15 token features: it loads with a zero row for
-    the rank (feature 15), so its logits do not depend on it, and the mates' heading slots (7:9,
-    zero for mates before) reach only entities it never had."""
+    """The shipped 1v1slow and 3v3 policies were trained on 15 token features: they load with a
+    zero row for the rank (feature 15), so their logits do not depend on it, and are shown their
+    mates' tokens without the broadcast heading (slots 7:9 zero, as in their training)."""
     from rl import spaces
     policy = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "1v1slow.msgpack"))
     kernel = np.asarray(policy.params["params"]["body"]["Dense_0"]["kernel"])
@@ -163,3 +163,17 @@ def test_an_actor_of_the_older_token_layout_acts_as_before():
     other.tokens[..., 15] += 3.0
     h = policy.initial_hidden(1)
     np.testing.assert_array_equal(policy.logits(obs, h)[0], policy.logits(other, h)[0])
+    team = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "3v3.msgpack"))
+    assert team.legacy
+    tokens = np.zeros((3, 6, spaces.TOKEN_DIM), np.float32)
+    tokens[:, 0, 3 + spaces.SELF] = tokens[:, 1:3, 3 + spaces.AGENT] = tokens[:, 3:, 3 + spaces.TARGET] = 1.0
+    tokens[..., 0:2] = rng.normal(size=(3, 6, 2)) * 0.1
+    tokens[:, 0, 7:9] = [1.0, 0.0]
+    obs = spaces.Observation(tokens=tokens, token_mask=np.ones((3, 6), bool),
+                             action_mask=np.ones((3, spaces.N_ACTIONS), bool),
+                             world_tokens=np.zeros((3, 6, spaces.WORLD_TOKEN_DIM), np.float32))
+    heard = obs.replace(tokens=tokens.copy())
+    heard.tokens[:, 1:3, 7:9] = [0.6, 0.8]  # the mates' broadcast headings
+    h = team.initial_hidden(3)
+    np.testing.assert_array_equal(team.logits(obs, h)[0], team.logits(heard, h)[0])
+    assert not Policy(team.config, team.params).legacy  # a policy of today's layout reads them
