@@ -48,15 +48,20 @@ def _payload(state, include_env: bool) -> dict:
     return serialization.to_state_dict(jax.device_get(parts))
 
 
+def _write(path: str, payload: dict, config: TrainConfig, update: int, has_env: bool, meta: dict) -> None:
+    """The file layout of the module docstring, written atomically."""
+    state_bytes = serialization.msgpack_serialize(payload)
+    record = {"format": FORMAT, "version": VERSION, "config": config.to_json(), "meta": json.dumps(meta),
+              "update": int(update), "has_env": bool(has_env),
+              "sha256": hashlib.sha256(state_bytes).hexdigest(), "state": state_bytes}
+    atomic.write_bytes(path, serialization.msgpack_serialize(record))
+
+
 def save(path: str, state, config: TrainConfig, meta: dict | None = None) -> None:
     """Write `state` (a single-seed `rl.mappo.RunnerState`), `config` and a small JSON-able `meta`
     dict (e.g. accumulated wall time) to `path` atomically."""
-    state_bytes = serialization.msgpack_serialize(_payload(state, config.checkpoint_env_state))
-    record = {"format": FORMAT, "version": VERSION, "config": config.to_json(),
-              "meta": json.dumps(meta or {}),
-              "update": int(state.update), "has_env": bool(config.checkpoint_env_state),
-              "sha256": hashlib.sha256(state_bytes).hexdigest(), "state": state_bytes}
-    atomic.write_bytes(path, serialization.msgpack_serialize(record))
+    _write(path, _payload(state, config.checkpoint_env_state), config, state.update,
+           config.checkpoint_env_state, meta or {})
 
 
 def save_actor(path: str, actor_params, config: TrainConfig, update: int, meta: dict | None = None,
@@ -67,12 +72,8 @@ def save_actor(path: str, actor_params, config: TrainConfig, update: int, meta: 
     parts = {"actor": {"params": actor_params}}
     if critic_params is not None:
         parts["critic"] = {"params": critic_params}
-    payload = serialization.to_state_dict(jax.device_get(parts))
-    state_bytes = serialization.msgpack_serialize(payload)
-    record = {"format": FORMAT, "version": VERSION, "config": config.to_json(),
-              "meta": json.dumps({**(meta or {}), "actor_only": critic_params is None}), "update": int(update),
-              "has_env": False, "sha256": hashlib.sha256(state_bytes).hexdigest(), "state": state_bytes}
-    atomic.write_bytes(path, serialization.msgpack_serialize(record))
+    _write(path, serialization.to_state_dict(jax.device_get(parts)), config, update, False,
+           {**(meta or {}), "actor_only": critic_params is None})
 
 
 def load(path: str) -> Checkpoint:
@@ -133,6 +134,15 @@ def restore_part(ckpt: Checkpoint, name: str, template):
     return serialization.from_state_dict(template, ckpt.state[name])
 
 
+def _legacy_kernel(key: str, value) -> bool:
+    return key.endswith("kernel") and np.ndim(value) == 2 and np.shape(value)[0] == spaces.LEGACY_TOKEN_DIM
+
+
+def legacy_layout(params: dict) -> bool:
+    """Whether actor parameters were trained on the token layout of `spaces.LEGACY_TOKEN_DIM`."""
+    return any(_legacy_kernel(k, v) for k, v in traverse_util.flatten_dict(params, sep="/").items())
+
+
 def upgrade_actor_params(params: dict) -> dict:
     """Actor parameters of an older token layout made to fit today's: the token embedding's kernel
     of `spaces.LEGACY_TOKEN_DIM` input rows gets zero rows for the features added since (the
@@ -140,7 +150,7 @@ def upgrade_actor_params(params: dict) -> dict:
     rl.policy.Policy also zeroes those slots for such an actor, so it acts exactly as it did."""
     flat = traverse_util.flatten_dict(params, sep="/")
     for k, v in flat.items():
-        if k.endswith("kernel") and np.ndim(v) == 2 and np.shape(v)[0] == spaces.LEGACY_TOKEN_DIM:
+        if _legacy_kernel(k, v):
             pad = np.zeros((spaces.TOKEN_DIM - spaces.LEGACY_TOKEN_DIM, np.shape(v)[1]), np.asarray(v).dtype)
             flat[k] = np.concatenate([np.asarray(v), pad])
     return traverse_util.unflatten_dict(flat, sep="/")

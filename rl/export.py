@@ -1,9 +1,9 @@
 """Ship a policy: `python -m rl.export SRC DEST [--note TEXT]`.
 
 Writes the actor of the checkpoint SRC (an rl.train, rl.curriculum or rl.imitate run) to DEST as
-an actor-only file (with `--critic`, the critic's parameters too: a warm start for rl.train --init) (`rl.checkpoint.save_actor`: no critic, optimiser state or envs; a third of the
-size), upgraded to today's token layout, with SRC's config and its meta plus `lineage`: SRC's path,
-update count, meta and the note.
+an actor-only file (`rl.checkpoint.save_actor`: no critic, optimiser state or envs; a third of the
+size; with `--critic` the critic's parameters too, a warm start for rl.train --init), with SRC's
+config and its meta plus `lineage`: SRC's path, update count and the note.
 """
 from __future__ import annotations
 
@@ -22,8 +22,7 @@ def export(src: str, dest: str, note: str = "", critic: bool = False) -> dict:
     critic_params = ckpt.state.get("critic", {}).get("params") if critic else None
     if critic and critic_params is None:
         raise checkpoint.CheckpointError(f"checkpoint {src} holds no critic parameters")
-    checkpoint.save_actor(dest, checkpoint.upgrade_actor_params(params), ckpt.config, ckpt.update, meta,
-                          critic_params)
+    checkpoint.save_actor(dest, params, ckpt.config, ckpt.update, meta, critic_params)
     return meta
 
 

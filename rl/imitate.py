@@ -47,12 +47,12 @@ from rl.gae import gae
 from rl.networks import hidden_dim, make_networks
 from rl.presets import BASE, PRESETS, get_preset, make_env
 from rl.rollout import flat_obs, flatten_agents, per_agent, replay, unflatten_agents
+from rl.train import NETWORK_FIELDS, parse_set
 
 CHECKPOINT = "checkpoint.msgpack"
 HISTORY = "history.jsonl"
 PANELS = (("agree", "agreement with the teacher"), ("reward", "reward per agent-step"),
           ("tracking_error", "tracking error (m)"), ("collision", "collision rate per step"))
-NETWORK_KEYS = ("network", "embed_dim", "n_heads", "n_blocks", "ff_dim", "rnn_hidden_dim", "rnn_mlp_features")
 
 
 @dataclass(frozen=True)
@@ -120,7 +120,7 @@ class ImitateConfig:
 def network_config(config: ImitateConfig) -> TrainConfig:
     """The TrainConfig the checkpoint records: the curriculum's network, the n-vs-n task view
     (`assigned`; with one target it is the same as `all`), and the scenarios' particle count."""
-    return TrainConfig.from_dict({**{k: BASE[k] for k in BASE if k in NETWORK_KEYS}, "preset": "imitate",
+    return TrainConfig.from_dict({**{k: BASE[k] for k in BASE if k in NETWORK_FIELDS}, "preset": "imitate",
                                   "seed": config.seed, "checkpoint_env_state": False,
                                   "task": dict(n_agents=5, n_targets=5, target_view="assigned",
                                                n_particles=config.n_particles)})
@@ -379,7 +379,6 @@ def circle_teacher():
 
 
 def main(argv=None):
-    from rl.train import parse_set
     p = argparse.ArgumentParser(prog="python -m rl.imitate", description=__doc__.split("\n")[0])
     p.add_argument("--out", default="runs/imitate", help="run folder (resumed if it holds a checkpoint)")
     p.add_argument("--minutes", type=float, help="stop (with a checkpoint) after this wall time")

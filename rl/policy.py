@@ -40,10 +40,8 @@ class Policy:
         params = ckpt.state.get("actor", {}).get("params")
         if params is None:
             raise checkpoint.CheckpointError(f"checkpoint {path} holds no actor parameters")
-        upgraded = checkpoint.upgrade_actor_params(params)
-        legacy = jax.tree.leaves(upgraded) != [] and any(
-            jnp.shape(a) != jnp.shape(b) for a, b in zip(jax.tree.leaves(params), jax.tree.leaves(upgraded)))
-        return cls(ckpt.config, jax.tree.map(jnp.asarray, upgraded), legacy)
+        upgraded = jax.tree.map(jnp.asarray, checkpoint.upgrade_actor_params(params))
+        return cls(ckpt.config, upgraded, checkpoint.legacy_layout(params))
 
     def initial_hidden(self, n_agents: int, batch_shape: tuple = ()) -> jax.Array:
         """The hidden state of every agent at the start of an episode."""
