@@ -31,9 +31,10 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from eval.configs import CONFIGS, get_team_config  # noqa: E402
 from eval.gazebo_like import agent_speed, heading_gain  # noqa: E402
-from eval.kinematics import arc  # noqa: E402  (the keep-clear planner's own motion model)
 from eval.runner import make_env, seed_keys  # noqa: E402
 from rl import atomic, spaces  # noqa: E402
+from rl.clearance import arc  # noqa: E402  (the keep-clear planner's own motion model)
+from rl.task import TaskConfig  # noqa: E402
 from rl.surrogate import SurrogateDynamics  # noqa: E402
 
 HORIZON = 3  # steps: by the third, full rudder is reachable (a collision within it under every plan
@@ -60,7 +61,7 @@ def plan_paths(pos, heading, plans, gain, speed):
     points, psi, here = [], jnp.full(plans.shape[0], heading), jnp.broadcast_to(pos, (plans.shape[0], 2))
     for k in range(plans.shape[1]):
         dpsi = gain * plans[:, k]
-        step = here[:, None, :] + arc(psi[:, None], dpsi[:, None], s[None, :], speed)
+        step = here[:, None, :] + arc(psi[:, None], dpsi[:, None], s[None, :], speed, TaskConfig.step_s)
         points.append(step)
         here, psi = step[:, -1], psi + dpsi
     return jnp.concatenate(points, axis=1)

@@ -14,6 +14,8 @@ unchanged in both worlds. Every step:
    and the steps since the fix. The agent's own displacement over a step is the arc between its
    heading before and after, so a fix stays put while the agent moves; a mate whose link is lost is
    dead-reckoned straight on from its last fix (`mate_forecast`) and forgotten after `MAX_AGE`.
+   Steps 3 and 4 are rl.clearance's, which also gives every agent's observation the same forecast
+   (its clearance features, from the task's memory of the broadcasts).
 3. Forecast of each mate over the look-ahead: it starts from its estimated position and heading
    and holds one rudder notch. Which (heading error, notch) hypotheses count: within one notch of
    its measured turn when the turn is fresh, any notch otherwise (the spawn, a reacquired link);
@@ -42,8 +44,9 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from eval.kinematics import STEP_S, arc
-from rl import observations, spaces
+from rl import clearance, observations, spaces
+from rl.clearance import MATE_FIELDS, arc, wrap as _wrap
+from rl.task import TaskConfig
 from rl.evaluate import random_act
 
 # m. The tightest turn is ~18 m (0.24 rad held at 1 m/s, surrogate), but the rudder moves one notch
@@ -55,11 +58,6 @@ ORBIT_RADIUS = 80.0
 # on it (3v1 in MJX: 24% of episodes collided on one orbit, BENCHMARKS.md)
 ORBIT_SPACING = 40.0
 CORRECTION_GAIN = 1.5  # radians of heading correction per orbit radius of distance error
-HORIZON = 3  # task steps of look-ahead
-SAMPLES = 6  # points per step at which the clearance is checked
-HEADING_OFFSETS = (-0.8, -0.4, 0.0, 0.4, 0.8)  # rad: hypotheses about a mate's heading error
-SPREAD_TURNING = 0.4  # rad: heading error of a mate fixed this step (the broadcast yaw is not the course it will fly)
-SPREAD_COURSE = 0.8  # rad: of one dead-reckoned since its last fix (half the largest turn in a step)
 
 
 @dataclass(frozen=True)
@@ -76,14 +74,9 @@ class KeepClear:
 CIRCLE = KeepClear(margin=35.0)
 # Shield: no collision in the 3v3 rows at 25 m behind the 3v3 policy.
 SHIELD = KeepClear(margin=25.0)
-MAX_AGE = 3  # steps: a mate not heard from for longer is forgotten
+STEP_S = TaskConfig.step_s
 MAX_AGENTS = 16  # the hidden state has room for this many agents
-MATE_FIELDS = 6  # per mate: fix x, y (m, from the agent now), heading at the fix, turn, age, status
 HIDDEN_DIM = 2 + MATE_FIELDS * (MAX_AGENTS - 1)  # previous heading, steps taken (to 2), mates
-
-
-def _wrap(angle):
-    return jnp.arctan2(jnp.sin(angle), jnp.cos(angle))
 
 
 def _preferred_action(tokens, mask, action_mask, agent_index, n_agents, heading_gain):
@@ -111,32 +104,20 @@ def _own_move(hidden, heading, speed):
     """The agent's own displacement over the last step (m, [2]): the arc between its heading then
     (in the hidden state) and now; none at the spawn."""
     started = hidden[1] > 0.5
-    return jnp.where(started, arc(hidden[0], _wrap(heading - hidden[0]), jnp.float32(1.0), speed), 0.0)
+    return jnp.where(started, arc(hidden[0], _wrap(heading - hidden[0]), jnp.float32(1.0), speed, STEP_S), 0.0)
 
 
 def update_mates(tokens, mask, hidden, n_agents, heading_gain, speed):
-    """The mates' memory after this step's observation, [M, MATE_FIELDS] (M = n_agents - 1): the
-    last fix (m, relative to the agent now), the mate's heading then (rad, broadcast with its
-    position), its turn over the step before the fix (rad), the steps since the fix, and a status:
-    0 unknown, 2 position and heading, 3 position, heading and turn."""
+    """The mates' memory after this step's observation, [M, MATE_FIELDS] (M = n_agents - 1,
+    rl.clearance.update_memory): fixes relative to the agent now, its own move over the last step
+    dead-reckoned."""
     m = n_agents - 1
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
-    moved = _own_move(hidden, heading, speed)
     mates = hidden[2:2 + MATE_FIELDS * m].reshape(m, MATE_FIELDS)
-    fix, head, turn, age, status = mates[:, 0:2] - moved, mates[:, 2], mates[:, 3], mates[:, 4] + 1.0, mates[:, 5]
-    known = (status > 0.5) & (age <= MAX_AGE)
-    seen = mask[1:n_agents]
-    obs = tokens[1:n_agents, 0:2] * 1000.0
-    new_head = jnp.arctan2(tokens[1:n_agents, 8], tokens[1:n_agents, 7])
-    consecutive = known & (age < 1.5)  # also seen at the step before
-    max_turn = heading_gain * max(spaces.RUDDER_ACTIONS)
-    new_turn = jnp.where(consecutive, jnp.clip(_wrap(new_head - head), -max_turn, max_turn), 0.0)
-    turn = jnp.where(seen, new_turn, turn)
-    status = jnp.where(seen, jnp.where(consecutive, 3.0, 2.0), jnp.where(known, status, 0.0))
-    head = jnp.where(seen, new_head, head)
-    fix = jnp.where(seen[:, None], obs, fix)
-    age = jnp.where(seen, 0.0, age)
-    return jnp.concatenate([fix, head[:, None], turn[:, None], age[:, None], status[:, None]], axis=1)
+    mates = mates.at[:, 0:2].add(-_own_move(hidden, heading, speed))
+    obs_head = jnp.arctan2(tokens[1:n_agents, 8], tokens[1:n_agents, 7])
+    return clearance.update_memory(mates, mask[1:n_agents], tokens[1:n_agents, 0:2] * 1000.0, obs_head,
+                                   heading_gain)
 
 
 def _pack(heading, mates, steps):
@@ -145,56 +126,6 @@ def _pack(heading, mates, steps):
     mates = mates.reshape(-1)
     head = jnp.stack([heading, jnp.minimum(steps + 1.0, 2.0)])
     return jnp.concatenate([head, mates, jnp.zeros(HIDDEN_DIM - 2 - mates.shape[0])])
-
-
-def mate_forecast(mates, heading_gain, speed):
-    """Each mate's position now (relative to the agent), its heading now, and which (heading
-    offset, rudder notch) pairs of `HEADING_OFFSETS` x the five notches it may follow next
-    ([M, 2], [M], [M, O, N_ACTIONS] bool). A mate fixed this step is within `SPREAD_TURNING` of
-    its broadcast heading, and within a notch of its measured turn where it has one; a lost one is
-    dead-reckoned straight on, within `SPREAD_COURSE`, and may have changed its turn."""
-    fix, head, turn, age, status = mates[:, 0:2], mates[:, 2], mates[:, 3], mates[:, 4], mates[:, 5]
-    pos = fix + arc(head, jnp.zeros_like(turn), age, speed)
-    rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
-    notch = jnp.argmin(jnp.abs(turn[:, None] / heading_gain - rudder[None, :]), axis=1)
-    near = jnp.abs(jnp.arange(rudder.shape[0])[None, :] - notch[:, None]) <= 1
-    fresh = age < 0.5
-    turning = (status > 2.5) & fresh
-    notches = jnp.where(turning[:, None], near, True)  # [M, N_ACTIONS]
-    spread = jnp.where(fresh, SPREAD_TURNING, SPREAD_COURSE)
-    offsets = jnp.abs(jnp.asarray(HEADING_OFFSETS))[None, :] <= spread[:, None]  # [M, O]
-    plausible = offsets[:, :, None] & notches[:, None, :]
-    return pos, head, plausible & (status > 1.5)[:, None, None]
-
-
-def plan_clearance(heading, mates, heading_gain, speed):
-    """[N_ACTIONS, N_ACTIONS] smallest predicted distance to any known mate over the look-ahead
-    when taking action a0 now and a1 (held) afterwards, the worst over each mate's plausible
-    headings and rudders (inf where no mate is known), and the same for each mate's likeliest
-    motion."""
-    pos, head, plausible = mate_forecast(mates, heading_gain, speed)
-    rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
-    n = rudder.shape[0]
-    a0, a1 = jnp.meshgrid(jnp.arange(n), jnp.arange(n), indexing="ij")
-    s = jnp.arange(1, SAMPLES + 1) / SAMPLES  # [S]
-    t = (jnp.arange(HORIZON)[:, None] + s[None, :]).reshape(-1)  # [K*S] in steps
-    h0 = head[:, None, None, None] + jnp.asarray(HEADING_OFFSETS)[None, :, None, None]
-    mate_pts = pos[:, None, None, None, :] + arc(h0, heading_gain * rudder[None, None, :, None], t, speed)  # [M, O, n, KS, 2]
-    own, psi, pts = jnp.zeros(a0.shape + (2,)), jnp.broadcast_to(heading, a0.shape), []
-    for k in range(HORIZON):
-        dpsi = heading_gain * rudder[a0 if k == 0 else a1]  # [n, n]
-        points = own[..., None, :] + arc(psi[..., None], dpsi[..., None], s, speed)  # [n, n, S, 2]
-        pts.append(points)
-        own, psi = points[..., -1, :], psi + dpsi
-    own_pts = jnp.concatenate(pts, axis=-2)  # [n, n, K*S, 2]
-    gap = jnp.linalg.norm(own_pts[:, :, None, None, None] - mate_pts[None, None], axis=-1).min(-1)
-    clear = jnp.where(plausible[None, None], gap, jnp.inf).min(axis=(-1, -2, -3))
-    # the likeliest motion: the estimated heading, and the estimated turn (else straight on)
-    status = mates[:, 5]
-    notch = jnp.argmin(jnp.abs(mates[:, 3:4] / heading_gain - rudder[None, :]), axis=1)
-    likely = gap[:, :, jnp.arange(gap.shape[2]), len(HEADING_OFFSETS) // 2, notch]  # [n, n, M]
-    likely = jnp.where((status > 1.5)[None, None], likely, jnp.inf).min(-1)
-    return clear, likely
 
 
 def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed,
@@ -207,11 +138,7 @@ def keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading
     eval.shield (rank: the order of a learned policy's logits; `SHIELD`)."""
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
     mates = update_mates(tokens, mask, hidden, n_agents, heading_gain, speed)
-    worst, likely = plan_clearance(heading, mates, heading_gain, speed)  # [a0, a1]
-    idx = jnp.arange(spaces.N_ACTIONS)
-    reachable = jnp.abs(idx[:, None] - idx[None, :]) <= 1
-    worst = jnp.minimum(jnp.where(reachable, worst, -jnp.inf).max(axis=1), 1e4)  # best continuation of each a0
-    likely = jnp.minimum(jnp.where(reachable, likely, -jnp.inf).max(axis=1), 1e4)
+    worst, likely = clearance.action_clearance(heading, mates, heading_gain, speed, STEP_S)
     cost = jnp.where(worst >= rule.margin, rank - 1e-6 * worst,
                      jnp.where(likely >= rule.margin, 10.0 + rank - 1e-6 * likely, 100.0 - likely))
     action = jnp.argmin(jnp.where(action_mask, cost, jnp.inf)).astype(jnp.int32)

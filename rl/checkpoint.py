@@ -20,6 +20,7 @@ from flax import serialization, traverse_util
 
 from rl import atomic, spaces
 from rl.config import TrainConfig
+from rl.networks.layers import CLEARANCE_HEAD, CLEARANCE_KNOTS
 
 FORMAT = "lrauv-mappo-checkpoint"
 VERSION = 1
@@ -134,25 +135,42 @@ def restore_part(ckpt: Checkpoint, name: str, template):
     return serialization.from_state_dict(template, ckpt.state[name])
 
 
-def _legacy_kernel(key: str, value) -> bool:
-    return key.endswith("kernel") and np.ndim(value) == 2 and np.shape(value)[0] == spaces.LEGACY_TOKEN_DIM
+EMBEDDING = "body/Dense_0/kernel"  # the actor's first layer: the token features in, one row each
+
+
+def token_layout(params: dict) -> int:
+    """The number of token features the actor parameters were trained on (`spaces.TOKEN_DIM`, or
+    one of `spaces.OLDER_TOKEN_DIMS`). An actor without a per-token embedding (the 'rnn' family
+    flattens the tokens) counts as today's: a mismatch shows as a shape error on restoring."""
+    flat = traverse_util.flatten_dict(params, sep="/")
+    rows = [np.shape(v)[0] for k, v in flat.items() if k.endswith(EMBEDDING)]
+    return rows[0] if len(rows) == 1 else spaces.TOKEN_DIM
 
 
 def legacy_layout(params: dict) -> bool:
     """Whether actor parameters were trained on the token layout of `spaces.LEGACY_TOKEN_DIM`."""
-    return any(_legacy_kernel(k, v) for k, v in traverse_util.flatten_dict(params, sep="/").items())
+    return token_layout(params) == spaces.LEGACY_TOKEN_DIM
 
 
 def upgrade_actor_params(params: dict) -> dict:
-    """Actor parameters of an older token layout made to fit today's: the token embedding's kernel
-    of `spaces.LEGACY_TOKEN_DIM` input rows gets zero rows for the features added since (the
-    mates' broadcast heading went into slots that were zero for mates, the rank is new);
-    rl.policy.Policy also zeroes those slots for such an actor, so it acts exactly as it did."""
+    """Actor parameters of an older layout made to fit today's: the token embedding's kernel gets
+    zero rows for the features added since (the mates' broadcast heading went into slots that were
+    zero for mates; the rank and the clearances are new), and an actor without the clearance term
+    (rl.networks.layers.CLEARANCE_HEAD) gets it at zero; rl.policy.Policy also zeroes the mates'
+    heading slots for an actor of `spaces.LEGACY_TOKEN_DIM`, so it acts exactly as it did."""
+    rows = token_layout(params)
+    if rows != spaces.TOKEN_DIM and rows not in spaces.OLDER_TOKEN_DIMS:
+        raise CheckpointError(f"actor trained on {rows} token features; this version reads "
+                              f"{spaces.TOKEN_DIM} or the older {', '.join(map(str, spaces.OLDER_TOKEN_DIMS))}")
     flat = traverse_util.flatten_dict(params, sep="/")
-    for k, v in flat.items():
-        if _legacy_kernel(k, v):
-            pad = np.zeros((spaces.TOKEN_DIM - spaces.LEGACY_TOKEN_DIM, np.shape(v)[1]), np.asarray(v).dtype)
+    for k, v in list(flat.items()):
+        if k.endswith(EMBEDDING) and rows != spaces.TOKEN_DIM:
+            pad = np.zeros((spaces.TOKEN_DIM - rows, np.shape(v)[1]), np.asarray(v).dtype)
             flat[k] = np.concatenate([np.asarray(v), pad])
+    root = "params/" if any(k.startswith("params/") for k in flat) else ""
+    head = f"{root}{CLEARANCE_HEAD}/kernel"
+    if head not in flat:
+        flat[head] = np.zeros((2 * len(CLEARANCE_KNOTS), 1), np.float32)
     return traverse_util.unflatten_dict(flat, sep="/")
 
 

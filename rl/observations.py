@@ -10,6 +10,8 @@ import numpy as np
 from rl import spaces
 
 KM = 1e-3
+# m: the clearance features stop here (well above every keep-clear margin, so nothing is lost)
+CLEARANCE_CAP = 200.0
 
 
 def others_index(n_agents: int) -> np.ndarray:
@@ -42,9 +44,11 @@ def team_rank(n_agents: int, n_targets: int) -> np.ndarray:
     return np.arange(n_agents) // n_targets
 
 
-def actor_tokens(own_pos, heading, last_action, comm_pos, comm_heading, comm_ok, est, est_ok, target_z):
+def actor_tokens(own_pos, heading, last_action, comm_pos, comm_heading, comm_ok, est, est_ok, target_z,
+                 clear):
     """own_pos [A,3], heading [A], last_action [A], comm_pos [A,A,3] and comm_heading [A,A] (position
-    and heading of k as received by i), comm_ok [A,A], est [A,T,3], est_ok [A,T], target_z [T] ->
+    and heading of k as received by i), comm_ok [A,A], est [A,T,3], est_ok [A,T], target_z [T],
+    clear [A,2,N_ACTIONS] (m: worst-case and likeliest clearance of each action, rl.clearance) ->
     tokens [A,E,D], mask [A,E]."""
     n_agents, n_targets = est_ok.shape
     d = spaces.TOKEN_DIM
@@ -58,6 +62,8 @@ def actor_tokens(own_pos, heading, last_action, comm_pos, comm_heading, comm_ok,
     self_tok = self_tok.at[:, 0, 9:14].set(jnp.eye(spaces.N_ACTIONS)[last_action])
     self_tok = self_tok.at[:, 0, 14].set(-own_pos[:, 2] * KM)
     self_tok = self_tok.at[:, 0, 15].set(team_rank(n_agents, n_targets).astype(np.float32))
+    self_tok = self_tok.at[:, 0, spaces.CLEARANCE].set(
+        jnp.minimum(clear, CLEARANCE_CAP).reshape(n_agents, -1) * KM)
 
     oth = others_index(n_agents)
     rows = np.arange(n_agents)[:, None]

@@ -31,10 +31,17 @@ N_TYPES = 3
 #   14    depth (km, positive down) of the entity (self: own; targets: known depth; agents: comm)
 #   15    this agent's rank among the agents assigned its target (i // n_targets: 0 for the first,
 #         1 for the next, ...; self token only): the role that tells agents sharing one target apart
-TOKEN_DIM = 16
-# The layout before the broadcast heading and the rank (2026-12-17): checkpoints of 15 features load
-# with zero weights for feature 15 (rl.checkpoint.upgrade_actor_params), i.e. unchanged behaviour.
+#   16:21 worst-case forecast clearance (km, capped at 0.2) to the nearest mate of each of the five
+#         actions now, with the best continuation after it (rl.clearance, from this agent's memory
+#         of its mates' broadcasts; self token only)
+#   21:26 the same for the mates' likeliest motion
+TOKEN_DIM = 26
+CLEARANCE = slice(16, 26)  # the self token's clearance features, [worst-case x5, likeliest x5]
+# Older layouts, by their feature count: 15 before the broadcast heading and the rank, 16 before the
+# clearance. Their checkpoints load with zero weights for the features added since
+# (rl.checkpoint.upgrade_actor_params), i.e. unchanged behaviour.
 LEGACY_TOKEN_DIM = 15
+OLDER_TOKEN_DIMS = (15, 16)
 
 # Critic (global state) token features, in order:
 #   0:3   true position (km)

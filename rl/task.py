@@ -29,9 +29,10 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
-from rl import acoustics, heading_models, observations, rewards, spaces, targets
+from rl import acoustics, clearance, heading_models, observations, rewards, spaces, targets
 from rl.dynamics import Dynamics
 from rl.spawn import spawn
 from rl.trackers import make_tracker
@@ -76,6 +77,7 @@ class TaskParams:
     dyn: Any  # world-specific dynamics parameters
     speed_coef: jax.Array  # speed law v = coef*prop + intercept, to pick the targets' prop
     speed_intercept: jax.Array
+    heading_gain: jax.Array  # rad of turn per rad of rudder per step of the agents (their own motion model)
     horizon: jax.Array  # int32 steps per episode
     target_speed: jax.Array  # fraction of the agents' speed
     dirchange_min: jax.Array  # int32 steps between target direction changes
@@ -128,6 +130,9 @@ class TaskState:
     comm_pos: jax.Array  # [A, A, 3] last received position of agent k at agent i
     comm_heading: jax.Array  # [A, A] last received heading of agent k at agent i (broadcast with the position)
     comm_ok: jax.Array  # [A, A] bool
+    # [A, A, clearance.MATE_FIELDS] agent i's memory of agent k (fix in the world frame): what its
+    # clearance features forecast from (the diagonal is unused)
+    mates: jax.Array
     last_action: jax.Array  # [A] int32
     system_error: jax.Array  # [T] tracking error of the agent nearest each target
     t: jax.Array  # int32 steps since the episode start
@@ -164,8 +169,11 @@ class UTracking:
         if dyn_params is None:
             dyn_params = self.dynamics.default_params()
         values = {k: jnp.asarray(overrides.get(k, v), dt) for k, (v, dt) in _DEFAULTS.items()}
+        gain, _ = heading_models.lookup(heading_models.to_params(models),
+                                        jnp.float32(self.config.agent_prop), self.config.step_s)
         return TaskParams(dyn=dyn_params, speed_coef=jnp.float32(models["speed"]["coef"]),
-                          speed_intercept=jnp.float32(models["speed"]["intercept"]), **values)
+                          speed_intercept=jnp.float32(models["speed"]["intercept"]),
+                          heading_gain=jnp.float32(gain), **values)
 
     # -- helpers -----------------------------------------------------------------------------
 
@@ -188,6 +196,29 @@ class UTracking:
         cols = jnp.arange(self.config.n_targets)
         return all_pairs, all_pairs[nearest, cols], err[nearest, cols]
 
+    def _remember(self, mates, received, pos, heading, params: TaskParams):
+        """Each agent's memory of its mates after this step's broadcast (`received` [A, A])."""
+        n_agents = self.config.n_agents
+        seen_pos = jnp.broadcast_to(pos[None, :n_agents, :2], (n_agents, n_agents, 2))
+        seen_head = jnp.broadcast_to(heading[None, :n_agents], (n_agents, n_agents))
+        update = lambda m, r, p, h: clearance.update_memory(m, r, p, h, params.heading_gain)  # noqa: E731
+        return jax.vmap(update)(mates, received, seen_pos, seen_head)
+
+    def _clearance(self, state: TaskState, kin, params: TaskParams):
+        """[A, 2, N_ACTIONS] each agent's forecast clearance (m, worst case and likeliest) of each
+        action, from its memory of its mates; `observations.CLEARANCE_CAP` without mates."""
+        n_agents = self.config.n_agents
+        if n_agents == 1:
+            return jnp.full((1, 2, spaces.N_ACTIONS), observations.CLEARANCE_CAP, jnp.float32)
+        oth = observations.others_index(n_agents)
+        mates = state.mates[np.arange(n_agents)[:, None], oth]  # [A, A-1, F]
+        rel = mates[..., 0:2] - kin.pos[:n_agents, None, 0:2]
+        mates = mates.at[..., 0:2].set(rel)
+        speed = params.speed_coef * self.config.agent_prop + params.speed_intercept
+        plan = lambda h, m: jnp.stack(clearance.action_clearance(  # noqa: E731
+            h, m, params.heading_gain, speed, self.config.step_s, observations.CLEARANCE_CAP))
+        return jax.vmap(plan)(kin.heading[:n_agents], mates)
+
     def _fresh(self, key, params: TaskParams, tracker_state) -> TaskState:
         cfg = self.config
         k_spawn, k_dyn, k_count, k_comm = jax.random.split(key, 4)
@@ -207,7 +238,10 @@ class UTracking:
                          target_z=kin.pos[cfg.n_agents:, 2], est=est, est_ok=est_ok,
                          comm_pos=jnp.where(received[..., None], kin.pos[None, :cfg.n_agents], 0.0),
                          comm_heading=jnp.where(received, kin.heading[None, :cfg.n_agents], 0.0),
-                         comm_ok=received, last_action=jnp.full(cfg.n_agents, 2, jnp.int32),
+                         comm_ok=received,
+                         mates=self._remember(jnp.zeros((cfg.n_agents, cfg.n_agents, clearance.MATE_FIELDS)),
+                                              received, kin.pos, kin.heading, params),
+                         last_action=jnp.full(cfg.n_agents, 2, jnp.int32),
                          system_error=system_error, t=jnp.int32(0))
 
     def _observe(self, state: TaskState, params: TaskParams) -> spaces.Observation:
@@ -219,7 +253,8 @@ class UTracking:
             shown = shown & observations.visible_targets(n_agents, cfg.n_targets)
         tokens, token_mask = observations.actor_tokens(
             kin.pos[:n_agents], kin.heading[:n_agents], state.last_action, state.comm_pos,
-            state.comm_heading, state.comm_ok, state.est, shown, state.target_z)
+            state.comm_heading, state.comm_ok, state.est, shown, state.target_z,
+            self._clearance(state, kin, params))
         time_left = 1.0 - state.t.astype(jnp.float32) / params.horizon.astype(jnp.float32)
         world = observations.world_tokens(kin.pos, kin.vel, kin.heading, n_agents,
                                           state.system_error, time_left)
@@ -285,7 +320,9 @@ class UTracking:
                             target_z=state.target_z, est=est, est_ok=est_ok,
                             comm_pos=jnp.where(received[..., None], end.pos[None, :n_agents], 0.0),
                             comm_heading=jnp.where(received, end.heading[None, :n_agents], 0.0),
-                            comm_ok=received, last_action=actions, system_error=error, t=t)
+                            comm_ok=received,
+                            mates=self._remember(state.mates, received, end.pos, end.heading, params),
+                            last_action=actions, system_error=error, t=t)
         fresh = self._fresh(k_reset, params, self.tracker.reset(tracker_state, done))
         # Select leaf by leaf; the tracker's buffers are passed through (only flags were reset).
         new = jax.tree.map(lambda a, b: jnp.where(done, a, b),

@@ -8,7 +8,7 @@ from eval import baselines
 from eval.configs import get_config
 from eval.gazebo_like import agent_speed, heading_gain, load_policy
 from eval.runner import make_env, rollout
-from rl import observations, spaces
+from rl import clearance, observations, spaces
 from rl.surrogate import SurrogateDynamics
 
 GAIN = heading_gain()
@@ -32,7 +32,7 @@ def _observe(pos, heading, last_action, comm_ok):
     est_ok = jnp.zeros((n, n_targets), bool)
     tokens, mask = observations.actor_tokens(
         pos3, heading, last_action, jnp.broadcast_to(pos3, (n, n, 3)), jnp.broadcast_to(heading, (n, n)), comm_ok,
-        est3, est_ok, jnp.full(n_targets, -10.0))
+        est3, est_ok, jnp.full(n_targets, -10.0), jnp.full((n, 2, spaces.N_ACTIONS), observations.CLEARANCE_CAP))
     return spaces.Observation(tokens=tokens[None], token_mask=mask[None],
                               action_mask=observations.action_mask(last_action)[None],
                               world_tokens=jnp.zeros(tokens.shape[:2] + (spaces.WORLD_TOKEN_DIM,))[None])
@@ -131,7 +131,7 @@ def test_memory_dead_reckons_a_mate_whose_link_is_lost():
         pos, heading, _ = move(pos, heading, np.array([2, 2]))  # both straight, whatever they chose
         last = np.array([2, 2])
     mates = hidden[0, 0, 2:2 + baselines.MATE_FIELDS].reshape(1, baselines.MATE_FIELDS)
-    est, est_heading, _ = baselines.mate_forecast(mates, GAIN, SPEED)
+    est, est_heading, _ = clearance.mate_forecast(mates, GAIN, SPEED, baselines.STEP_S)
     assert float(mates[0, 4]) == 1.0  # one step since the last fix
     np.testing.assert_allclose(np.asarray(est[0]), pos[1] - pos[0], atol=1.0)
     assert abs(float(est_heading[0]) + 0.5 * np.pi) < 0.05

@@ -177,3 +177,29 @@ def test_an_actor_of_the_older_token_layout_acts_as_before():
     h = team.initial_hidden(3)
     np.testing.assert_array_equal(team.logits(obs, h)[0], team.logits(heard, h)[0])
     assert not Policy(team.config, team.params).legacy  # a policy of today's layout reads them
+
+
+def test_an_actor_before_the_clearance_features_acts_as_before():
+    """An actor of the 16-feature layout (no clearance features, no clearance term) loads with zero
+    rows and a zero term: its logits are those of the same weights on the first 16 features,
+    whatever the clearances say."""
+    from flax import traverse_util
+    from rl import spaces
+    from rl.checkpoint import upgrade_actor_params
+    from rl.networks.layers import CLEARANCE_HEAD
+    policy = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "warmstart_imitate.msgpack"))
+    flat = traverse_util.flatten_dict(jax.tree.map(np.asarray, policy.params), sep="/")
+    assert not flat["params/body/Dense_0/kernel"][16:].any() and not flat[f"params/{CLEARANCE_HEAD}/kernel"].any()
+    old = {k: (v[:16] if k.endswith("body/Dense_0/kernel") else v) for k, v in flat.items()
+           if CLEARANCE_HEAD not in k}
+    again = traverse_util.flatten_dict(upgrade_actor_params(traverse_util.unflatten_dict(old, sep="/")), sep="/")
+    assert sorted(again) == sorted(flat)
+    rng = np.random.default_rng(1)
+    tokens = rng.normal(size=(3, 6, spaces.TOKEN_DIM)).astype(np.float32) * 0.1
+    obs = spaces.Observation(tokens=tokens, token_mask=np.ones((3, 6), bool),
+                             action_mask=np.ones((3, spaces.N_ACTIONS), bool),
+                             world_tokens=np.zeros((3, 6, spaces.WORLD_TOKEN_DIM), np.float32))
+    close = obs.replace(tokens=tokens.copy())
+    close.tokens[:, 0, spaces.CLEARANCE] = 0.005  # every action passes a mate at 5 m
+    h = policy.initial_hidden(3)
+    np.testing.assert_array_equal(policy.logits(obs, h)[0], policy.logits(close, h)[0])

@@ -90,3 +90,29 @@ def test_one_actor_runs_1v1_3v3_5v5():
         batch = jax.tree.map(lambda x: jnp.stack([x, x]), obs)
         action, hidden2 = policy.act(batch, jnp.stack([hidden, hidden]))
         assert action.shape == (2, n) and hidden2.shape == (2, n, policy.hidden_dim)
+
+
+def test_clearance_term_adds_its_hinges_to_each_actions_logit():
+    """The actor's clearance term, hand-derived: with weight w on the worst-case 30 m hinge, an
+    action forecast to pass a mate at 12 m gets w * (1 - 12/30) added to its logit, one at 45 m
+    nothing; with every clearance at its cap (no mates) the term is zero."""
+    from rl import observations, spaces
+    from rl.networks.layers import CLEARANCE_HEAD, CLEARANCE_KNOTS, HINGE_SCALE
+    config = TrainConfig(**SMALL)
+    actor, params, _, _ = init_actor(config, 3)
+    tokens, mask, _, _ = random_obs(jax.random.PRNGKey(2), 1, 3)
+    cap = observations.CLEARANCE_CAP / 1000.0
+    tokens = tokens.at[:, 0, spaces.CLEARANCE].set(cap)
+    h, reset, allowed = jnp.zeros((1, hidden_dim(config))), jnp.zeros((1,), bool), jnp.ones((1, N_ACTIONS), bool)
+    base = actor.apply(params, h, tokens, mask, allowed, reset)[1]
+    kernel = np.zeros((2 * len(CLEARANCE_KNOTS), 1), np.float32)
+    kernel[CLEARANCE_KNOTS.index(30.0)] = -5.0 / HINGE_SCALE  # the worst-case hinges come first, per knot
+    weighted = jax.tree.map(lambda x: x, params)
+    weighted["params"][CLEARANCE_HEAD]["kernel"] = jnp.asarray(kernel)
+    np.testing.assert_allclose(actor.apply(weighted, h, tokens, mask, allowed, reset)[1], base, atol=1e-6)
+    near = tokens.at[0, 0, spaces.CLEARANCE.start + 1].set(0.012).at[0, 0, spaces.CLEARANCE.start + 3].set(0.045)
+    logits = actor.apply(weighted, h, near, mask, allowed, reset)[1]
+    body = actor.apply(params, h, near, mask, allowed, reset)[1]  # the same body, no term
+    want = np.asarray(body).copy()
+    want[0, 1] += -5.0 * (1 - 12.0 / 30.0)
+    np.testing.assert_allclose(logits, want, atol=1e-5)

@@ -64,18 +64,21 @@ def test_permuting_agents_permutes_observations():
     args = dict(own_pos=rng.normal(size=(a, 3)) * 100, heading=rng.normal(size=a),
                 last_action=rng.integers(0, 5, a), comm_pos=rng.normal(size=(a, a, 3)) * 100,
                 comm_heading=rng.normal(size=(a, a)), comm_ok=rng.random((a, a)) > 0.3, est=rng.normal(size=(a, t, 3)) * 100,
-                est_ok=rng.random((a, t)) > 0.3, target_z=-rng.random(t) * 20)
+                est_ok=rng.random((a, t)) > 0.3, target_z=-rng.random(t) * 20,
+                clear=rng.random((a, 2, spaces.N_ACTIONS)) * 300)
     tok, mask = observations.actor_tokens(**{k: jnp.asarray(v) for k, v in args.items()})
     perm = np.array([2, 0, 3, 1])
     p = dict(args, own_pos=args["own_pos"][perm], heading=args["heading"][perm],
              last_action=args["last_action"][perm], comm_pos=args["comm_pos"][perm][:, perm],
-             comm_heading=args["comm_heading"][perm][:, perm], comm_ok=args["comm_ok"][perm][:, perm], est=args["est"][perm], est_ok=args["est_ok"][perm])
+             comm_heading=args["comm_heading"][perm][:, perm], comm_ok=args["comm_ok"][perm][:, perm], est=args["est"][perm], est_ok=args["est_ok"][perm],
+             clear=args["clear"][perm])
     tok_p, mask_p = observations.actor_tokens(**{k: jnp.asarray(v) for k, v in p.items()})
     for i in range(a):  # agent i of the permuted world is agent perm[i] of the original
         j = perm[i]
         # the self token, but for the rank among the agents sharing a target, which is the index's
         np.testing.assert_allclose(tok_p[i, 0, :15], tok[j, 0, :15], rtol=1e-6)
         assert float(tok_p[i, 0, 15]) == i // t and float(tok[j, 0, 15]) == j // t
+        np.testing.assert_allclose(tok_p[i, 0, 16:], tok[j, 0, 16:], rtol=1e-6)
         np.testing.assert_allclose(tok_p[i, a:], tok[j, a:], rtol=1e-6)  # targets
         # Other agents: the same set, listed in the permuted index order.
         others_p = [perm[k] for k in range(a) if k != i]
@@ -186,3 +189,34 @@ def test_long_run_without_nan(tracker, n_steps):
     assert int(bad.sum()) == 0
     np.testing.assert_array_equal(dones, [n_steps // 100] * 4)
     assert float(rmin.min()) >= -1.0
+
+
+def test_clearance_features_match_the_circle_planners_forecast():
+    """The task's clearance features (each agent's memory of its mates, in the world frame) give the
+    forecast the circle planner makes from its own memory (fixes moved by its dead-reckoned arc)
+    along a 5-agent circle episode; and an agent without mates reads the cap."""
+    from eval import baselines
+    from rl import clearance
+    env, params = make(5, 5, n_particles=32)
+    gain, speed = float(params.heading_gain), float(params.speed_coef * 30.0 + params.speed_intercept)
+    act = baselines.circle_act(gain, speed)
+    obs, state = jax.jit(env.reset)(jax.random.PRNGKey(4), params)
+    step = jax.jit(env.step)
+    hidden = jnp.zeros((1, 5, baselines.HIDDEN_DIM))
+    plan = jax.jit(jax.vmap(lambda t, m, h: clearance.action_clearance(
+        jnp.arctan2(t[0, 8], t[0, 7]), baselines.update_mates(t, m, h, 5, gain, speed), gain, speed,
+        30.0, observations.CLEARANCE_CAP)))
+    compared = 0
+    for k in range(12):
+        worst, likely = plan(obs.tokens, obs.token_mask, hidden[0])
+        feats = np.asarray(obs.tokens[:, 0, 16:26]).reshape(5, 2, 5) * 1000.0
+        np.testing.assert_allclose(feats[:, 0], np.asarray(worst), atol=2.0)
+        np.testing.assert_allclose(feats[:, 1], np.asarray(likely), atol=2.0)
+        compared += int((np.asarray(worst) < observations.CLEARANCE_CAP).sum())
+        one = jax.tree.map(lambda x: x[None], obs)
+        action, hidden = act(one, hidden, None)
+        obs, state, *_ = step(jax.random.PRNGKey(100 + k), state, action[0], params)
+    assert compared > 20  # mates came within the features' range, so the comparison had content
+    env1, params1 = make(1, 1, n_particles=32)
+    obs1, _ = env1.reset(jax.random.PRNGKey(0), params1)
+    np.testing.assert_allclose(obs1.tokens[0, 0, 16:26], observations.CLEARANCE_CAP / 1000.0)

@@ -13,9 +13,9 @@ from rl.spaces import TOKEN_DIM, WORLD_TOKEN_DIM
 NETWORKS = ("transformer", "rnn")
 
 # Positions arrive in km (rl.spaces); the networks see them in units of 100 m, so that the
-# distances that matter (10-500 m) are of order 1 like the other features.
+# distances that matter (10-500 m) are of order 1 like the other features (the clearances too).
 POSITION_SCALE = 10.0
-ACTOR_INPUT_SCALE = tuple(POSITION_SCALE if i in (0, 1, 2, 14) else 1.0 for i in range(TOKEN_DIM))
+ACTOR_INPUT_SCALE = tuple(POSITION_SCALE if i in (0, 1, 2, 14) or i >= 16 else 1.0 for i in range(TOKEN_DIM))
 WORLD_INPUT_SCALE = tuple(POSITION_SCALE if i in (0, 1, 2) else 1.0 for i in range(WORLD_TOKEN_DIM))
 
 

@@ -1,6 +1,13 @@
 """Layers shared by both network families: the MLP, the pre-LayerNorm Transformer block, and the
 actor and critic wrappers that turn a recurrent body into a policy or a value function.
 
+The actor's logits have a second, per-action term: each action's own forecast clearance to the
+nearest mate (the self token's `rl.spaces.CLEARANCE` features, worst case and likeliest) through
+hinges at `CLEARANCE_KNOTS`, weighed by learned weights shared by all actions. A body sees the
+features too, but only mixed into one vector for all actions; this term lets a policy learn "this
+action comes too close" as directly as the keep-clear planners compute it. It starts at zero and
+is zero for an agent without mates (every clearance at its cap).
+
 A *body* is a module `body(hidden [B,H], tokens [B,E,F], token_mask [B,E]) -> (hidden, features)`;
 both families (`rl.networks.rnn`, `rl.networks.transformer`) provide one, and `Actor` / `Critic`
 add what is common: the hidden-state reset at episode starts, the action mask, and the heads.
@@ -12,11 +19,26 @@ from typing import Sequence
 import flax.linen as nn
 import jax.numpy as jnp
 
-from rl.spaces import N_ACTIONS
+from rl.spaces import CLEARANCE, N_ACTIONS
 
 # Logit given to masked-out actions: far below any real logit, yet finite, so that
 # probabilities are exactly 0 and entropies stay free of NaN.
 MASKED_LOGIT = -1e9
+# m: the clearances at which the actor's clearance term has a hinge, relu(1 - clearance / knot)
+CLEARANCE_KNOTS = (10.0, 20.0, 30.0, 40.0, 50.0, 75.0, 100.0, 150.0)
+CLEARANCE_HEAD = "clearance_logit"  # the term's parameters: [2 * len(CLEARANCE_KNOTS), 1]
+# Logits per unit of hinge at unit weight. An action that comes too close needs a term of ~-10;
+# Adam moves a weight by about its learning rate per step, so at 1e-3 an unscaled term would need
+# ~10,000 steps to get there.
+HINGE_SCALE = 50.0
+
+
+def clearance_basis(tokens):
+    """[B, N_ACTIONS, 2 * K] hinge features (times `HINGE_SCALE`) of each action's worst-case and
+    likeliest clearance, from the (unscaled, km) tokens [B, E, TOKEN_DIM]."""
+    clear = tokens[:, 0, CLEARANCE].reshape(tokens.shape[0], 2, N_ACTIONS) * 1000.0  # km -> m
+    hinge = nn.relu(1.0 - jnp.swapaxes(clear, 1, 2)[..., None] / jnp.asarray(CLEARANCE_KNOTS))
+    return HINGE_SCALE * hinge.reshape(tokens.shape[0], N_ACTIONS, -1)
 
 
 class MLP(nn.Module):
@@ -63,9 +85,11 @@ class Actor(nn.Module):
 
     @nn.compact
     def __call__(self, hidden, tokens, token_mask, action_mask, reset):
+        near = nn.Dense(1, use_bias=False, kernel_init=nn.initializers.zeros, name=CLEARANCE_HEAD)(
+            clearance_basis(tokens))[..., 0]
         tokens = tokens * jnp.asarray(self.input_scale, tokens.dtype)
         hidden, features = self.body(reset_hidden(hidden, reset), tokens, token_mask)
-        logits = nn.Dense(N_ACTIONS, kernel_init=nn.initializers.orthogonal(0.01))(features)
+        logits = nn.Dense(N_ACTIONS, kernel_init=nn.initializers.orthogonal(0.01))(features) + near
         return hidden, jnp.where(action_mask, logits, MASKED_LOGIT)
 
 
