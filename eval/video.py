@@ -22,7 +22,7 @@ headless context itself (EGL, else OSMesa; or the one MUJOCO_GL names, if egl or
 the same mjv/mjr calls that mujoco.Renderer wraps. PyOpenGL serves one platform per process, so EGL
 is first tried in a short subprocess while OSMesa remains as the fallback.
 
-The file is written atomically (temporary file in the target folder, then os.replace). GIF needs
+The file is written atomically, of the umask's mode (rl.atomic). GIF needs
 only imageio's pillow plugin; MP4 needs imageio's ffmpeg plugin (pip install imageio-ffmpeg).
 """
 from __future__ import annotations
@@ -33,7 +33,6 @@ import io
 import os
 import subprocess
 import sys
-import tempfile
 
 import numpy as np
 
@@ -343,17 +342,8 @@ def write_video(path: str | os.PathLike, frames: np.ndarray, fps: float = DEFAUL
         iio.imwrite(buf, frames, extension=".gif", duration=1000.0 / fps, loop=0)
         atomic.write_bytes(path, buf.getvalue())
         return
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".mp4", dir=folder)
-    os.close(fd)
-    try:
+    with atomic.replacing(path, suffix=".mp4") as tmp:  # ffmpeg writes to a file name
         iio.imwrite(tmp, frames, plugin="FFMPEG", fps=fps)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def render_episode(path: str | os.PathLike, positions: np.ndarray, n_agents: int, *,
