@@ -6,9 +6,10 @@ and on full MJX physics, side by side with the paper's Table II (JaxLrauv / Gaze
                                [--world mjx|surrogate|both] [--out DIR] [--steps N]
                                [--video PATH.gif|PATH.mp4 [--video-frames N] [--video-fps F]]
 
-Writes DIR/results.json (the interface for scripts: see README) and DIR/trajectories.png; with
---video, also a headless MuJoCo rendering of episode 0 (the MJX world's, or the surrogate's when it
-is the only world run; eval/video.py).
+Writes DIR/results.json (the interface for scripts: see README) and DIR/trajectories.png, DIR being
+out/<config> under the current folder unless --out names it; with --video, also a headless MuJoCo
+rendering of episode 0 (the MJX world's, or the surrogate's when it is the only world run;
+eval/video.py).
 """
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ from eval.baselines import BASELINES, HIDDEN_DIMS
 from eval.configs import CONFIGS, PAPER, add_filter_args, filter_settings, get_config, with_filter_args
 from eval.plot import trajectories_png
 from eval.runner import evaluate_world, make_env
-from rl import atomic, sharding
+from rl import atomic, cli, sharding
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 WORLDS = ("surrogate", "mjx")
@@ -164,10 +165,11 @@ def write_video(path: str, positions: dict, cfg, label: str, frames: int, fps: f
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = cli.ArgumentParser(prog="python -m eval.gazebo_like", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", default="5v5", help=f"evaluation scenario: one of {', '.join(CONFIGS)}")
-    ap.add_argument("--episodes", type=int, help=f"episodes per world (default {CPU_EPISODES} on CPU, "
-                                                 f"{GPU_EPISODES} on GPU)")
+    ap.add_argument("--episodes", type=cli.positive_int,
+                    help=f"episodes per world (default {CPU_EPISODES} on CPU, {GPU_EPISODES} on GPU)")
     ap.add_argument("--seed", type=int, default=0, help="seed of spawns, target motion and sensor noise")
     ap.add_argument("--policy", help="checkpoint path, or a baseline: " + ", ".join(BASELINES)
                     + " (default: the shipped policy of the config)")
@@ -175,14 +177,14 @@ def main(argv=None) -> dict:
                     help="run the checkpoint behind the keep-clear shield (eval/shield.py); default: "
                          "as the config ships its policy")
     ap.add_argument("--world", default="both", choices=("mjx", "surrogate", "both"), help="which world(s)")
-    ap.add_argument("--out", help="output folder (default out/<config>)")
-    ap.add_argument("--particles", type=int, help="particles per filter (default: the task's)")
+    ap.add_argument("--out", type=cli.folder, help="output folder (default out/<config> in the current folder)")
+    ap.add_argument("--particles", type=cli.positive_int, help="particles per filter (default: the task's)")
     add_filter_args(ap)
-    ap.add_argument("--steps", type=int, help="override the config's episode length (quick checks)")
+    ap.add_argument("--steps", type=cli.positive_int, help="override the config's episode length (quick checks)")
     ap.add_argument("--video", metavar="PATH",
                     help="also render episode 0 to PATH (.gif or .mp4), headless (EGL or OSMesa)")
-    ap.add_argument("--video-frames", type=int, default=200, help="frames of the video (default 200)")
-    ap.add_argument("--video-fps", type=float, default=20.0, help="frames per second (default 20)")
+    ap.add_argument("--video-frames", type=cli.positive_int, default=200, help="frames of the video (default 200)")
+    ap.add_argument("--video-fps", type=cli.positive_float, default=20.0, help="frames per second (default 20)")
     ap.add_argument("--distributed", action="store_true",
                     help="join a multi-host run through jax.distributed.initialize() (also: "
                          "LRAUV_DISTRIBUTED=1; see rl.sharding); process 0 writes the outputs")
@@ -194,22 +196,16 @@ def main(argv=None) -> dict:
             video.check_path(args.video)
         except video.VideoError as e:
             ap.error(str(e))
-        if args.video_frames < 1 or args.video_fps <= 0:
-            ap.error("--video-frames must be at least 1 and --video-fps positive")
     try:
         cfg = get_config(args.config)
     except ValueError as e:
         ap.error(str(e))
     if args.steps is not None:
-        if args.steps < 1:
-            ap.error("--steps must be at least 1")
         cfg = dataclasses.replace(cfg, steps=args.steps)
     cfg = with_filter_args(cfg, args)
     on_gpu = jax.default_backend() == "gpu"
     episodes = args.episodes or (GPU_EPISODES if on_gpu else CPU_EPISODES)
-    if episodes < 1:
-        ap.error("--episodes must be at least 1")
-    out = args.out or str(ROOT / "out" / args.config)
+    out = args.out or os.path.join("out", args.config)
     os.makedirs(out, exist_ok=True)
     act_fn, hidden_dim, policy_name = load_policy(args.policy, args.config, args.shield)
     cfg = with_policy_view(cfg, args.policy, args.config)

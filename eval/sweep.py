@@ -37,7 +37,7 @@ from eval.baselines import BASELINES
 from eval.configs import CONFIGS, add_filter_args, filter_settings, get_config, with_filter_args
 from eval.gazebo_like import ROOT, WORLDS, check_layout, load_policy, make_dynamics, with_policy_view
 from eval.runner import make_env, scan_episodes, summarise
-from rl import atomic
+from rl import atomic, cli
 
 VARIES = {
     "target_speed": dict(grid=[0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0],
@@ -224,29 +224,30 @@ def plot(path: str, data: dict) -> None:
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = cli.ArgumentParser(prog="python -m eval.sweep", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--vary", required=True, choices=tuple(VARIES))
     ap.add_argument("--policy", help="checkpoint path or 'circle' (default: the config's shipped policy, "
                                      "else circle)")
     ap.add_argument("--config", default="1v1fast", help=f"base scenario: one of {', '.join(CONFIGS)}")
     ap.add_argument("--world", default="both", choices=("mjx", "surrogate", "both"))
     ap.add_argument("--preset", choices=tuple(PRESETS), help="sizes (default: gpu on a GPU, else cpu)")
-    ap.add_argument("--episodes", type=int, help="episodes per grid value and world")
-    ap.add_argument("--steps", type=int, help="steps per episode (default 256)")
+    ap.add_argument("--episodes", type=cli.positive_int, help="episodes per grid value and world")
+    ap.add_argument("--steps", type=cli.positive_int, help="steps per episode (default 256)")
     ap.add_argument("--grid", type=float, nargs="+", help="values of the varied quantity")
-    ap.add_argument("--particles", type=int, help="particles per filter (default: the task's)")
+    ap.add_argument("--particles", type=cli.positive_int, help="particles per filter (default: the task's)")
     ap.add_argument("--seed", type=int, default=0)
     add_filter_args(ap)
-    ap.add_argument("--batch", type=int, help=f"vehicles per vmapped batch (default {CPU_BATCH} on CPU, "
-                                               f"{GPU_BATCH} on GPU)")
+    ap.add_argument("--batch", type=cli.positive_int,
+                    help=f"vehicles per vmapped batch (default {CPU_BATCH} on CPU, {GPU_BATCH} on GPU)")
     ap.add_argument("--no-baseline", action="store_true", help="skip the circle baseline curves")
     ap.add_argument("--train-range", type=float, nargs=2, metavar=("LO", "HI"),
                     help="shaded range (default: from the policy's training)")
-    ap.add_argument("--current-variation", type=float, default=CurrentSettings.variation)
-    ap.add_argument("--current-swing", type=float, default=CurrentSettings.swing)
-    ap.add_argument("--current-wavelength", type=float, default=CurrentSettings.wavelength)
-    ap.add_argument("--current-period", type=float, default=CurrentSettings.period)
-    ap.add_argument("--out", required=True, help="output folder")
+    ap.add_argument("--current-variation", type=cli.nonnegative_float, default=CurrentSettings.variation)
+    ap.add_argument("--current-swing", type=cli.nonnegative_float, default=CurrentSettings.swing)
+    ap.add_argument("--current-wavelength", type=cli.positive_float, default=CurrentSettings.wavelength)
+    ap.add_argument("--current-period", type=cli.positive_float, default=CurrentSettings.period)
+    ap.add_argument("--out", type=cli.folder, required=True, help="output folder")
     args = ap.parse_args(argv)
 
     on_gpu = jax.default_backend() == "gpu"
@@ -255,14 +256,14 @@ def main(argv=None) -> dict:
     steps = args.steps or preset["steps"]
     particles = args.particles or preset["particles"]
     grid = list(args.grid) if args.grid else VARIES[args.vary]["grid"][: preset["grid_points"]]
-    if episodes < 1 or steps < 1:
-        ap.error("--episodes and --steps must be at least 1")
     if args.vary in ("n_agents", "dirchange_interval"):
         if any(v != round(v) or v < 1 for v in grid):
             ap.error(f"--grid values of {args.vary} must be whole numbers >= 1")
         grid = [int(v) for v in grid]
     if args.vary == "current" and any(v < 0 for v in grid):
         ap.error("--grid values of current are speeds (m/s) >= 0")
+    if args.train_range and args.train_range[0] > args.train_range[1]:
+        ap.error("--train-range LO HI: LO must not exceed HI, got {:g} {:g}".format(*args.train_range))
     try:
         cfg = get_config(args.config)
         cfg = with_filter_args(dataclasses.replace(cfg, steps=steps), args)

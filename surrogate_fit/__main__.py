@@ -2,7 +2,6 @@
 heading models and speed law, print the table, write the coefficients file atomically."""
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import shlex
@@ -11,11 +10,12 @@ import time
 
 import numpy as np
 
+from rl import cli
 from surrogate_fit import presets
 
 
 def parse_args(argv):
-    p = argparse.ArgumentParser(
+    p = cli.ArgumentParser(
         prog="python -m surrogate_fit",
         description="Fit the JaxLrauv linear heading models dpsi = a*rudder + b (one per propeller speed "
                     "and step length) and the speed law v = c*prop + d from batched MJX trajectories.")
@@ -23,17 +23,21 @@ def parse_args(argv):
                    help="props, step lengths and samples per model (full: GPU; reduced: complete file on "
                         "CPU in minutes; small: CPU tests). Default: full")
     p.add_argument("--props", type=float, nargs="+", help="override the preset's propeller speeds, rad/s")
-    p.add_argument("--dts", type=float, nargs="+", help="override the preset's step lengths, s")
-    p.add_argument("--n", type=int, help="override the preset's samples per (prop, dt) model")
-    p.add_argument("--batch", type=int, help="samples per vmapped batch (default 1024 on CPU, the most "
-                                             "it allows; 8192 on GPU)")
+    p.add_argument("--dts", type=cli.positive_float, nargs="+", help="override the preset's step lengths, s")
+    p.add_argument("--n", type=cli.int_at_least(2),
+                   help="override the preset's samples per (prop, dt) model (at least 2: each model is a line fit)")
+    p.add_argument("--batch", type=cli.positive_int,
+                   help="samples per vmapped batch (default 1024 on CPU, the most it allows; 8192 on GPU)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--model", default=None, help="vehicle MJCF (default models/lrauv.xml)")
-    p.add_argument("--timestep", type=float, default=None, help="physics step, s (default: the model's)")
+    p.add_argument("--timestep", type=cli.positive_float, default=None, help="physics step, s (default: the model's)")
     p.add_argument("--out", default=None, help="coefficients file to write (default models/heading_models.json)")
     p.add_argument("--samples", default=None, help="also save the raw samples here (.npz, for surrogate_fit.report)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    if args.props and len(set(args.props)) < 2:
+        p.error("argument --props: give at least two distinct speeds (the speed law is a line over them)")
+    return args
 
 
 def format_table(heading: dict, speed: dict, g_r2: float) -> str:

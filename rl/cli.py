@@ -1,0 +1,81 @@
+"""What every command-line tool of the project shares: a parser whose errors are one line, argparse
+`type=` checks for numbers and output folders (a bad value is refused before anything runs, with the
+flag and its valid range named)."""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse's parser, but a usage error is one line on stderr and exit status 2: the problem and
+    the valid choices, without the whole usage (--help has it)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _parse(kind, text: str):
+    """`text` as a finite `kind`, or None; a whole number may also be written as 3e7."""
+    if kind is int:
+        try:
+            return int(text)
+        except ValueError:
+            pass
+    try:
+        value = float(text)
+    except ValueError:
+        return None
+    if not math.isfinite(value):
+        return None
+    if kind is int:
+        return int(value) if value.is_integer() else None
+    return value
+
+
+def _number(kind, text: str, low, strict: bool):
+    value = _parse(kind, text)
+    if value is None or not (value > low if strict else value >= low):
+        what = "a whole number" if kind is int else "a number"
+        raise argparse.ArgumentTypeError(f"must be {what} {'>' if strict else '>='} {low:g}, got {text!r}")
+    return value
+
+
+def int_at_least(low: int):
+    """The check of a whole number >= `low` (e.g. the samples of a line fit: 2)."""
+    return lambda text: _number(int, text, low, strict=False)
+
+
+def positive_int(text: str) -> int:
+    """A count that must be at least 1 (episodes, steps, particles, envs)."""
+    return _number(int, text, 1, strict=False)
+
+
+def nonnegative_int(text: str) -> int:
+    """A count where 0 means none (e.g. evaluation envs: 0 skips the evaluation)."""
+    return _number(int, text, 0, strict=False)
+
+
+def positive_float(text: str) -> float:
+    """A quantity that must be above 0 (minutes, seconds, frame rates, lengths)."""
+    return _number(float, text, 0, strict=True)
+
+
+def nonnegative_float(text: str) -> float:
+    """A quantity that may be 0 but not negative (an amplitude, a speed)."""
+    return _number(float, text, 0, strict=False)
+
+
+def folder(text: str) -> str:
+    """An output folder, created later where missing: refused now if it, or the nearest of its parents
+    that exists, is a file, or that parent cannot be written into."""
+    existing = os.path.abspath(text)
+    while not os.path.exists(existing):
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        where = "" if existing == os.path.abspath(text) else f" ({existing})"
+        raise argparse.ArgumentTypeError(f"{text}{where} is an existing file; give a folder to write into")
+    if not os.access(existing, os.W_OK):
+        raise argparse.ArgumentTypeError(f"cannot write into {existing} (permission denied)")
+    return text

@@ -1,0 +1,108 @@
+"""Every CLI as a new user meets it: a bad number or file is one line on stderr naming the flag and
+its valid range (exit status 2, nothing run), usage lines name `python -m ...`, and the eval writes
+under the current folder."""
+from __future__ import annotations
+
+import argparse
+import json
+
+import pytest
+
+from eval import gazebo_like, sweep
+from rl import cli
+from surrogate_fit import __main__ as surrogate_fit
+
+
+def refused(main, argv, capsys) -> str:
+    """The one stderr line of a CLI refusing `argv` with exit status 2."""
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    err = capsys.readouterr().err
+    assert e.value.code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+@pytest.mark.parametrize("check, text, message", [
+    (cli.positive_int, "0", "must be a whole number >= 1, got '0'"),
+    (cli.positive_int, "-5", ">= 1"),
+    (cli.positive_int, "1.5", ">= 1"),
+    (cli.positive_int, "abc", ">= 1"),
+    (cli.nonnegative_int, "-1", ">= 0"),
+    (cli.positive_float, "0", "must be a number > 0, got '0'"),
+    (cli.positive_float, "nan", "> 0"),
+    (cli.positive_float, "inf", "> 0"),
+    (cli.nonnegative_float, "-0.1", ">= 0"),
+    (cli.int_at_least(2), "1", ">= 2"),
+])
+def test_number_checks_refuse_out_of_range_values(check, text, message):
+    with pytest.raises(argparse.ArgumentTypeError, match=message.replace("(", r"\(")):
+        check(text)
+
+
+def test_number_checks_take_valid_values():
+    assert cli.positive_int("3e7") == 30_000_000 and cli.positive_int("12345678901234567") == 12345678901234567
+    assert cli.nonnegative_int("0") == 0 and cli.positive_float("0.5") == 0.5 and cli.nonnegative_float("0") == 0.0
+
+
+@pytest.mark.parametrize("argv, flag, bound", [
+    (["--episodes", "0"], "--episodes", ">= 1"),
+    (["--particles", "0"], "--particles", ">= 1"),
+    (["--particles", "-5"], "--particles", ">= 1"),
+    (["--steps", "-5"], "--steps", ">= 1"),
+    (["--video", "x.gif", "--video-fps", "0"], "--video-fps", "> 0"),
+    (["--video", "x.gif", "--video-frames", "0"], "--video-frames", ">= 1"),
+])
+def test_eval_refuses_bad_numbers(argv, flag, bound, capsys):
+    line = refused(gazebo_like.main, argv, capsys)
+    assert line.startswith("python -m eval.gazebo_like: error: argument " + flag) and bound in line
+
+
+def test_eval_refuses_an_out_that_is_a_file(tmp_path, capsys):
+    existing = tmp_path / "results.json"
+    existing.write_text("{}")
+    for out in (existing, existing / "sub"):
+        line = refused(gazebo_like.main, ["--out", str(out)], capsys)
+        assert "argument --out" in line and "is an existing file" in line
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["--episodes", "0"], "--episodes"),
+    (["--steps", "0"], "--steps"),
+    (["--particles", "-5"], "--particles"),
+    (["--batch", "0"], "--batch"),
+    (["--current-period", "0"], "--current-period"),
+])
+def test_sweep_refuses_bad_numbers(argv, flag, tmp_path, capsys):
+    line = refused(sweep.main, ["--vary", "current", "--out", str(tmp_path), *argv], capsys)
+    assert line.startswith("python -m eval.sweep: error: argument " + flag)
+
+
+def test_sweep_refuses_an_empty_training_range(tmp_path, capsys):
+    line = refused(sweep.main, ["--vary", "current", "--out", str(tmp_path), "--train-range", "2", "1"], capsys)
+    assert "--train-range" in line
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["--n", "0"], "--n"), (["--n", "1"], "--n"), (["--batch", "0"], "--batch"),
+    (["--dts", "30", "-1"], "--dts"), (["--props", "10"], "--props"),
+])
+def test_surrogate_fit_refuses_bad_numbers(argv, flag, capsys):
+    line = refused(surrogate_fit.main, argv, capsys)
+    assert line.startswith(f"python -m surrogate_fit: error: argument {flag}")
+
+
+@pytest.mark.parametrize("main, prog", [(gazebo_like.main, "python -m eval.gazebo_like"),
+                                        (sweep.main, "python -m eval.sweep")])
+def test_usage_names_the_module(main, prog, capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    assert capsys.readouterr().out.startswith(f"usage: {prog} ")
+
+
+def test_eval_writes_under_the_current_folder_by_default(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    gazebo_like.main(["--config", "1v1slow", "--world", "surrogate", "--episodes", "1", "--steps", "2",
+                      "--particles", "16", "--policy", "circle"])
+    assert json.loads((tmp_path / "out" / "1v1slow" / "results.json").read_text())["episodes"] == 1
