@@ -1,4 +1,5 @@
-"""The training configuration: one frozen dataclass, every field documented, unknown keys rejected.
+"""The training configuration: one frozen dataclass, every field documented, unknown keys and values
+of the wrong kind rejected (naming the field), so that a bad `--set` fails before anything runs.
 
 `task` and `task_params` are passed through to the environment (`rl.task.TaskConfig(**task)` and
 `env.default_params(**task_params)`), so scenario keys are checked by the task itself.
@@ -7,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import numbers
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -105,12 +107,45 @@ class TrainConfig:
         return max(1, self.total_steps // self.steps_per_update)
 
     def __post_init__(self):
+        for f in dataclasses.fields(self):
+            self.check_field(f.name, getattr(self, f.name))
         object.__setattr__(self, "rnn_mlp_features", tuple(self.rnn_mlp_features))
         object.__setattr__(self, "task", dict(self.task))
         object.__setattr__(self, "task_params", dict(self.task_params))
         if self.batch_size % self.num_minibatches:
             raise ValueError(f"num_envs * n_agents = {self.batch_size} is not divisible by "
                              f"num_minibatches = {self.num_minibatches}")
+
+    @classmethod
+    def check_field(cls, name: str, value) -> None:
+        """Raise a ValueError naming the field unless `value` is of its default's kind: true/false,
+        a whole number (>= 1 for every count, i.e. all but the seed), a number, a string (a known
+        network for `network`), a list, or a mapping."""
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        if name not in fields:
+            raise ValueError(f"unknown TrainConfig key {name!r}; known: {', '.join(fields)}")
+        f = fields[name]
+        default = f.default_factory() if f.default is dataclasses.MISSING else f.default
+        if isinstance(default, bool):
+            ok, what = isinstance(value, bool), "true or false"
+        elif isinstance(default, int):
+            low = None if name == "seed" else 1
+            ok = (isinstance(value, numbers.Integral) and not isinstance(value, bool)
+                  and (low is None or value >= low))
+            what = "a whole number" + ("" if low is None else f" >= {low}")
+        elif isinstance(default, float):
+            ok, what = isinstance(value, numbers.Real) and not isinstance(value, bool), "a number"
+        elif isinstance(default, str):
+            ok, what = isinstance(value, str), "a string"
+            if ok and name == "network":
+                from rl.networks import NETWORKS  # imported here only: it brings flax
+                ok, what = value in NETWORKS, f"one of {', '.join(NETWORKS)}"
+        elif isinstance(default, tuple):
+            ok, what = isinstance(value, (tuple, list)), "a list"
+        else:
+            ok, what = isinstance(value, Mapping), "a JSON object"
+        if not ok:
+            raise ValueError(f"{name} must be {what}, got {value!r}")
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "TrainConfig":

@@ -25,13 +25,14 @@ import time
 import jax
 import numpy as np
 
-from rl import atomic, checkpoint, sharding
+from rl import atomic, checkpoint, cli, sharding
 from rl.config import TrainConfig
 from rl.curves import plot_curves
 from rl.evaluate import evaluate, policy_act
 from rl.mappo import MAPPO
+from rl.networks import NETWORKS
 from rl.policy import Policy
-from rl.presets import PARENT, RESET_CRITIC, get_preset, make_env
+from rl.presets import PARENT, PRESETS, RESET_CRITIC, get_preset, make_env
 
 CHECKPOINT = "checkpoint.msgpack"
 HISTORY = "history.jsonl"  # one line per chunk of updates: the learning curves' data
@@ -212,26 +213,39 @@ def parse_set(items) -> dict:
     return values
 
 
+def set_item(text: str) -> tuple[str, object]:
+    """One --set KEY=VALUE, checked against TrainConfig's fields now (not after compiling)."""
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    ((key, value),) = parse_set([text]).items()
+    try:
+        TrainConfig.check_field(key, value)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return key, value
+
+
 def main(argv=None):
     curriculum = "; ".join(
         f"{name} <- {parent}{' (--reset-critic)' if name in RESET_CRITIC else ''}"
         for name, parent in PARENT.items() if parent)
-    p = argparse.ArgumentParser(prog="python -m rl.train", description=__doc__.split("\n")[0],
-                                epilog=f"curriculum (stage <- --init from): {curriculum}")
-    p.add_argument("--preset", required=True, help="curriculum stage (rl.presets.PRESETS)")
-    p.add_argument("--steps", type=int, help="total env steps (TrainConfig.total_steps)")
+    p = cli.ArgumentParser(prog="python -m rl.train", description=__doc__.split("\n")[0],
+                           epilog=f"curriculum (stage <- --init from): {curriculum}")
+    p.add_argument("--preset", required=True, choices=tuple(PRESETS), metavar="NAME",
+                   help=f"curriculum stage (rl/presets.py): {', '.join(PRESETS)}")
+    p.add_argument("--steps", type=cli.positive_int, help="total env steps (TrainConfig.total_steps)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", help="run folder (default runs/<preset>_s<seed>)")
+    p.add_argument("--out", type=cli.folder, help="run folder (default runs/<preset>_s<seed>)")
     p.add_argument("--init", help="start from this checkpoint's weights (another stage)")
     p.add_argument("--reset-critic", action="store_true", help="with --init: fresh critic")
-    p.add_argument("--minutes", type=float, help="stop (with a checkpoint) after this wall time")
-    p.add_argument("--network", choices=("transformer", "rnn"))
-    p.add_argument("--num-envs", type=int)
+    p.add_argument("--minutes", type=cli.positive_float, help="stop (with a checkpoint) after this wall time")
+    p.add_argument("--network", choices=NETWORKS)
+    p.add_argument("--num-envs", type=cli.positive_int)
     p.add_argument("--cpu", action="store_true", help="CPU-sized run (rl.presets.CPU_OVERRIDES)")
-    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="any other TrainConfig field, value as JSON")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", type=set_item,
+                   help="any other TrainConfig field (rl/config.py), value as JSON")
     p.add_argument("--results", default="runs/results.jsonl", help="results file (JSON lines)")
-    p.add_argument("--eval-envs", type=int, default=256,
+    p.add_argument("--eval-envs", type=cli.nonnegative_int, default=256,
                    help="at the end, evaluate the greedy policy on this many envs (0: skip)")
     p.add_argument("--distributed", action="store_true",
                    help="join a multi-host run through jax.distributed.initialize() (also: "
@@ -242,15 +256,22 @@ def main(argv=None):
     args = p.parse_args(argv)
     sharding.initialize_distributed(args.distributed or None)
     enable_compile_cache(args.compile_cache)
-    overrides = {"seed": args.seed, **parse_set(args.set)}
+    overrides = {"seed": args.seed, **dict(args.set)}
     for key, value in (("total_steps", args.steps), ("network", args.network),
                        ("num_envs", args.num_envs)):
         if value is not None:
             overrides[key] = value
-    config = get_preset(args.preset, cpu=args.cpu, **overrides)
+    try:  # what the fields cannot tell alone, e.g. envs that do not split into minibatches or devices
+        config = get_preset(args.preset, cpu=args.cpu, **overrides)
+        sharding.check_divisible(config.num_envs, sharding.env_mesh())
+    except ValueError as e:
+        p.error(str(e))
     out = args.out or os.path.join("runs", f"{args.preset}_s{args.seed}")
-    train(config, out, args.minutes, args.init, args.reset_critic, args.results,
-          eval_envs=args.eval_envs, plot=args.plot)
+    try:
+        train(config, out, args.minutes, args.init, args.reset_critic, args.results,
+              eval_envs=args.eval_envs, plot=args.plot)
+    except checkpoint.CheckpointError as e:  # a missing or corrupt --init, or a resume of other settings
+        p.error(str(e))
 
 
 if __name__ == "__main__":

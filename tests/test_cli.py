@@ -1,15 +1,18 @@
-"""Every CLI as a new user meets it: a bad number or file is one line on stderr naming the flag and
-its valid range (exit status 2, nothing run), usage lines name `python -m ...`, and the eval writes
-under the current folder."""
+"""Every CLI as a new user meets it: a bad number, file or name is one line on stderr naming the flag
+and its valid range (exit status 2, nothing run; rl.train's bad checkpoints too), usage lines name
+`python -m ...` and rl.train's help every preset, and the eval writes under the current folder."""
 from __future__ import annotations
 
 import argparse
 import json
+from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from eval import gazebo_like, sweep
 from rl import cli
+from rl import train as rl_train
 from surrogate_fit import __main__ as surrogate_fit
 
 
@@ -93,6 +96,58 @@ def test_surrogate_fit_refuses_bad_numbers(argv, flag, capsys):
     assert line.startswith(f"python -m surrogate_fit: error: argument {flag}")
 
 
+@pytest.mark.parametrize("argv, expected", [
+    (["--num-envs", "0"], "argument --num-envs: must be a whole number >= 1"),
+    (["--steps", "-5"], "argument --steps: must be a whole number >= 1"),
+    (["--minutes", "-1"], "argument --minutes: must be a number > 0"),
+    (["--eval-envs", "-1"], "argument --eval-envs: must be a whole number >= 0"),
+    (["--set", "num_envs=abc"], "argument --set: num_envs must be a whole number >= 1, got 'abc'"),
+    (["--set", "num_envs=0"], "argument --set: num_envs must be a whole number >= 1"),
+    (["--set", "nope=1"], "argument --set: unknown TrainConfig key 'nope'"),
+    (["--set", "network=cnn"], "argument --set: network must be one of transformer, rnn"),
+    (["--set", "num_envs"], "argument --set: expected KEY=VALUE"),
+    (["--cpu", "--num-envs", "3"], "not divisible by num_minibatches"),
+])
+def test_train_refuses_bad_settings(argv, expected, tmp_path, capsys):
+    line = refused(rl_train.main, ["--preset", "1v1slow", "--out", str(tmp_path / "run"), *argv], capsys)
+    assert line.startswith("python -m rl.train: error: ") and expected in line
+    assert not (tmp_path / "run").exists()
+
+
+def test_train_refuses_an_unknown_preset_listing_every_one(capsys):
+    from rl.presets import PRESETS
+    line = refused(rl_train.main, ["--preset", "9v9"], capsys)
+    assert "9v9" in line and all(repr(name) in line for name in PRESETS)
+
+
+def test_train_refuses_a_corrupt_init(tmp_path, capsys):
+    bad = tmp_path / "bad.msgpack"
+    bad.write_bytes(b"\x00not a checkpoint")
+    line = refused(rl_train.main, ["--preset", "1v1slow", "--cpu", "--init", str(bad), "--out",
+                                   str(tmp_path / "run"), "--results", str(tmp_path / "r.jsonl")], capsys)
+    assert "corrupt checkpoint" in line and str(bad) in line
+
+
+def test_train_refuses_to_resume_a_run_of_other_settings(tmp_path, capsys):
+    from rl import checkpoint
+    from rl.presets import get_preset
+    out = tmp_path / "run"
+    state = SimpleNamespace(actor={}, critic={}, key=np.zeros(2, np.uint32), update=0)
+    checkpoint.save(str(out / rl_train.CHECKPOINT), state, get_preset("1v1slow", cpu=True, num_envs=8, checkpoint_env_state=False))
+    line = refused(rl_train.main, ["--preset", "1v1slow", "--cpu", "--out", str(out),
+                                   "--results", str(tmp_path / "r.jsonl")], capsys)
+    assert "different config" in line and "num_envs" in line
+
+
+def test_train_help_lists_every_preset(capsys):
+    from rl.presets import PRESETS
+    with pytest.raises(SystemExit) as e:
+        rl_train.main(["--help"])
+    out = capsys.readouterr().out
+    assert e.value.code == 0 and out.startswith("usage: python -m rl.train")
+    assert all(name in out for name in PRESETS)
+
+
 @pytest.mark.parametrize("main, prog", [(gazebo_like.main, "python -m eval.gazebo_like"),
                                         (sweep.main, "python -m eval.sweep")])
 def test_usage_names_the_module(main, prog, capsys):
@@ -106,3 +161,11 @@ def test_eval_writes_under_the_current_folder_by_default(tmp_path, monkeypatch):
     gazebo_like.main(["--config", "1v1slow", "--world", "surrogate", "--episodes", "1", "--steps", "2",
                       "--particles", "16", "--policy", "circle"])
     assert json.loads((tmp_path / "out" / "1v1slow" / "results.json").read_text())["episodes"] == 1
+
+
+def test_train_config_names_a_field_of_the_wrong_kind():
+    from rl.config import TrainConfig
+    with pytest.raises(ValueError, match="num_envs must be a whole number >= 1, got 'abc'"):
+        TrainConfig(num_envs="abc")
+    with pytest.raises(ValueError, match="anneal_lr must be true or false"):
+        TrainConfig.from_dict({"anneal_lr": "no"})
