@@ -32,9 +32,14 @@ from rl import atomic, cli, sharding
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 WORLDS = ("surrogate", "mjx")
 CPU_EPISODES, GPU_EPISODES = 2, 50  # CPU: the default run fits in 3 minutes on 2 cores
+# Per-episode probabilities from fewer episodes are flagged in the table: with 19 episodes one event
+# is already 5 points, the size of the paper's gaps between the worlds.
+FEW_EPISODES = 20
 
 
 def make_dynamics(world: str):
+    if world not in WORLDS:
+        raise ValueError(f"unknown world {world!r}; valid worlds: {', '.join(WORLDS)}")
     if world == "surrogate":
         from rl.surrogate import SurrogateDynamics
         return SurrogateDynamics()
@@ -131,21 +136,35 @@ def check_layout(act_fn, hidden_dim: int, cfg, policy_name: str) -> None:
                          f"expected {obs.action_mask.shape[:-1]}")
 
 
+def probability_mark(episodes: int) -> tuple[str, str | None]:
+    """The mark of a table's per-episode probabilities and its footnote: '*' and why, below
+    FEW_EPISODES episodes; else a blank and None."""
+    if episodes >= FEW_EPISODES:
+        return " ", None
+    return "*", (f"* from {cli.count(episodes, 'episode')}, fewer than {FEW_EPISODES}: one episode can move it by "
+                 f"{100 / episodes:.0f} points;\n  --episodes {FEW_EPISODES} or more for a probability to compare")
+
+
 def print_table(config_name: str, results: dict, episodes: int) -> None:
     paper = PAPER[config_name]
     steps = results["steps"]
     head = (f"{'world':10s} {'dist nearest':>12s} {'dist all':>9s} {'track err (m)':>15s} "
             f"{'P(coll) %':>9s} {'P(lose) %':>9s} {'lost/step %':>11s} {'follow %':>8s} {'wall s':>7s}")
-    print(f"\n{config_name}: {episodes} episodes of {steps} steps")
+    mark, note = probability_mark(episodes)
+    print(f"\n{config_name}: {cli.count(episodes, 'episode')} of {cli.count(steps, 'step')}")
     print(head)
     for world, m in results["worlds"].items():
         print(f"{world:10s} {m['distance_nearest_mean']:12.1f} {m['distance_all_pairs_mean']:9.1f} "
-              f"{m['tracking_error_mean']:7.2f} ± {m['tracking_error_std']:5.2f} {m['p_collision']:9.1f} "
-              f"{m['p_lose_target']:9.1f} {m['p_lose_step']:11.1f} {m['follow_rate']:8.1f} {m['wall_s']:7.1f}")
+              f"{m['tracking_error_mean']:7.2f} ± {m['tracking_error_std']:5.2f} {m['p_collision']:8.1f}{mark} "
+              f"{m['p_lose_target']:8.1f}{mark} {m['p_lose_step']:11.1f} {m['follow_rate']:8.1f} {m['wall_s']:7.1f}")
     for i, name in enumerate(("paper Jax", "paper Gz")):
         print(f"{name:10s} {paper['distance'][i]:12.1f} {'':9s} {paper['tracking_error'][i]:7.2f} {'':7s} "
               f"{paper['p_collision'][i]:9.1f} {paper['p_lose_target'][i]:9.1f}")
-    print("(P(lose): targets over 50 m of error at the last step; lost/step: the same at every step)")
+    print("(dist nearest: each target's distance to its nearest agent; dist all: the mean over every\n"
+          " agent-target pair; P(lose): targets over 50 m of error at the last step; lost/step: the same\n"
+          " at every step)")
+    if note:
+        print(note)
 
 
 def write_video(path: str, positions: dict, cfg, label: str, frames: int, fps: float) -> None:
@@ -211,8 +230,8 @@ def main(argv=None) -> dict:
     cfg = with_policy_view(cfg, args.policy, args.config)
     check_layout(act_fn, hidden_dim, cfg, policy_name)
     worlds = WORLDS if args.world == "both" else (args.world,)
-    print(f"{args.config}: policy {policy_name} (target view {cfg.target_view}), {episodes} episodes x "
-          f"{cfg.steps} steps per world on {jax.default_backend()} (seed {args.seed})", flush=True)
+    print(f"{args.config}: policy {policy_name} (target view {cfg.target_view}), {cli.count(episodes, 'episode')} "
+          f"x {cli.count(cfg.steps, 'step')} per world on {jax.default_backend()} (seed {args.seed})", flush=True)
     results = {"config": args.config, "episodes": episodes, "steps": cfg.steps, "seed": args.seed,
                "policy": policy_name, "target_view": cfg.target_view, **filter_settings(cfg),
                "device": jax.devices()[0].device_kind, "worlds": {}}

@@ -35,7 +35,8 @@ from tqdm import tqdm
 
 from eval.baselines import BASELINES
 from eval.configs import CONFIGS, add_filter_args, filter_settings, get_config, with_filter_args
-from eval.gazebo_like import ROOT, WORLDS, check_layout, load_policy, make_dynamics, with_policy_view
+from eval.gazebo_like import (ROOT, WORLDS, check_layout, load_policy, make_dynamics, probability_mark,
+                              with_policy_view)
 from eval.runner import make_env, scan_episodes, summarise
 from rl import atomic, cli
 
@@ -216,8 +217,8 @@ def plot(path: str, data: dict) -> None:
         ax.set_title(title)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.suptitle(f"{data['config']}: {data['episodes']} episodes x {data['steps']} steps per point "
-                 f"(mean, band = std over episodes)")
+    fig.suptitle(f"{data['config']}: {cli.count(data['episodes'], 'episode')} x "
+                 f"{cli.count(data['steps'], 'step')} per point (mean, band = std over episodes)")
     fig.tight_layout()
     atomic.save_figure(path, fig, dpi=80)
     plt.close(fig)
@@ -287,8 +288,8 @@ def main(argv=None) -> dict:
     if args.train_range:
         lo, hi, source = *args.train_range, "given"
 
-    print(f"sweep {args.vary} over {grid} on {args.config}: policy {policy_name}, {episodes} episodes x "
-          f"{steps} steps per value, worlds {', '.join(worlds)}, on {jax.default_backend()}", flush=True)
+    print(f"sweep {args.vary} over {grid} on {args.config}: policy {policy_name}, {cli.count(episodes, 'episode')} "
+          f"x {cli.count(steps, 'step')} per value, worlds {', '.join(worlds)}, on {jax.default_backend()}", flush=True)
     data = {"vary": args.vary, "grid": grid, "config": args.config, "episodes": episodes, "steps": steps,
             "seed": args.seed, "policy": policy_name, "device": jax.devices()[0].device_kind,
             "world_names": list(worlds), "training_range": [lo, hi], "training_range_source": source,
@@ -309,12 +310,15 @@ def main(argv=None) -> dict:
     atomic.write_json(os.path.join(args.out, "sweep.json"), data)
     plot(os.path.join(args.out, "sweep.png"), data)
 
+    mark, note = probability_mark(episodes)
     print(f"\n{args.vary:>18s} " + " ".join(f"{w + ' err':>14s} {'coll%':>6s} {'lose%':>6s}" for w in worlds))
     for entry in data["entries"]:
         row = " ".join(f"{m['tracking_error_mean']:7.2f}±{m['tracking_error_std']:6.2f} "
-                       f"{m['p_collision']:6.1f} {m['p_lose_target']:6.1f}"
+                       f"{m['p_collision']:5.1f}{mark} {m['p_lose_target']:5.1f}{mark}"
                        for m in (entry["worlds"][w] for w in worlds))
         print(f"{entry['value']:18g} {row}")
+    if note:
+        print(note)
     print(f"wrote {os.path.join(args.out, 'sweep.json')} and sweep.png "
           f"({data['wall_s']['total']:.1f} s)")
     return data

@@ -1,6 +1,6 @@
 """What every command-line tool of the project shares: a parser whose errors are one line, argparse
 `type=` checks for numbers and output folders (a bad value is refused before anything runs, with the
-flag and its valid range named)."""
+flag and its valid range named), and counted nouns for printed summaries."""
 from __future__ import annotations
 
 import argparse
@@ -79,3 +79,8 @@ def folder(text: str) -> str:
     if not os.access(existing, os.W_OK):
         raise argparse.ArgumentTypeError(f"cannot write into {existing} (permission denied)")
     return text
+
+
+def count(n: int, noun: str) -> str:
+    """'1 episode', '2 episodes'."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"

@@ -1,6 +1,7 @@
 """Every CLI as a new user meets it: a bad number, file or name is one line on stderr naming the flag
 and its valid range (exit status 2, nothing run; rl.train's bad checkpoints too), usage lines name
-`python -m ...` and rl.train's help every preset, and the eval writes under the current folder."""
+`python -m ...` and rl.train's help every preset, the eval writes under the current folder, the
+PettingZoo adapter refuses an unknown world, and the printed table flags coarse probabilities."""
 from __future__ import annotations
 
 import argparse
@@ -47,6 +48,10 @@ def test_number_checks_refuse_out_of_range_values(check, text, message):
 def test_number_checks_take_valid_values():
     assert cli.positive_int("3e7") == 30_000_000 and cli.positive_int("12345678901234567") == 12345678901234567
     assert cli.nonnegative_int("0") == 0 and cli.positive_float("0.5") == 0.5 and cli.nonnegative_float("0") == 0.0
+
+
+def test_counted_nouns():
+    assert cli.count(1, "episode") == "1 episode" and cli.count(2, "episode") == "2 episodes"
 
 
 @pytest.mark.parametrize("argv, flag, bound", [
@@ -133,7 +138,8 @@ def test_train_refuses_to_resume_a_run_of_other_settings(tmp_path, capsys):
     from rl.presets import get_preset
     out = tmp_path / "run"
     state = SimpleNamespace(actor={}, critic={}, key=np.zeros(2, np.uint32), update=0)
-    checkpoint.save(str(out / rl_train.CHECKPOINT), state, get_preset("1v1slow", cpu=True, num_envs=8, checkpoint_env_state=False))
+    other = get_preset("1v1slow", cpu=True, num_envs=8, checkpoint_env_state=False)
+    checkpoint.save(str(out / rl_train.CHECKPOINT), state, other)
     line = refused(rl_train.main, ["--preset", "1v1slow", "--cpu", "--out", str(out),
                                    "--results", str(tmp_path / "r.jsonl")], capsys)
     assert "different config" in line and "num_envs" in line
@@ -156,11 +162,38 @@ def test_usage_names_the_module(main, prog, capsys):
     assert capsys.readouterr().out.startswith(f"usage: {prog} ")
 
 
-def test_eval_writes_under_the_current_folder_by_default(tmp_path, monkeypatch):
+def test_pettingzoo_refuses_an_unknown_world():
+    from eval.pettingzoo_env import UTrackingParallelEnv
+    with pytest.raises(ValueError, match="unknown world 'nope'; valid worlds: surrogate, mjx"):
+        UTrackingParallelEnv("3v3", world="nope")
+
+
+def _results(episodes: int) -> dict:
+    metrics = dict(distance_nearest_mean=50.0, distance_all_pairs_mean=80.0, tracking_error_mean=5.0,
+                   tracking_error_std=1.0, p_collision=0.0, p_lose_target=100.0, p_lose_step=3.0,
+                   follow_rate=90.0, wall_s=1.0)
+    return {"steps": 1, "episodes": episodes, "worlds": {"surrogate": metrics}}
+
+
+def test_table_flags_probabilities_from_few_episodes(capsys):
+    gazebo_like.print_table("1v1slow", _results(1), 1)
+    out = capsys.readouterr().out
+    assert "1v1slow: 1 episode of 1 step\n" in out
+    row = next(line for line in out.splitlines() if line.startswith("surrogate"))
+    assert "0.0* " in row and "100.0* " in row
+    assert f"* from 1 episode, fewer than {gazebo_like.FEW_EPISODES}" in out
+    gazebo_like.print_table("1v1slow", _results(20), 20)
+    out = capsys.readouterr().out
+    assert "20 episodes of 1 step" in out and "*" not in out
+
+
+def test_eval_writes_under_the_current_folder_by_default(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     gazebo_like.main(["--config", "1v1slow", "--world", "surrogate", "--episodes", "1", "--steps", "2",
                       "--particles", "16", "--policy", "circle"])
     assert json.loads((tmp_path / "out" / "1v1slow" / "results.json").read_text())["episodes"] == 1
+    out = capsys.readouterr().out
+    assert "1 episode x 2 steps per world" in out and "1 episodes" not in out
 
 
 def test_train_config_names_a_field_of_the_wrong_kind():
