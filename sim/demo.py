@@ -13,7 +13,7 @@ from sim.world import World
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m sim.demo", description=__doc__)
     ap.add_argument("--prop", type=float, default=31.4, help="propeller speed, rad/s (Gazebo test: 300 rpm)")
     ap.add_argument("--rudder-deg", type=float, default=9.0, help="rudder angle in the turn, degrees")
     ap.add_argument("--seconds", type=float, default=200.0, help="length of each leg, s (multiple of 10)")
