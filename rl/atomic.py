@@ -13,14 +13,15 @@ import os
 import secrets
 
 
-def _create_temp(path: str, suffix: str) -> tuple[int, str]:
-    """(fd, name) of a new, empty file next to `path`, of the umask's mode."""
+def _create_temp(path: str, suffix: str) -> str:
+    """The name of a new, empty file next to `path`, of the umask's mode."""
     folder, base = os.path.split(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
     while True:  # a random name, taken by another writer once in 2**32 times
         tmp = os.path.join(folder, f".{base}.{secrets.token_hex(4)}{suffix}")
         try:
-            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666), tmp
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+            return tmp
         except FileExistsError:
             continue
 
@@ -29,8 +30,7 @@ def _create_temp(path: str, suffix: str) -> tuple[int, str]:
 def replacing(path: str | os.PathLike, suffix: str = ".tmp"):
     """The name of a new temporary file next to `path`, for a writer that wants a file name (ffmpeg,
     say): when the block ends it replaces `path`; if the block raises, it is removed instead."""
-    fd, tmp = _create_temp(os.fspath(path), suffix)
-    os.close(fd)
+    tmp = _create_temp(os.fspath(path), suffix)
     try:
         yield tmp
         os.replace(tmp, path)
