@@ -15,17 +15,16 @@ policies/README.md.
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import os
 import time
 
-from rl import atomic, checkpoint
+from rl import atomic, checkpoint, cli
 from rl.export import export as export_actor
 from rl.presets import PARENT, RESET_CRITIC, get_preset
 from rl.task import TaskConfig
-from rl.train import CHECKPOINT, device_name, enable_compile_cache, parse_set, train
+from rl.train import CHECKPOINT, device_name, enable_compile_cache, set_item, train
 
 # Both branches of SPEC §3 in an order where every stage comes after its parent.
 STAGES = ("1v1", "1v1_h256", "1v1_h512", "1v1_h1024", "1v1_near", "2v2", "3v3", "4v4", "5v5", "2v1", "3v1")
@@ -158,17 +157,17 @@ def export(out: str, dest: str, mapping: dict = EXPORT) -> list[str]:
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m rl.curriculum", description=__doc__.split("\n")[0])
-    p.add_argument("--out", required=True, help="curriculum folder (one rl.train run per stage)")
+    p = cli.ArgumentParser(prog="python -m rl.curriculum", description=__doc__.split("\n")[0])
+    p.add_argument("--out", type=cli.folder, required=True, help="curriculum folder (one rl.train run per stage)")
     p.add_argument("--only", nargs="+", choices=STAGES, metavar="STAGE",
                    help=f"train only these stages, in curriculum order (default all: {' '.join(STAGES)})")
     p.add_argument("--steps", nargs="+", default=[], metavar="STAGE=N",
                    help="env steps of a stage instead of rl.curriculum.STEPS")
-    p.add_argument("--minutes", type=float, help="wall-time budget of this job over all its stages")
+    p.add_argument("--minutes", type=cli.positive_float, help="wall-time budget of this job over all its stages")
     p.add_argument("--cpu", action="store_true", help="CPU-sized stages (rl.presets.CPU_OVERRIDES)")
-    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", type=set_item,
                    help="TrainConfig fields for every stage, value as JSON")
-    p.add_argument("--eval-envs", type=int, default=256,
+    p.add_argument("--eval-envs", type=cli.nonnegative_int, default=256,
                    help="greedy evaluation envs at the end of each stage (0: skip; one horizon-long "
                         "episode each, so on a GPU tens of seconds per stage)")
     p.add_argument("--compile-cache", metavar="DIR",
@@ -188,12 +187,12 @@ def main(argv=None):
     steps = {}
     for item in args.steps:
         stage, _, n = item.partition("=")
-        if stage not in STEPS or not n.isdigit():
-            p.error(f"--steps takes STAGE=N with STAGE one of {list(STAGES)}, got {item!r}")
+        if stage not in STEPS or not n.isdigit() or int(n) < 1:
+            p.error(f"--steps takes STAGE=N with STAGE one of {list(STAGES)} and N >= 1, got {item!r}")
         steps[stage] = int(n)
     stages = [s for s in STAGES if args.only is None or s in args.only]
     try:
-        status = run(args.out, stages, steps, args.minutes, args.cpu, parse_set(args.set),
+        status = run(args.out, stages, steps, args.minutes, args.cpu, dict(args.set),
                      args.eval_envs)
     except (CurriculumError, checkpoint.CheckpointError) as e:  # an unfinished parent, a bad file
         raise SystemExit(f"rl.curriculum: {e}") from None

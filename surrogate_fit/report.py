@@ -7,11 +7,13 @@ drift from the MJX world over autoregressive steps (surrogate_fit.drift). Sample
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
 import numpy as np
+
+from rl import cli
+from surrogate_fit import presets
 
 
 def _f(x: float, digits: int = 4) -> str:
@@ -134,22 +136,22 @@ def findings(rows: list[dict], result: dict, dt: float = 30.0) -> list[str]:
 
 
 def main(argv=None) -> str:
-    p = argparse.ArgumentParser(prog="python -m surrogate_fit.report", description=__doc__.splitlines()[0])
+    p = cli.ArgumentParser(prog="python -m surrogate_fit.report", description=__doc__.splitlines()[0])
     p.add_argument("--models", default=None, help="coefficients file (default models/heading_models.json)")
     p.add_argument("--samples", default=None, help="samples .npz from `python -m surrogate_fit --samples`; "
                                                    "without it, collect with --preset")
-    p.add_argument("--preset", default="reduced", help="collection preset when --samples is not given")
+    p.add_argument("--preset", default="reduced", choices=sorted(presets.PRESETS), help="collection preset when --samples is not given")
     p.add_argument("--drift-props", type=float, nargs="+", default=[5.0, 10.0, 20.0, 30.0])
-    p.add_argument("--drift-dt", type=float, default=30.0)
-    p.add_argument("--drift-steps", type=int, default=10)
-    p.add_argument("--drift-episodes", type=int, default=256, help="episodes per prop")
+    p.add_argument("--drift-dt", type=cli.positive_float, default=30.0)
+    p.add_argument("--drift-steps", type=cli.positive_int, default=10)
+    p.add_argument("--drift-episodes", type=cli.positive_int, default=256, help="episodes per prop")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--out", required=True, help="markdown file to write")
     args = p.parse_args(sys.argv[1:] if argv is None else argv)
 
     from rl import heading_models as hm
     from sim.world import World
-    from surrogate_fit import analysis, collect, drift, presets
+    from surrogate_fit import analysis, collect, drift
 
     models = hm.load(args.models)
     world = World()

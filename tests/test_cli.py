@@ -202,3 +202,23 @@ def test_train_config_names_a_field_of_the_wrong_kind():
         TrainConfig(num_envs="abc")
     with pytest.raises(ValueError, match="anneal_lr must be true or false"):
         TrainConfig.from_dict({"anneal_lr": "no"})
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["--minutes", "-1"], "--minutes"), (["--eval-envs", "-1"], "--eval-envs"),
+    (["--set", "num_envs=abc"], "--set"), (["--steps", "1v1=0"], "--steps"),
+])
+def test_curriculum_refuses_bad_settings(argv, flag, tmp_path, capsys):
+    from rl import curriculum
+    line = refused(curriculum.main, ["--out", str(tmp_path / "c"), *argv], capsys)
+    assert line.startswith("python -m rl.curriculum: error: ") and flag in line
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["--drift-steps", "0"], "--drift-steps"), (["--drift-dt", "-30"], "--drift-dt"),
+    (["--drift-episodes", "0"], "--drift-episodes"), (["--preset", "huge"], "--preset"),
+])
+def test_surrogate_report_refuses_bad_settings(argv, flag, tmp_path, capsys):
+    from surrogate_fit import report
+    line = refused(report.main, ["--out", str(tmp_path / "r.md"), *argv], capsys)
+    assert line.startswith("python -m surrogate_fit.report: error: argument " + flag)
