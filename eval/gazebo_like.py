@@ -6,9 +6,10 @@ and on full MJX physics, side by side with the paper's Table II (JaxLrauv / Gaze
                                [--world mjx|surrogate|both] [--out DIR] [--steps N]
                                [--video PATH.gif|PATH.mp4 [--video-frames N] [--video-fps F]]
 
-Writes DIR/results.json (the interface for scripts: see README) and DIR/trajectories.png; with
---video, also a headless MuJoCo rendering of episode 0 (the MJX world's, or the surrogate's when it
-is the only world run; eval/video.py).
+Writes DIR/results.json (the interface for scripts: see README) and DIR/trajectories.png, DIR being
+out/<config> under the current folder unless --out names it; with --video, also a headless MuJoCo
+rendering of episode 0 (the MJX world's, or the surrogate's when it is the only world run;
+eval/video.py).
 """
 from __future__ import annotations
 
@@ -26,14 +27,19 @@ from eval.baselines import BASELINES, HIDDEN_DIMS
 from eval.configs import CONFIGS, PAPER, add_filter_args, filter_settings, get_config, with_filter_args
 from eval.plot import trajectories_png
 from eval.runner import evaluate_world, make_env
-from rl import atomic, sharding
+from rl import atomic, cli, sharding
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 WORLDS = ("surrogate", "mjx")
 CPU_EPISODES, GPU_EPISODES = 2, 50  # CPU: the default run fits in 3 minutes on 2 cores
+# Per-episode probabilities from fewer episodes are flagged in the table: with 19 episodes one event
+# is already 5 points, the size of the paper's gaps between the worlds.
+FEW_EPISODES = 20
 
 
 def make_dynamics(world: str):
+    if world not in WORLDS:
+        raise ValueError(f"unknown world {world!r}; valid worlds: {', '.join(WORLDS)}")
     if world == "surrogate":
         from rl.surrogate import SurrogateDynamics
         return SurrogateDynamics()
@@ -130,21 +136,35 @@ def check_layout(act_fn, hidden_dim: int, cfg, policy_name: str) -> None:
                          f"expected {obs.action_mask.shape[:-1]}")
 
 
+def probability_mark(episodes: int) -> tuple[str, str | None]:
+    """The mark of a table's per-episode probabilities and its footnote: '*' and why, below
+    FEW_EPISODES episodes; else a blank and None."""
+    if episodes >= FEW_EPISODES:
+        return " ", None
+    return "*", (f"* from {cli.count(episodes, 'episode')}, fewer than {FEW_EPISODES}: one episode can move it by "
+                 f"{100 / episodes:.0f} points;\n  --episodes {FEW_EPISODES} or more for a probability to compare")
+
+
 def print_table(config_name: str, results: dict, episodes: int) -> None:
     paper = PAPER[config_name]
     steps = results["steps"]
     head = (f"{'world':10s} {'dist nearest':>12s} {'dist all':>9s} {'track err (m)':>15s} "
             f"{'P(coll) %':>9s} {'P(lose) %':>9s} {'lost/step %':>11s} {'follow %':>8s} {'wall s':>7s}")
-    print(f"\n{config_name}: {episodes} episodes of {steps} steps")
+    mark, note = probability_mark(episodes)
+    print(f"\n{config_name}: {cli.count(episodes, 'episode')} of {cli.count(steps, 'step')}")
     print(head)
     for world, m in results["worlds"].items():
         print(f"{world:10s} {m['distance_nearest_mean']:12.1f} {m['distance_all_pairs_mean']:9.1f} "
-              f"{m['tracking_error_mean']:7.2f} ± {m['tracking_error_std']:5.2f} {m['p_collision']:9.1f} "
-              f"{m['p_lose_target']:9.1f} {m['p_lose_step']:11.1f} {m['follow_rate']:8.1f} {m['wall_s']:7.1f}")
+              f"{m['tracking_error_mean']:7.2f} ± {m['tracking_error_std']:5.2f} {m['p_collision']:8.1f}{mark} "
+              f"{m['p_lose_target']:8.1f}{mark} {m['p_lose_step']:11.1f} {m['follow_rate']:8.1f} {m['wall_s']:7.1f}")
     for i, name in enumerate(("paper Jax", "paper Gz")):
         print(f"{name:10s} {paper['distance'][i]:12.1f} {'':9s} {paper['tracking_error'][i]:7.2f} {'':7s} "
               f"{paper['p_collision'][i]:9.1f} {paper['p_lose_target'][i]:9.1f}")
-    print("(P(lose): targets over 50 m of error at the last step; lost/step: the same at every step)")
+    print("(dist nearest: each target's distance to its nearest agent; dist all: the mean over every\n"
+          " agent-target pair; P(lose): targets over 50 m of error at the last step; lost/step: the same\n"
+          " at every step)")
+    if note:
+        print(note)
 
 
 def write_video(path: str, positions: dict, cfg, label: str, frames: int, fps: float) -> None:
@@ -164,10 +184,11 @@ def write_video(path: str, positions: dict, cfg, label: str, frames: int, fps: f
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = cli.ArgumentParser(prog="python -m eval.gazebo_like", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", default="5v5", help=f"evaluation scenario: one of {', '.join(CONFIGS)}")
-    ap.add_argument("--episodes", type=int, help=f"episodes per world (default {CPU_EPISODES} on CPU, "
-                                                 f"{GPU_EPISODES} on GPU)")
+    ap.add_argument("--episodes", type=cli.positive_int,
+                    help=f"episodes per world (default {CPU_EPISODES} on CPU, {GPU_EPISODES} on GPU)")
     ap.add_argument("--seed", type=int, default=0, help="seed of spawns, target motion and sensor noise")
     ap.add_argument("--policy", help="checkpoint path, or a baseline: " + ", ".join(BASELINES)
                     + " (default: the shipped policy of the config)")
@@ -175,14 +196,14 @@ def main(argv=None) -> dict:
                     help="run the checkpoint behind the keep-clear shield (eval/shield.py); default: "
                          "as the config ships its policy")
     ap.add_argument("--world", default="both", choices=("mjx", "surrogate", "both"), help="which world(s)")
-    ap.add_argument("--out", help="output folder (default out/<config>)")
-    ap.add_argument("--particles", type=int, help="particles per filter (default: the task's)")
+    ap.add_argument("--out", type=cli.folder, help="output folder (default out/<config> in the current folder)")
+    ap.add_argument("--particles", type=cli.positive_int, help="particles per filter (default: the task's)")
     add_filter_args(ap)
-    ap.add_argument("--steps", type=int, help="override the config's episode length (quick checks)")
+    ap.add_argument("--steps", type=cli.positive_int, help="override the config's episode length (quick checks)")
     ap.add_argument("--video", metavar="PATH",
                     help="also render episode 0 to PATH (.gif or .mp4), headless (EGL or OSMesa)")
-    ap.add_argument("--video-frames", type=int, default=200, help="frames of the video (default 200)")
-    ap.add_argument("--video-fps", type=float, default=20.0, help="frames per second (default 20)")
+    ap.add_argument("--video-frames", type=cli.positive_int, default=200, help="frames of the video (default 200)")
+    ap.add_argument("--video-fps", type=cli.positive_float, default=20.0, help="frames per second (default 20)")
     ap.add_argument("--distributed", action="store_true",
                     help="join a multi-host run through jax.distributed.initialize() (also: "
                          "LRAUV_DISTRIBUTED=1; see rl.sharding); process 0 writes the outputs")
@@ -194,29 +215,23 @@ def main(argv=None) -> dict:
             video.check_path(args.video)
         except video.VideoError as e:
             ap.error(str(e))
-        if args.video_frames < 1 or args.video_fps <= 0:
-            ap.error("--video-frames must be at least 1 and --video-fps positive")
     try:
         cfg = get_config(args.config)
     except ValueError as e:
         ap.error(str(e))
     if args.steps is not None:
-        if args.steps < 1:
-            ap.error("--steps must be at least 1")
         cfg = dataclasses.replace(cfg, steps=args.steps)
     cfg = with_filter_args(cfg, args)
     on_gpu = jax.default_backend() == "gpu"
     episodes = args.episodes or (GPU_EPISODES if on_gpu else CPU_EPISODES)
-    if episodes < 1:
-        ap.error("--episodes must be at least 1")
-    out = args.out or str(ROOT / "out" / args.config)
+    out = args.out or os.path.join("out", args.config)
     os.makedirs(out, exist_ok=True)
     act_fn, hidden_dim, policy_name = load_policy(args.policy, args.config, args.shield)
     cfg = with_policy_view(cfg, args.policy, args.config)
     check_layout(act_fn, hidden_dim, cfg, policy_name)
     worlds = WORLDS if args.world == "both" else (args.world,)
-    print(f"{args.config}: policy {policy_name} (target view {cfg.target_view}), {episodes} episodes x "
-          f"{cfg.steps} steps per world on {jax.default_backend()} (seed {args.seed})", flush=True)
+    print(f"{args.config}: policy {policy_name} (target view {cfg.target_view}), {cli.count(episodes, 'episode')} "
+          f"x {cli.count(cfg.steps, 'step')} per world on {jax.default_backend()} (seed {args.seed})", flush=True)
     results = {"config": args.config, "episodes": episodes, "steps": cfg.steps, "seed": args.seed,
                "policy": policy_name, "target_view": cfg.target_view, **filter_settings(cfg),
                "device": jax.devices()[0].device_kind, "worlds": {}}
