@@ -22,7 +22,6 @@ curves as a PNG (`--plot`, default docs/learning_imitate.png).
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import os
@@ -40,7 +39,7 @@ import optax
 from flax import struct
 from flax.training.train_state import TrainState
 
-from rl import atomic, checkpoint, observations, ppo_loss, spaces
+from rl import atomic, checkpoint, cli, observations, ppo_loss, spaces
 from rl.config import TrainConfig
 from rl.curves import plot_curves
 from rl.gae import gae
@@ -379,16 +378,14 @@ def circle_teacher():
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m rl.imitate", description=__doc__.split("\n")[0])
-    p.add_argument("--out", default="runs/imitate", help="run folder (resumed if it holds a checkpoint)")
-    p.add_argument("--minutes", type=float, help="stop (with a checkpoint) after this wall time")
+    p = cli.ArgumentParser(prog="python -m rl.imitate", description=__doc__.split("\n")[0])
+    p.add_argument("--out", default="runs/imitate", type=cli.folder, help="run folder (resumed if it holds a checkpoint)")
+    p.add_argument("--minutes", type=cli.positive_float, help="stop (with a checkpoint) after this wall time")
     p.add_argument("--init", help="start from this checkpoint's actor and critic (e.g. an earlier imitation)")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                    help="ImitateConfig fields, value as JSON: " + ", ".join(f.name for f in dataclasses.fields(ImitateConfig)))
     p.add_argument("--plot", default="docs/learning_imitate.png", help="learning curves PNG ('' to skip)")
     args = p.parse_args(argv)
-    if args.minutes is not None and args.minutes <= 0:
-        p.error(f"--minutes must be positive, got {args.minutes:g}")
     try:
         config = ImitateConfig.from_dict(parse_set(args.set))
     except (ValueError, TypeError) as e:
