@@ -24,7 +24,6 @@ class EvalConfig:
     follow_radius: float  # m
     policy: str  # shipped checkpoint, relative to the repository root
     target_view: str = "all"  # rl.task.TaskConfig.target_view: set from the policy's checkpoint
-    shield: bool = False  # the shipped policy runs behind the keep-clear shield (eval/shield.py)
     lost_pings: str = TaskConfig.pf_lost_pings  # 'ignore' (SPEC's filter) | 'weigh'
     estimate: str = TaskConfig.pf_estimate  # the particle filter's point estimate: 'mean' | 'median'
     motion: str = TaskConfig.pf_motion  # the particle filter's motion model (MOTION_PRESETS)
@@ -33,9 +32,10 @@ class EvalConfig:
 CONFIGS = {
     "1v1slow": EvalConfig(1, 1, 0.3, 300, "tracking", 50.0, "policies/1v1slow.msgpack"),
     "1v1fast": EvalConfig(1, 1, 0.6, 1000, "tracking", 100.0, "policies/1v1fast.msgpack"),
-    "3v1": EvalConfig(3, 1, 0.8, 1000, "tracking", 100.0, "policies/3v1.msgpack"),
-    "3v3": EvalConfig(3, 3, 0.5, 300, "follow", 50.0, "policies/3v3.msgpack", shield=True),
-    "5v5": EvalConfig(5, 5, 0.5, 300, "follow", 50.0, "policies/5v5.msgpack"),
+    # one actor for every team (policies/README.md)
+    "3v1": EvalConfig(3, 1, 0.8, 1000, "tracking", 100.0, "policies/fleet.msgpack"),
+    "3v3": EvalConfig(3, 3, 0.5, 300, "follow", 50.0, "policies/fleet.msgpack"),
+    "5v5": EvalConfig(5, 5, 0.5, 300, "follow", 50.0, "policies/fleet.msgpack"),
 }
 
 # Paper Table II: metric -> (JaxLrauv, Gazebo). Distances and errors in m, probabilities in %.

@@ -70,10 +70,9 @@ def checkpoint_path(spec: str | None, config_name: str) -> str | None:
     return None if spec is None and not os.path.exists(path) else path
 
 
-def load_policy(spec: str | None, config_name: str, shield: bool | None = None):
-    """(act_fn, hidden_dim, description) for a checkpoint path or a baseline name; a checkpoint
-    runs behind the keep-clear shield (eval/shield.py) where `shield` says, by default where the
-    config ships its policy so (`EvalConfig.shield`, for the shipped policy only)."""
+def load_policy(spec: str | None, config_name: str, shield: bool = False):
+    """(act_fn, hidden_dim, description) for a checkpoint path or a baseline name; with `shield`
+    a checkpoint runs behind the keep-clear shield (eval/shield.py)."""
     if spec in BASELINES:
         if shield:
             raise SystemExit(f"error: the shield wraps a checkpoint; the {spec} baseline runs as it is "
@@ -97,8 +96,6 @@ def load_policy(spec: str | None, config_name: str, shield: bool | None = None):
     except CheckpointError as e:
         raise SystemExit(f"error: {e}")
     name = os.path.relpath(path, ROOT) if path.startswith(str(ROOT)) else path
-    if shield is None:
-        shield = spec is None and get_config(config_name).shield
     if shield:
         from eval.shield import shielded
         act_fn, hidden_dim = shielded(policy, heading_gain(), agent_speed())
@@ -192,9 +189,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--seed", type=int, default=0, help="seed of spawns, target motion and sensor noise")
     ap.add_argument("--policy", help="checkpoint path, or a baseline: " + ", ".join(BASELINES)
                     + " (default: the shipped policy of the config)")
-    ap.add_argument("--shield", action=argparse.BooleanOptionalAction, default=None,
-                    help="run the checkpoint behind the keep-clear shield (eval/shield.py); default: "
-                         "as the config ships its policy")
+    ap.add_argument("--shield", action=argparse.BooleanOptionalAction, default=False,
+                    help="run the checkpoint behind the keep-clear shield (eval/shield.py); default: without")
     ap.add_argument("--world", default="both", choices=("mjx", "surrogate", "both"), help="which world(s)")
     ap.add_argument("--out", type=cli.folder, help="output folder (default out/<config> in the current folder)")
     ap.add_argument("--particles", type=cli.positive_int, help="particles per filter (default: the task's)")

@@ -10,7 +10,7 @@
 #   circle   the circle baseline, MJX and surrogate, EPISODES (default 300) episodes, seeds 0 and 1, 3v1 3v3 5v5
 #   particles  the circle's 5v5 tracking on 200 surrogate episodes at 500, 1000, 2000 particles
 #   bench    bench/bench_train.py: TransfMAPPO 5v5 at several env counts and particle counts
-#   train    PPO from the imitation checkpoint INIT (default runs/imitate/checkpoint.msgpack), the
+#   train    PPO from the imitation checkpoint INIT (default policies/warmstart_imitate.msgpack), the
 #            preset <row>_ft for each row of STAGES (default 5v5 3v1 3v3; rl.train --init, the
 #            critic kept), TRAIN_MINUTES
 #            each (default 2.5); a stage's run resumes from its checkpoint in the folder
@@ -22,7 +22,7 @@ set -uo pipefail
 out=${OUT:?set OUT to the folder this job leaves its results in}
 episodes=${EPISODES:-300}
 lanes=${LANES:-3}
-init=${INIT:-runs/imitate/checkpoint.msgpack}
+init=${INIT:-policies/warmstart_imitate.msgpack}
 work=runs/fleet
 mkdir -p "$work"
 if [ -f runs/fleet.tar ]; then tar -xf runs/fleet.tar -C "$work"; fi

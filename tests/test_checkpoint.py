@@ -147,9 +147,9 @@ def test_non_finite_training_stops_without_writing(tmp_path):
 
 
 def test_an_actor_of_the_older_token_layout_acts_as_before():
-    """The shipped 1v1slow and 3v3 policies were trained on 15 token features: they load with a
-    zero row for the rank (feature 15), so their logits do not depend on it, and are shown their
-    mates' tokens without the broadcast heading (slots 7:9 zero, as in their training)."""
+    """The shipped 1v1 policies were trained on 15 token features: they load with a zero row for the
+    rank (feature 15), so their logits do not depend on it; a team actor of that layout is shown its
+    mates' tokens without the broadcast heading (slots 7:9 zero, as in its training)."""
     from rl import spaces
     policy = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "1v1slow.msgpack"))
     kernel = np.asarray(policy.params["params"]["body"]["Dense_0"]["kernel"])
@@ -163,8 +163,15 @@ def test_an_actor_of_the_older_token_layout_acts_as_before():
     other.tokens[..., 15] += 3.0
     h = policy.initial_hidden(1)
     np.testing.assert_array_equal(policy.logits(obs, h)[0], policy.logits(other, h)[0])
-    team = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "3v3.msgpack"))
-    assert team.legacy
+    # a team actor of that layout (the shipped fleet actor cut back to 15 features)
+    from flax import traverse_util
+    from rl import checkpoint as ckpt_lib
+    fleet = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "fleet.msgpack"))
+    flat = traverse_util.flatten_dict(jax.tree.map(np.asarray, fleet.params), sep="/")
+    cut = traverse_util.unflatten_dict({k: (v[:spaces.LEGACY_TOKEN_DIM] if k.endswith(ckpt_lib.EMBEDDING) else v)
+                                        for k, v in flat.items()}, sep="/")
+    assert ckpt_lib.legacy_layout(cut)
+    team = Policy(fleet.config, ckpt_lib.upgrade_actor_params(cut), legacy=True)
     tokens = np.zeros((3, 6, spaces.TOKEN_DIM), np.float32)
     tokens[:, 0, 3 + spaces.SELF] = tokens[:, 1:3, 3 + spaces.AGENT] = tokens[:, 3:, 3 + spaces.TARGET] = 1.0
     tokens[..., 0:2] = rng.normal(size=(3, 6, 2)) * 0.1

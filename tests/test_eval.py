@@ -174,11 +174,10 @@ def test_the_shield_wraps_checkpoints_only(capsys):
     assert "shield wraps a checkpoint" in str(e.value)
 
 
-def test_the_shipped_3v3_policy_runs_behind_the_shield_unless_told_not_to():
+def test_the_fleet_rows_ship_one_actor_that_runs_without_the_shield_unless_asked():
     from eval.baselines import HIDDEN_DIM
-    _, hidden_dim, name = gazebo_like.load_policy(None, "3v3")
-    assert name == "policies/3v3.msgpack + shield"
-    _, plain_dim, plain = gazebo_like.load_policy(None, "3v3", shield=False)
-    assert plain == "policies/3v3.msgpack" and hidden_dim == plain_dim + HIDDEN_DIM
-    # an explicit checkpoint runs as it is unless --shield is given
-    assert gazebo_like.load_policy("policies/3v3.msgpack", "3v3")[2] == "policies/3v3.msgpack"
+    for row in ("3v1", "3v3", "5v5"):
+        _, plain_dim, plain = gazebo_like.load_policy(None, row)
+        assert plain == "policies/fleet.msgpack"
+    _, hidden_dim, name = gazebo_like.load_policy(None, "3v3", shield=True)
+    assert name == "policies/fleet.msgpack + shield" and hidden_dim == plain_dim + HIDDEN_DIM
