@@ -1,11 +1,14 @@
 """What every command-line tool of the project shares: a parser whose errors are one line, argparse
 `type=` checks for numbers and output folders (a bad value is refused before anything runs, with the
-flag and its valid range named), and counted nouns for printed summaries."""
+flag and its valid range named), a stop request by SIGTERM / SIGINT for long runs, and counted
+nouns for printed summaries."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
+import signal
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -84,3 +87,21 @@ def folder(text: str) -> str:
 def count(n: int, noun: str) -> str:
     """'1 episode', '2 episodes'."""
     return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
+@contextlib.contextmanager
+def stop_on_signal():
+    """Inside, SIGTERM and SIGINT (a job's time limit, Ctrl-C) only set `stop.signal`, so a long
+    run can finish its chunk, write its checkpoint and return; the previous handlers come back on
+    leaving."""
+    stop = argparse.Namespace(signal=None)
+
+    def on_signal(signum, frame):
+        stop.signal = signum
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield stop
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)

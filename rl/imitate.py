@@ -25,7 +25,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import signal
 import time
 import types
 from dataclasses import dataclass
@@ -302,12 +301,6 @@ def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: 
         critic = critic.replace(params=checkpoint.restore_params(ckpt, "critic", critic.params))
         meta["init"] = init
         say(f"imitate: starting from the weights of {init}")
-    stop = {"signal": None}
-
-    def on_signal(signum, frame):  # finish the iteration, checkpoint, exit
-        stop["signal"] = signum
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
     wall0 = meta.get("wall_s", 0.0)
     say(f"imitate: {len(config.scenarios)} scenarios ({', '.join(config.scenarios)}) x {config.num_envs} envs x "
         f"{config.num_steps} steps per iteration, {config.iterations} iterations, teacher share 1 -> 0 "
@@ -320,8 +313,8 @@ def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: 
         save(ckpt_path, actor, critic, key, iteration, run.net_config, meta)
         atomic.write_bytes(history_path, "".join(json.dumps(h) + "\n" for h in history).encode())
 
-    try:
-        while iteration < config.iterations and stop["signal"] is None:
+    with cli.stop_on_signal() as stop:  # a signal: finish the iteration, checkpoint, exit
+        while iteration < config.iterations and stop.signal is None:
             if minutes is not None and time.time() + chunk_s > start + 60.0 * minutes:
                 say(f"imitate: --minutes {minutes:g} reached")
                 break
@@ -356,16 +349,13 @@ def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: 
             if time.time() - last_save > config.checkpoint_every_s:
                 checkpoint_now()
                 last_save = time.time()
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
     checkpoint_now()
     if plot and history:
         plot_curves(plot, history, PANELS, f"rl.imitate: DAgger from the circle planner, {iteration} iterations "
                     f"of {config.num_envs} envs x {config.num_steps} steps per scenario", group="scenario")
     say(f"imitate: iteration {iteration}, checkpoint {ckpt_path}" + (f", curves {plot}" if plot and history else ""))
-    if stop["signal"] is not None:
-        raise SystemExit(128 + stop["signal"])
+    if stop.signal is not None:
+        raise SystemExit(128 + stop.signal)
     return actor.params, history
 
 

@@ -5,7 +5,8 @@
     python -m rl.train --preset 1v1slow --cpu --steps 200000          # laptop-sized
 
 A run lives in its --out folder: `checkpoint.msgpack` is written every `checkpoint_every_s` and at
-the end (also when the --minutes budget runs out); running the same command again resumes from it
+the end (also when the --minutes budget runs out, and after the chunk in flight on SIGTERM or
+SIGINT); running the same command again resumes from it
 exactly, so a long run can be split across time-limited jobs (--minutes bounds the training of one
 invocation; compiling counts, the final evaluation does not). Each invocation appends one JSON line
 (preset, seed, steps, wall time, device, final training metrics, whether the run is complete, and a
@@ -151,33 +152,34 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
         f"{int(state.update)}")
     metrics, last_save, chunk_s = {}, time.time(), 0.0
     budget = None if minutes is None else start + 60.0 * minutes
-    while int(state.update) < config.num_updates:
-        # wall-time decisions are process 0's, so that every process runs the same programs
-        stop = bool(sharding.agree(np.asarray(budget is not None and time.time() + 1.5 * chunk_s > budget)))
-        if stop:
-            break
-        n = min(config.log_every, config.num_updates - int(state.update))
-        t0 = time.time()
-        state, stacked = run(state, n)
-        stacked = jax.device_get(stacked)
-        elapsed = time.time() - t0
-        first = not metrics
-        # the first chunk's time is mostly compilation: it must not end a --minutes run early
-        chunk_s = 0.0 if first else elapsed
-        metrics = {k: float(np.mean(v)) for k, v in stacked.items()}
-        update = int(state.update)
-        bad = sorted(k for k, v in metrics.items() if not np.isfinite(v))
-        if bad:  # stop before a NaN state can overwrite the last good checkpoint
-            raise FloatingPointError(
-                f"{config.preset}: non-finite {', '.join(bad)} by update {update}; the last "
-                f"checkpoint ({ckpt_path}, if any) is kept. Lower the learning rates or check the env")
-        say(progress_line(update, config.num_updates, update * config.steps_per_update,
-                          n * config.steps_per_update / elapsed, metrics, first))
-        history.append({"update": update, "env_steps": update * config.steps_per_update,
-                        "wall_s": round(wall0 + time.time() - start, 2), **metrics})
-        if bool(sharding.agree(np.asarray(time.time() - last_save > config.checkpoint_every_s))):
-            save()
-            last_save = time.time()
+    with cli.stop_on_signal() as signalled:  # SIGTERM / SIGINT: finish the chunk, checkpoint, return
+        while int(state.update) < config.num_updates:
+            # wall-time decisions are process 0's, so that every process runs the same programs
+            late = budget is not None and time.time() + 1.5 * chunk_s > budget
+            if bool(sharding.agree(np.asarray(late or signalled.signal is not None))):
+                break
+            n = min(config.log_every, config.num_updates - int(state.update))
+            t0 = time.time()
+            state, stacked = run(state, n)
+            stacked = jax.device_get(stacked)
+            elapsed = time.time() - t0
+            first = not metrics
+            # the first chunk's time is mostly compilation: it must not end a --minutes run early
+            chunk_s = 0.0 if first else elapsed
+            metrics = {k: float(np.mean(v)) for k, v in stacked.items()}
+            update = int(state.update)
+            bad = sorted(k for k, v in metrics.items() if not np.isfinite(v))
+            if bad:  # stop before a NaN state can overwrite the last good checkpoint
+                raise FloatingPointError(
+                    f"{config.preset}: non-finite {', '.join(bad)} by update {update}; the last "
+                    f"checkpoint ({ckpt_path}, if any) is kept. Lower the learning rates or check the env")
+            say(progress_line(update, config.num_updates, update * config.steps_per_update,
+                              n * config.steps_per_update / elapsed, metrics, first))
+            history.append({"update": update, "env_steps": update * config.steps_per_update,
+                            "wall_s": round(wall0 + time.time() - start, 2), **metrics})
+            if bool(sharding.agree(np.asarray(time.time() - last_save > config.checkpoint_every_s))):
+                save()
+                last_save = time.time()
     wall = time.time() - start
     meta = {**meta, "wall_s": meta.get("wall_s", 0.0) + wall}
     save()

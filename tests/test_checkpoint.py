@@ -210,3 +210,29 @@ def test_an_actor_before_the_clearance_features_acts_as_before():
     close.tokens[:, 0, spaces.CLEARANCE] = 0.005  # every action passes a mate at 5 m
     h = policy.initial_hidden(3)
     np.testing.assert_array_equal(policy.logits(obs, h)[0], policy.logits(close, h)[0])
+
+
+def test_sigterm_during_training_writes_a_checkpoint_and_returns(tmp_path):
+    """A job's time limit (SIGTERM) ends the run after the chunk in flight, with its checkpoint
+    written and the handler given back."""
+    import signal
+    import threading
+    import time
+    env, params = env_for()
+    config = config_for(total_steps=4 * 8 * 10_000)  # far more than a few seconds of updates
+    before = signal.getsignal(signal.SIGTERM)
+
+    def send_once_the_run_listens():
+        deadline = time.time() + 300
+        while signal.getsignal(signal.SIGTERM) is before and time.time() < deadline:
+            time.sleep(0.05)
+        time.sleep(2.0)  # into the run's first chunks
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    sender = threading.Thread(target=send_once_the_run_listens, daemon=True)
+    sender.start()
+    state, _ = train(config, str(tmp_path), env=env, env_params=params, quiet=True)
+    sender.join()
+    assert signal.getsignal(signal.SIGTERM) is before
+    ckpt = checkpoint.load(os.path.join(tmp_path, CHECKPOINT))
+    assert ckpt.update == int(state.update) < config.num_updates
