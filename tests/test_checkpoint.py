@@ -187,20 +187,23 @@ def test_an_actor_of_the_older_token_layout_acts_as_before():
 
 
 def test_an_actor_before_the_clearance_features_acts_as_before():
-    """An actor of the 16-feature layout (no clearance features, no clearance term) loads with zero
-    rows and a zero term: its logits are those of the same weights on the first 16 features,
-    whatever the clearances say."""
+    """An actor of the 16-feature layout (no clearance features, no clearance term: here the fleet
+    actor cut back to it) loads with zero rows and a zero term: its logits are those of its 16
+    features, whatever the clearances say."""
     from flax import traverse_util
     from rl import spaces
-    from rl.checkpoint import upgrade_actor_params
+    from rl.checkpoint import EMBEDDING, token_layout, upgrade_actor_params
     from rl.networks.layers import CLEARANCE_HEAD
-    policy = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "warmstart_imitate.msgpack"))
-    flat = traverse_util.flatten_dict(jax.tree.map(np.asarray, policy.params), sep="/")
-    assert not flat["params/body/Dense_0/kernel"][16:].any() and not flat[f"params/{CLEARANCE_HEAD}/kernel"].any()
-    old = {k: (v[:16] if k.endswith("body/Dense_0/kernel") else v) for k, v in flat.items()
-           if CLEARANCE_HEAD not in k}
-    again = traverse_util.flatten_dict(upgrade_actor_params(traverse_util.unflatten_dict(old, sep="/")), sep="/")
+    fleet = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "fleet.msgpack"))
+    flat = traverse_util.flatten_dict(jax.tree.map(np.asarray, fleet.params), sep="/")
+    old = {k: (v[:16] if k.endswith(EMBEDDING) else v) for k, v in flat.items() if CLEARANCE_HEAD not in k}
+    old = traverse_util.unflatten_dict(old, sep="/")
+    assert token_layout(old) == 16
+    upgraded = upgrade_actor_params(old)
+    again = traverse_util.flatten_dict(upgraded, sep="/")
     assert sorted(again) == sorted(flat)
+    assert not again[f"params/{CLEARANCE_HEAD}/kernel"].any()
+    policy = Policy(fleet.config, jax.tree.map(np.asarray, upgraded))
     rng = np.random.default_rng(1)
     tokens = rng.normal(size=(3, 6, spaces.TOKEN_DIM)).astype(np.float32) * 0.1
     obs = spaces.Observation(tokens=tokens, token_mask=np.ones((3, 6), bool),

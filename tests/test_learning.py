@@ -2,7 +2,8 @@
 horizon and a small particle filter) must clearly beat the random valid policy within a few CPU
 minutes. Two seeds train at once (the run is one pure function of its key, vmapped) and are judged
 on their mean: one seed's 100k steps is a noisy draw (measured 2026-12-17, return trained / random
-1.03 and 1.66 on seeds 0 and 1, 1.27 and 1.52 with the former filter)."""
+1.03 and 1.66 on seeds 0 and 1, 1.27 and 1.52 with the former filter; with the clearance features'
+wider embedding, 2026-12-18, the two seeds' mean was 1.14-1.23 at 100k steps), so they train 200k."""
 import jax
 import numpy as np
 
@@ -12,7 +13,7 @@ from rl.policy import Policy
 from rl.presets import get_preset, make_env
 
 HORIZON = 64
-STEPS = 100_000
+STEPS = 200_000
 SEEDS = 2
 
 

@@ -8,7 +8,8 @@ from __future__ import annotations
 from rl.networks.layers import Actor, Critic
 from rl.networks.rnn import GRUBody
 from rl.networks.transformer import TransformerBody
-from rl.spaces import TOKEN_DIM, WORLD_TOKEN_DIM
+from rl.observations import CLEARANCE_CAP, KM
+from rl.spaces import CLEARANCE, TOKEN_DIM, WORLD_TOKEN_DIM
 
 NETWORKS = ("transformer", "rnn")
 
@@ -16,6 +17,10 @@ NETWORKS = ("transformer", "rnn")
 # distances that matter (10-500 m) are of order 1 like the other features (the clearances too).
 POSITION_SCALE = 10.0
 ACTOR_INPUT_SCALE = tuple(POSITION_SCALE if i in (0, 1, 2, 14) or i >= 16 else 1.0 for i in range(TOKEN_DIM))
+# The own token's clearances enter as their distance below the cap, so that "no mate near" reads 0
+# (as in the other tokens, which have none), not a constant the body must learn to ignore.
+ACTOR_INPUT_SHIFT = tuple(-POSITION_SCALE * CLEARANCE_CAP * KM if i >= CLEARANCE.start else 0.0
+                          for i in range(TOKEN_DIM))
 WORLD_INPUT_SCALE = tuple(POSITION_SCALE if i in (0, 1, 2) else 1.0 for i in range(WORLD_TOKEN_DIM))
 
 
@@ -30,7 +35,7 @@ def make_body(config):
 
 def make_networks(config):
     """(actor, critic) for `config`; the hidden size of both is `hidden_dim(config)`."""
-    return (Actor(make_body(config), ACTOR_INPUT_SCALE),
+    return (Actor(make_body(config), ACTOR_INPUT_SCALE, ACTOR_INPUT_SHIFT),
             Critic(make_body(config), WORLD_INPUT_SCALE))
 
 

@@ -78,16 +78,19 @@ def reset_hidden(hidden, reset):
 
 class Actor(nn.Module):
     """Shared-weight policy: one row per (env, agent). Returns (hidden, masked logits [B, N_ACTIONS]).
-    `input_scale` [TOKEN_DIM] multiplies the token features first."""
+    `input_scale` [TOKEN_DIM] multiplies the token features first, then `input_shift` is added to
+    the agent's own token (the first)."""
 
     body: nn.Module
     input_scale: tuple
+    input_shift: tuple
 
     @nn.compact
     def __call__(self, hidden, tokens, token_mask, action_mask, reset):
         near = nn.Dense(1, use_bias=False, kernel_init=nn.initializers.zeros, name=CLEARANCE_HEAD)(
             clearance_basis(tokens))[..., 0]
         tokens = tokens * jnp.asarray(self.input_scale, tokens.dtype)
+        tokens = tokens.at[:, 0].add(jnp.asarray(self.input_shift, tokens.dtype))
         hidden, features = self.body(reset_hidden(hidden, reset), tokens, token_mask)
         logits = nn.Dense(N_ACTIONS, kernel_init=nn.initializers.orthogonal(0.01))(features) + near
         return hidden, jnp.where(action_mask, logits, MASKED_LOGIT)
