@@ -177,10 +177,14 @@ class UTracking:
 
     # -- helpers -----------------------------------------------------------------------------
 
+    def _agent_speed(self, params: TaskParams):
+        """The agents' speed (m/s): the speed law at agent_prop."""
+        return params.speed_coef * self.config.agent_prop + params.speed_intercept
+
     def _props(self, params: TaskParams):
         """Propeller speeds [A+T]: agents at agent_prop, targets at the speed law's inverse."""
         cfg = self.config
-        v_agent = params.speed_coef * cfg.agent_prop + params.speed_intercept
+        v_agent = self._agent_speed(params)
         target_prop = (params.target_speed * v_agent - params.speed_intercept) / params.speed_coef
         return jnp.concatenate([jnp.full(cfg.n_agents, cfg.agent_prop, jnp.float32),
                                 jnp.full(cfg.n_targets, target_prop, jnp.float32)])
@@ -214,7 +218,7 @@ class UTracking:
         mates = state.mates[np.arange(n_agents)[:, None], oth]  # [A, A-1, F]
         rel = mates[..., 0:2] - kin.pos[:n_agents, None, 0:2]
         mates = mates.at[..., 0:2].set(rel)
-        speed = params.speed_coef * self.config.agent_prop + params.speed_intercept
+        speed = self._agent_speed(params)
         plan = lambda h, m: jnp.stack(clearance.action_clearance(  # noqa: E731
             h, m, params.heading_gain, speed, self.config.step_s, observations.CLEARANCE_CAP))
         return jax.vmap(plan)(kin.heading[:n_agents], mates)
