@@ -26,7 +26,7 @@ import numpy as np
 from eval.baselines import BASELINES, HIDDEN_DIMS
 from eval.configs import CONFIGS, PAPER, add_filter_args, filter_settings, get_config, with_filter_args
 from eval.plot import trajectories_png
-from eval.runner import evaluate_world, make_env
+from eval.runner import Diverged, evaluate_world, make_env
 from rl import atomic, cli, sharding
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -203,8 +203,13 @@ def main(argv=None) -> dict:
     ap.add_argument("--distributed", action="store_true",
                     help="join a multi-host run through jax.distributed.initialize() (also: "
                          "LRAUV_DISTRIBUTED=1; see rl.sharding); process 0 writes the outputs")
+    ap.add_argument("--compile-cache", metavar="DIR", default=cli.default_compile_cache(),
+                    help="keep compiled programs in DIR, so the next run skips compiling them "
+                         "(default %(default)s)")
+    ap.add_argument("--no-cache", action="store_true", help="compile everything afresh, keep nothing")
     args = ap.parse_args(argv)
     sharding.initialize_distributed(args.distributed or None)  # before any JAX computation
+    cli.enable_compile_cache(None if args.no_cache else args.compile_cache)
     if args.video:
         from eval import video
         try:
@@ -231,25 +236,36 @@ def main(argv=None) -> dict:
     results = {"config": args.config, "episodes": episodes, "steps": cfg.steps, "seed": args.seed,
                "policy": policy_name, "target_view": cfg.target_view, **filter_settings(cfg),
                "device": jax.devices()[0].device_kind, "worlds": {}}
-    positions = {}
+    positions, failed = {}, {}
     t0 = time.perf_counter()
     for world in worlds:
-        metrics, pos = evaluate_world(cfg, make_dynamics(world), act_fn, hidden_dim, episodes, args.seed,
-                                      args.particles)
+        try:
+            metrics, pos = evaluate_world(cfg, make_dynamics(world), act_fn, hidden_dim, episodes,
+                                          args.seed, args.particles, progress=world)
+        except Diverged as e:  # the other world's results still count, and are written
+            failed[world] = f"the {world} world diverged: {e}"
+            print(f"error: {failed[world]}", file=sys.stderr, flush=True)
+            continue
         results["worlds"][world] = metrics
         positions[world] = pos[:, 0]
         print(f"  {world}: done in {metrics['wall_s']:.1f} s (compile included)", flush=True)
+    if failed:
+        results["failed"] = failed
     results["wall_s_total"] = time.perf_counter() - t0
     results["paper"] = PAPER[args.config]
     if not sharding.is_main_process():
         return results
     atomic.write_json(os.path.join(out, "results.json"), results)
+    if not positions:  # every world diverged: the errors above, and results.json saying so
+        raise SystemExit(1)
     trajectories_png(os.path.join(out, "trajectories.png"), positions, cfg.n_agents,
                      f"{args.config}, episode 0, policy {policy_name}")
     print_table(args.config, results, episodes)
     print(f"\nwrote {os.path.join(out, 'results.json')} and trajectories.png")
     if args.video:
         write_video(args.video, positions, cfg, args.config, args.video_frames, args.video_fps)
+    if failed:
+        raise SystemExit(1)
     return results
 
 

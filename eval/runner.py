@@ -32,17 +32,23 @@ def make_env(cfg: EvalConfig, dynamics, n_particles: int | None = None):
     return env, params
 
 
-def scan_episodes(env, params, act_fn, hidden_dim: int, reset_keys, xs, keys_of, params_axis=None,
-                  mesh=None):
-    """The episode loop (call it inside jit): reset len(reset_keys) envs, then one step per entry
-    of `xs`, with `keys_of(x) -> (act key, env keys [N])`. `params_axis=0` gives every env its own
-    TaskParams (a batched pytree), None shares one. With a `mesh` (`rl.sharding.env_mesh`), the
-    envs are kept split over its devices. Returns (infos, start positions, rewards), [S, N, ...]."""
+def start_episodes(env, params, hidden_dim: int, reset_keys, params_axis=None, mesh=None):
+    """The episode loop's carry (call it inside jit): len(reset_keys) envs reset, zero hidden states.
+    `params_axis=0` gives every env its own TaskParams (a batched pytree), None shares one. With a
+    `mesh` (`rl.sharding.env_mesh`), the envs are kept split over its devices."""
+    obs, state = jax.vmap(env.reset, in_axes=(0, params_axis))(
+        sharding.constrain_batch(reset_keys, mesh), params)
+    hidden = jnp.zeros(obs.tokens.shape[:2] + (hidden_dim,))
+    return sharding.constrain_batch((obs, state, hidden), mesh)
+
+
+def step_episodes(env, params, act_fn, carry, xs, keys_of, params_axis=None, mesh=None):
+    """One step of every env per entry of `xs`, from `carry` (`start_episodes`), with
+    `keys_of(x) -> (act key, env keys [N])`. Returns (carry, (infos, start positions, rewards)
+    [S, N, ...])."""
     def shard(tree, axis=0):
         return sharding.constrain_batch(tree, mesh, axis)
 
-    obs, state = jax.vmap(env.reset, in_axes=(0, params_axis))(shard(reset_keys), params)
-    hidden = jnp.zeros(obs.tokens.shape[:2] + (hidden_dim,))
     step_env = jax.vmap(env.step, in_axes=(0, 0, 0, params_axis))
 
     def step(carry, x):
@@ -53,8 +59,16 @@ def scan_episodes(env, params, act_fn, hidden_dim: int, reset_keys, xs, keys_of,
         obs, state, reward, done, info = step_env(shard(k_env), state, action, params)
         return shard((obs, state, hidden)), (info, pos, reward)
 
-    _, out = jax.lax.scan(step, shard((obs, state, hidden)), xs)
-    return shard(out, axis=1)
+    carry, out = jax.lax.scan(step, shard(carry), xs)
+    return carry, shard(out, axis=1)
+
+
+def scan_episodes(env, params, act_fn, hidden_dim: int, reset_keys, xs, keys_of, params_axis=None,
+                  mesh=None):
+    """The whole episode loop in one program (call it inside jit): `start_episodes`, then
+    `step_episodes` over `xs`. Returns (infos, start positions, rewards), [S, N, ...]."""
+    carry = start_episodes(env, params, hidden_dim, reset_keys, params_axis, mesh)
+    return step_episodes(env, params, act_fn, carry, xs, keys_of, params_axis, mesh)[1]
 
 
 def seed_keys(seed: int):
@@ -63,11 +77,25 @@ def seed_keys(seed: int):
     return jax.random.split(jax.random.PRNGKey(seed))
 
 
+PROGRESS_CHUNKS = 20  # a progress bar's updates per episode (the episode runs in this many programs' calls)
+
+
+def chunk_length(n_steps: int, chunks: int = PROGRESS_CHUNKS) -> int:
+    """Steps per call of a rollout shown in about `chunks` parts: the largest divisor of n_steps
+    up to n_steps / chunks (so one program serves every call), else n_steps / chunks rounded up
+    (the remainder is one more, shorter program)."""
+    target = max(1, -(-n_steps // chunks))
+    best = max(d for d in range(1, target + 1) if n_steps % d == 0)
+    return best if best * 2 > target else target
+
+
 def rollout(env, params, act_fn, hidden_dim: int, n_episodes: int, n_steps: int, seed: int,
-            mesh=None):
+            mesh=None, progress: str | None = None):
     """(per-step infos [S, N, ...], the vehicles' positions at each step's start [S, N, V, 3],
     rewards [S, N, A]) as numpy arrays; the episodes run split over the devices of `mesh`
-    (default `rl.sharding.env_mesh()`: all of them)."""
+    (default `rl.sharding.env_mesh()`: all of them). With `progress` (its label), a progress bar
+    of steps x episodes on stderr (tqdm, shown on a terminal only): the steps then run in chunks
+    (`chunk_length`) of the same keys, so the numbers are those of one whole scan."""
     mesh = sharding.env_mesh() if mesh is None else mesh
     n_run = sharding.padded_size(n_episodes, mesh)
     k_reset, k_run = seed_keys(seed)
@@ -81,13 +109,32 @@ def rollout(env, params, act_fn, hidden_dim: int, n_episodes: int, n_steps: int,
         k_act, k_env = jax.random.split(key)
         return k_act, episode_keys(k_env)
 
-    @partial(jax.jit, out_shardings=sharding.batch_sharding(mesh, 1))
-    def run(k_reset, k_run):
-        return scan_episodes(env, params, act_fn, hidden_dim, episode_keys(k_reset),
-                             jax.random.split(k_run, n_steps), keys_of, mesh=mesh)
+    batch = sharding.batch_sharding(mesh, 1)
+    step_keys = jax.random.split(k_run, n_steps)
+    if progress is None:
+        @partial(jax.jit, out_shardings=batch)
+        def run(k_reset, xs):
+            return scan_episodes(env, params, act_fn, hidden_dim, episode_keys(k_reset), xs, keys_of,
+                                 mesh=mesh)
 
-    out = sharding.to_host(run(k_reset, k_run))
-    return jax.tree.map(lambda x: x[:, :n_episodes], out)
+        out = sharding.to_host(run(k_reset, step_keys))
+        return jax.tree.map(lambda x: x[:, :n_episodes], out)
+
+    from tqdm import tqdm
+
+    start = jax.jit(lambda k: start_episodes(env, params, hidden_dim, episode_keys(k), mesh=mesh))
+    chunk = jax.jit(lambda carry, xs: step_episodes(env, params, act_fn, carry, xs, keys_of, mesh=mesh),
+                    donate_argnums=0)
+    length = chunk_length(n_steps)
+    carry, parts = start(k_reset), []
+    with tqdm(total=n_steps * n_episodes, desc=progress, unit=" env-steps", unit_scale=True,
+              disable=None, leave=False) as bar:
+        for s in range(0, n_steps, length):
+            xs = step_keys[s:s + length]
+            carry, out = chunk(carry, xs)
+            parts.append(jax.tree.map(lambda x: x[:, :n_episodes], sharding.to_host(out)))
+            bar.update(len(xs) * n_episodes)
+    return jax.tree.map(lambda *xs: np.concatenate(xs), *parts)
 
 
 def summarise(infos) -> dict:
@@ -112,19 +159,45 @@ def summarise(infos) -> dict:
     }
 
 
+class Diverged(FloatingPointError):
+    """A rollout went non-finite: where it first did (0-based episode and step) and in what."""
+
+    def __init__(self, episode: int, step: int, what: str):
+        self.episode, self.step, self.what = episode, step, what
+        super().__init__(f"non-finite {what} in episode {episode} at step {step}; no metrics reported")
+
+
+def check_finite(infos: dict, pos) -> None:
+    """Raise `Diverged` at the first step (then episode) where the vehicles' positions or a float
+    metric is NaN or inf. The agent-agent distance is +inf by design with one agent: not counted."""
+    arrays = {"positions": np.asarray(pos)}
+    arrays.update((k, np.asarray(v)) for k, v in infos.items()
+                  if np.issubdtype(np.asarray(v).dtype, np.floating) and k != "min_agent_distance")
+    first = None
+    for name, a in arrays.items():
+        bad = ~np.isfinite(a.reshape(a.shape[0], a.shape[1], -1)).all(axis=-1)  # [S, N]
+        if bad.any():
+            step = int(np.argmax(bad.any(axis=1)))
+            here = (step, int(np.argmax(bad[step])), name)
+            first = here if first is None or here[:2] < first[:2] else first
+    if first is not None:
+        raise Diverged(first[1], first[0], first[2])
+
+
 def _finite_or_none(x) -> float | None:
     """JSON has no infinity: a single agent has no agent-agent distance."""
     return float(x) if np.isfinite(x) else None
 
 
 def evaluate_world(cfg: EvalConfig, dynamics, act_fn, hidden_dim: int, n_episodes: int, seed: int,
-                   n_particles: int | None = None) -> tuple[dict, np.ndarray]:
-    """(metrics with wall_s, positions [S, N, V, 3]) of `n_episodes` episodes in one world."""
+                   n_particles: int | None = None, progress: str | None = None) -> tuple[dict, np.ndarray]:
+    """(metrics with wall_s, positions [S, N, V, 3]) of `n_episodes` episodes in one world (with a
+    progress bar labelled `progress`, see `rollout`)."""
     env, params = make_env(cfg, dynamics, n_particles)
     t0 = time.perf_counter()
-    infos, pos, _ = rollout(env, params, act_fn, hidden_dim, n_episodes, cfg.steps, seed)
+    infos, pos, _ = rollout(env, params, act_fn, hidden_dim, n_episodes, cfg.steps, seed,
+                            progress=progress)
+    check_finite(infos, pos)
     metrics = summarise(infos)
-    if not np.isfinite(np.asarray(pos)).all():
-        raise FloatingPointError("the world produced NaN or inf positions; refusing to report metrics")
     metrics["wall_s"] = time.perf_counter() - t0
     return metrics, np.asarray(pos)

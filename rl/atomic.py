@@ -49,7 +49,9 @@ def write_bytes(path: str | os.PathLike, data: bytes) -> None:
 
 
 def write_json(path: str | os.PathLike, obj) -> None:
-    write_bytes(path, (json.dumps(obj, indent=1) + "\n").encode())
+    """`obj` as JSON; a NaN or infinity in it is refused (ValueError), not written as the bare
+    `NaN` most JSON readers reject."""
+    write_bytes(path, (json.dumps(obj, indent=1, allow_nan=False) + "\n").encode())
 
 
 def save_figure(path: str | os.PathLike, fig, **savefig_kwargs) -> None:

@@ -1,7 +1,8 @@
 """What every command-line tool of the project shares: a parser whose errors are one line, argparse
 `type=` checks for numbers and output folders (a bad value is refused before anything runs, with the
 flag and its valid range named), a stop request by SIGTERM / SIGINT for long runs, and counted
-nouns for printed summaries."""
+nouns for printed summaries, the trainers' choice of GPU- or CPU-sized runs, and JAX's persistent
+compilation cache (compiling is most of a short run's time on a CPU)."""
 from __future__ import annotations
 
 import argparse
@@ -82,6 +83,47 @@ def folder(text: str) -> str:
     if not os.access(existing, os.W_OK):
         raise argparse.ArgumentTypeError(f"cannot write into {existing} (permission denied)")
     return text
+
+
+def add_size_args(parser: argparse.ArgumentParser) -> None:
+    """--cpu / --full-size of the trainers: the presets are sized for a GPU (thousands of envs per
+    update), which on a CPU runs for many minutes before the first update's line; so on a CPU they
+    run CPU-sized (rl.presets.CPU_OVERRIDES) unless --full-size is given."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--cpu", action="store_true",
+                       help="CPU-sized run (rl.presets.CPU_OVERRIDES), on any device; the default where "
+                            "JAX has no GPU")
+    group.add_argument("--full-size", action="store_true",
+                       help="the preset's own (GPU) sizes even where JAX has only a CPU")
+
+
+def cpu_sized(args: argparse.Namespace, backend: str) -> tuple[bool, str | None]:
+    """(run CPU-sized?, a note to print when that was chosen for the user) from the flags of
+    `add_size_args` and JAX's backend ('cpu', 'gpu', 'tpu')."""
+    if args.cpu or args.full_size:
+        return bool(args.cpu), None
+    if backend == "cpu":
+        return True, ("note: JAX sees no GPU, so the run is CPU-sized (rl.presets.CPU_OVERRIDES); "
+                      "--full-size keeps the preset's GPU sizes")
+    return False, None
+
+
+def default_compile_cache() -> str:
+    """The user's cache folder for compiled programs: $XDG_CACHE_HOME/lrauv-mjx/jax (else
+    ~/.cache/lrauv-mjx/jax). JAX keys each entry by program, backend and version, so one folder
+    serves every device and release."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "lrauv-mjx", "jax")
+
+
+def enable_compile_cache(path: str | None) -> None:
+    """Keep compiled programs in `path` (JAX's persistent compilation cache), so the next run of the
+    same programs on the same kind of device and JAX version skips compiling them; None: off."""
+    if path:
+        os.makedirs(path, exist_ok=True)
+        import jax
+        jax.config.update("jax_compilation_cache_dir", os.path.abspath(path))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
 def count(n: int, noun: str) -> str:

@@ -20,11 +20,13 @@ import json
 import os
 import time
 
+import jax
+
 from rl import atomic, checkpoint, cli
 from rl.export import export as export_actor
-from rl.presets import PARENT, RESET_CRITIC, get_preset
+from rl.presets import CPU_EVAL_ENVS, PARENT, RESET_CRITIC, get_preset
 from rl.task import TaskConfig
-from rl.train import CHECKPOINT, device_name, enable_compile_cache, set_item, train
+from rl.train import CHECKPOINT, device_name, set_item, train
 
 # Both branches of SPEC §3 in an order where every stage comes after its parent.
 STAGES = ("1v1", "1v1_h256", "1v1_h512", "1v1_h1024", "1v1_near", "2v2", "3v3", "4v4", "5v5", "2v1", "3v1")
@@ -164,12 +166,13 @@ def main(argv=None):
     p.add_argument("--steps", nargs="+", default=[], metavar="STAGE=N",
                    help="env steps of a stage instead of rl.curriculum.STEPS")
     p.add_argument("--minutes", type=cli.positive_float, help="wall-time budget of this job over all its stages")
-    p.add_argument("--cpu", action="store_true", help="CPU-sized stages (rl.presets.CPU_OVERRIDES)")
+    cli.add_size_args(p)
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", type=set_item,
                    help="TrainConfig fields for every stage, value as JSON")
-    p.add_argument("--eval-envs", type=cli.nonnegative_int, default=256,
+    p.add_argument("--eval-envs", type=cli.nonnegative_int,
                    help="greedy evaluation envs at the end of each stage (0: skip; one horizon-long "
-                        "episode each, so on a GPU tens of seconds per stage)")
+                        f"episode each, so on a GPU tens of seconds per stage; default 256, "
+                        f"{CPU_EVAL_ENVS} CPU-sized)")
     p.add_argument("--compile-cache", metavar="DIR",
                    help="keep compiled programs in DIR (on a machine that keeps its files, a "
                         "resumed stage then skips compiling)")
@@ -183,7 +186,11 @@ def main(argv=None):
             raise SystemExit(f"rl.curriculum --export: {e}") from None
         print("\n".join(rows))
         return
-    enable_compile_cache(args.compile_cache)
+    cli.enable_compile_cache(args.compile_cache)
+    cpu, note = cli.cpu_sized(args, jax.default_backend())
+    if note:
+        print(note, flush=True)
+    eval_envs = args.eval_envs if args.eval_envs is not None else (CPU_EVAL_ENVS if cpu else 256)
     steps = {}
     for item in args.steps:
         stage, _, n = item.partition("=")
@@ -192,8 +199,7 @@ def main(argv=None):
         steps[stage] = int(n)
     stages = [s for s in STAGES if args.only is None or s in args.only]
     try:
-        status = run(args.out, stages, steps, args.minutes, args.cpu, dict(args.set),
-                     args.eval_envs)
+        status = run(args.out, stages, steps, args.minutes, cpu, dict(args.set), eval_envs)
     except (CurriculumError, checkpoint.CheckpointError) as e:  # an unfinished parent, a bad file
         raise SystemExit(f"rl.curriculum: {e}") from None
     print("curriculum:", ", ".join(f"{s} {v}" for s, v in status.items()))

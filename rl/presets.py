@@ -12,7 +12,8 @@ stages where the paper resets the critic.
 Defaults are sized for one H100: TransfMAPPO 1v1 at 2048 envs trains at ~100k env steps/s there
 (BENCHMARKS.md), so '1v1slow' (30M env steps, 114 updates of 2048 envs x 128 steps) takes ~5 min
 and `--minutes 2` stops it after ~12M. One progress line (and a chance to stop) every 2 updates.
-`CPU_OVERRIDES` (--cpu) shrinks a run to a laptop.
+`CPU_OVERRIDES` (--cpu, the default where JAX sees no GPU) shrinks a run to a laptop, with a progress
+line after every update.
 """
 from __future__ import annotations
 
@@ -100,7 +101,8 @@ PARENT = {"1v1": None, "1v1slow": None, "1v1_h256": "1v1", "1v1_h512": "1v1_h256
 IMITATION = "imitate"
 RESET_CRITIC = ("2v2", "2v1")
 
-CPU_OVERRIDES = dict(num_envs=16, num_steps=64, num_minibatches=2, log_every=2)
+CPU_OVERRIDES = dict(num_envs=16, num_steps=64, num_minibatches=2, log_every=1)
+CPU_EVAL_ENVS = 16  # the greedy evaluation at the end of a CPU-sized run (256 on a GPU)
 
 
 def get_preset(name: str, cpu: bool = False, **overrides) -> TrainConfig:

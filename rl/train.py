@@ -2,7 +2,7 @@
 
     python -m rl.train --preset 1v1slow --out runs/1v1slow --minutes 9
     python -m rl.train --preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack --reset-critic
-    python -m rl.train --preset 1v1slow --cpu --steps 200000          # laptop-sized
+    python -m rl.train --preset 1v1slow --cpu --steps 200000          # laptop-sized (the CPU default)
 
 A run lives in its --out folder: `checkpoint.msgpack` is written every `checkpoint_every_s` and at
 the end (also when the --minutes budget runs out, and after the chunk in flight on SIGTERM or
@@ -33,7 +33,7 @@ from rl.evaluate import evaluate, policy_act
 from rl.mappo import MAPPO
 from rl.networks import NETWORKS
 from rl.policy import Policy
-from rl.presets import PARENT, PRESETS, RESET_CRITIC, get_preset, make_env
+from rl.presets import CPU_EVAL_ENVS, PARENT, PRESETS, RESET_CRITIC, get_preset, make_env
 
 CHECKPOINT = "checkpoint.msgpack"
 HISTORY = "history.jsonl"  # one line per chunk of updates: the learning curves' data
@@ -44,15 +44,6 @@ RESUMABLE_CHANGES = ("log_every", "checkpoint_every_s")
 # Fields that must agree between an --init checkpoint and the new stage (weights must fit).
 NETWORK_FIELDS = ("network", "embed_dim", "n_heads", "n_blocks", "ff_dim", "rnn_hidden_dim",
                   "rnn_mlp_features")
-
-
-def enable_compile_cache(path: str | None) -> None:
-    """Keep compiled programs in `path` (JAX's persistent compilation cache), so a job that
-    resumes a run on the same kind of device and JAX version skips recompiling it."""
-    if path:
-        os.makedirs(path, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", os.path.abspath(path))
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
 def device_name() -> str:
@@ -243,12 +234,13 @@ def main(argv=None):
     p.add_argument("--minutes", type=cli.positive_float, help="stop (with a checkpoint) after this wall time")
     p.add_argument("--network", choices=NETWORKS)
     p.add_argument("--num-envs", type=cli.positive_int)
-    p.add_argument("--cpu", action="store_true", help="CPU-sized run (rl.presets.CPU_OVERRIDES)")
+    cli.add_size_args(p)
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", type=set_item,
                    help="any other TrainConfig field (rl/config.py), value as JSON")
     p.add_argument("--results", default="runs/results.jsonl", help="results file (JSON lines)")
-    p.add_argument("--eval-envs", type=cli.nonnegative_int, default=256,
-                   help="at the end, evaluate the greedy policy on this many envs (0: skip)")
+    p.add_argument("--eval-envs", type=cli.nonnegative_int,
+                   help="at the end, evaluate the greedy policy on this many envs (0: skip; default "
+                        f"256, {CPU_EVAL_ENVS} CPU-sized)")
     p.add_argument("--distributed", action="store_true",
                    help="join a multi-host run through jax.distributed.initialize() (also: "
                         f"{sharding.DISTRIBUTED_ENV}=1; see rl.sharding)")
@@ -257,21 +249,25 @@ def main(argv=None):
     p.add_argument("--plot", metavar="PNG", help="learning curves (default <out>/learning.png)")
     args = p.parse_args(argv)
     sharding.initialize_distributed(args.distributed or None)
-    enable_compile_cache(args.compile_cache)
+    cli.enable_compile_cache(args.compile_cache)
+    cpu, note = cli.cpu_sized(args, jax.default_backend())
+    if note:
+        print(note, flush=True)
+    eval_envs = args.eval_envs if args.eval_envs is not None else (CPU_EVAL_ENVS if cpu else 256)
     overrides = {"seed": args.seed, **dict(args.set)}
     for key, value in (("total_steps", args.steps), ("network", args.network),
                        ("num_envs", args.num_envs)):
         if value is not None:
             overrides[key] = value
     try:  # what the fields cannot tell alone, e.g. envs that do not split into minibatches or devices
-        config = get_preset(args.preset, cpu=args.cpu, **overrides)
+        config = get_preset(args.preset, cpu=cpu, **overrides)
         sharding.check_divisible(config.num_envs, sharding.env_mesh())
     except ValueError as e:
         p.error(str(e))
     out = args.out or os.path.join("runs", f"{args.preset}_s{args.seed}")
     try:
         train(config, out, args.minutes, args.init, args.reset_critic, args.results,
-              eval_envs=args.eval_envs, plot=args.plot)
+              eval_envs=eval_envs, plot=args.plot)
     except checkpoint.CheckpointError as e:  # a missing or corrupt --init, or a resume of other settings
         p.error(str(e))
 

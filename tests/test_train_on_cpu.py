@@ -1,0 +1,56 @@
+"""rl.train as the README gives it, on a machine without a GPU: the GPU-sized presets run CPU-sized
+unless --full-size is given (with a note saying so), a progress line follows the first update, the
+--minutes budget ends the run, and the checkpoint is written before it exits."""
+from __future__ import annotations
+
+import argparse
+import json
+
+import pytest
+
+from rl import checkpoint, cli
+from rl import train as rl_train
+from rl.presets import CPU_OVERRIDES
+
+
+@pytest.mark.parametrize("flags, backend, expected, noted", [
+    ([], "cpu", True, True),             # a CPU: CPU-sized, and the user is told
+    ([], "gpu", False, False),           # a GPU: the preset's sizes
+    (["--cpu"], "gpu", True, False),     # asked for
+    (["--full-size"], "cpu", False, False),
+    (["--cpu"], "cpu", True, False),
+])
+def test_the_run_size_follows_the_backend_unless_asked(flags, backend, expected, noted):
+    parser = argparse.ArgumentParser()
+    cli.add_size_args(parser)
+    cpu, note = cli.cpu_sized(parser.parse_args(flags), backend)
+    assert cpu is expected
+    assert (note is not None) is noted
+    if noted:
+        assert "--full-size" in note
+
+
+def test_cpu_and_full_size_exclude_each_other(capsys):
+    parser = cli.ArgumentParser(prog="p")
+    cli.add_size_args(parser)
+    with pytest.raises(SystemExit) as e:
+        parser.parse_args(["--cpu", "--full-size"])
+    assert e.value.code == 2 and "not allowed with" in capsys.readouterr().err
+
+
+def test_the_readme_training_command_on_a_cpu(tmp_path, capsys):
+    """`python -m rl.train --preset 1v1slow --out runs/1v1slow --minutes 2` (shortened): GPU-sized,
+    its first chunk (2048 envs x 128 steps) ran 7 minutes on 2 cores without a line."""
+    out = tmp_path / "run"
+    rl_train.main(["--preset", "1v1slow", "--out", str(out), "--minutes", "0.2", "--eval-envs", "0",
+                   "--results", str(tmp_path / "results.jsonl")])
+    printed = capsys.readouterr().out
+    assert "JAX sees no GPU, so the run is CPU-sized" in printed
+    assert "update 1/" in printed  # progress from the first update on (log_every 1 CPU-sized)
+    ckpt = checkpoint.load(str(out / rl_train.CHECKPOINT))
+    assert ckpt.config.num_envs == CPU_OVERRIDES["num_envs"]
+    assert ckpt.config.num_steps == CPU_OVERRIDES["num_steps"]
+    assert ckpt.update >= 1
+    record = json.loads((tmp_path / "results.jsonl").read_text().splitlines()[-1])
+    # the budget ended it (12 s: the first update, compiled, runs whatever the budget), far from done
+    assert not record["complete"] and record["updates"] == ckpt.update
