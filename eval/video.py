@@ -196,9 +196,17 @@ def open_gl_context(width: int, height: int):
             return name, ctx
         except Exception as e:  # noqa: BLE001 - any failure means this backend is unusable here
             errors.append(f"{name}: {type(e).__name__}: {e}")
-    raise VideoError("no headless GL backend works here for MuJoCo's renderer (" + "; ".join(errors)
-                     + "). Install EGL (libegl1 with a GPU or Mesa driver) or OSMesa (libosmesa6), "
-                       "and set MUJOCO_GL=egl or MUJOCO_GL=osmesa to pick one.")
+    tried = ", ".join(candidates) or "none"
+    if wanted in GL_BACKENDS:  # the user's pick failed: would the other one do?
+        working = [other for other in GL_BACKENDS if other != wanted and _probe(other) is None]
+        if working:
+            raise VideoError(f"MUJOCO_GL={wanted} does not work here ({'; '.join(errors)}), but "
+                             f"{working[0]} does: set MUJOCO_GL={working[0]}, or unset MUJOCO_GL to "
+                             "let the renderer pick")
+        tried = f"{wanted} (MUJOCO_GL), then {', '.join(o for o in GL_BACKENDS if o != wanted)}"
+    raise VideoError(f"no headless GL backend works here for MuJoCo's renderer (tried {tried}: "
+                     + "; ".join(errors) + "). Install EGL (libegl1 with a GPU or Mesa driver) or "
+                       "OSMesa (libosmesa6), and set MUJOCO_GL=egl or MUJOCO_GL=osmesa to pick one.")
 
 
 def _add_geom(scn: mujoco.MjvScene, gtype, size, pos, mat, rgba) -> None:

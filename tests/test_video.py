@@ -89,3 +89,21 @@ def test_mp4_without_ffmpeg_says_what_to_install(tmp_path, monkeypatch):
     monkeypatch.setattr(importlib, "import_module", no_ffmpeg)
     with pytest.raises(video.VideoError, match="pip install imageio-ffmpeg.*gif"):
         video.check_path(tmp_path / "x.mp4")
+
+
+@pytest.mark.parametrize("egl_works", [True, False])
+def test_a_failing_mujoco_gl_choice_says_what_was_tried(monkeypatch, egl_works):
+    """MUJOCO_GL=osmesa without libOSMesa: the message says so and, where EGL works, to use it."""
+    import ctypes.util
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    monkeypatch.delenv("PYOPENGL_PLATFORM", raising=False)
+    monkeypatch.setattr(ctypes.util, "find_library", lambda name: None)
+    monkeypatch.setattr(video, "_probe", lambda name: None if egl_works and name == "egl" else "no display")
+    with pytest.raises(video.VideoError) as e:
+        video.open_gl_context(8, 8)
+    message = str(e.value)
+    assert "osmesa: libOSMesa not found" in message
+    if egl_works:
+        assert "MUJOCO_GL=osmesa does not work here" in message and "set MUJOCO_GL=egl" in message
+    else:
+        assert "tried osmesa (MUJOCO_GL), then egl" in message
