@@ -47,6 +47,20 @@ def make_dynamics(world: str):
     return MjxDynamics()
 
 
+def load_worlds(ap: cli.ArgumentParser, worlds) -> dict:
+    """The dynamics of each of `worlds`, built before anything runs, with the coefficients file read:
+    a coefficients file or vehicle model that cannot be used (a non-finite or impossible number, a
+    malformed file) is then one line on stderr naming it, exit status 2, not a traceback minutes
+    into the run."""
+    from rl import heading_models
+    from sim.scene import ModelError
+    try:
+        heading_models.load()
+        return {world: make_dynamics(world) for world in worlds}
+    except (heading_models.HeadingModelsError, ModelError) as e:
+        ap.error(str(e))
+
+
 def heading_gain() -> float:
     """The agents' turn per rad of rudder per 30 s step (prop 30), from the coefficients file."""
     from rl import heading_models
@@ -222,10 +236,11 @@ def main(argv=None) -> dict:
     episodes = args.episodes or (GPU_EPISODES if on_gpu else CPU_EPISODES)
     out = args.out or os.path.join("out", args.config)
     os.makedirs(out, exist_ok=True)
+    worlds = WORLDS if args.world == "both" else (args.world,)
+    dynamics = load_worlds(ap, worlds)
     act_fn, hidden_dim, policy_name = load_policy(args.policy, args.config, args.shield)
     cfg = with_policy_view(cfg, args.policy, args.config)
     check_layout(act_fn, hidden_dim, cfg, policy_name)
-    worlds = WORLDS if args.world == "both" else (args.world,)
     print(f"{args.config}: policy {policy_name} (target view {cfg.target_view}), {cli.count(episodes, 'episode')} "
           f"x {cli.count(cfg.steps, 'step')} per world on {jax.default_backend()} (seed {args.seed})", flush=True)
     results = {"config": args.config, "episodes": episodes, "steps": cfg.steps, "seed": args.seed,
@@ -234,7 +249,7 @@ def main(argv=None) -> dict:
     positions = {}
     t0 = time.perf_counter()
     for world in worlds:
-        metrics, pos = evaluate_world(cfg, make_dynamics(world), act_fn, hidden_dim, episodes, args.seed,
+        metrics, pos = evaluate_world(cfg, dynamics[world], act_fn, hidden_dim, episodes, args.seed,
                                       args.particles)
         results["worlds"][world] = metrics
         positions[world] = pos[:, 0]

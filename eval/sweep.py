@@ -35,7 +35,7 @@ from tqdm import tqdm
 
 from eval.baselines import BASELINES
 from eval.configs import CONFIGS, add_filter_args, filter_settings, get_config, with_filter_args
-from eval.gazebo_like import (ROOT, WORLDS, check_layout, load_policy, make_dynamics, probability_mark,
+from eval.gazebo_like import (ROOT, WORLDS, check_layout, load_policy, load_worlds, probability_mark,
                               with_policy_view)
 from eval.runner import make_env, scan_episodes, summarise
 from rl import atomic, cli
@@ -111,11 +111,11 @@ def make_runner(env, base_params, act_fn, hidden_dim: int, vary: str, world: str
     return run
 
 
-def run_world(cfg, world: str, act_fn, hidden_dim: int, vary: str, grid, episodes: int, seed: int,
+def run_world(cfg, world: str, dynamics, act_fn, hidden_dim: int, vary: str, grid, episodes: int, seed: int,
               particles, batch_vehicles: int, current: CurrentSettings, bar, label: str) -> tuple[list, float]:
-    """Metrics for every grid value in one world with one acting function, and the wall time."""
+    """Metrics for every grid value in one world (named `world`, its `dynamics`) with one acting
+    function, and the wall time."""
     t0 = time.perf_counter()
-    dynamics = make_dynamics(world)
     groups = ([(cfg, list(range(len(grid))))] if vary != "n_agents" else
               [(dataclasses.replace(cfg, n_agents=int(v)), [i]) for i, v in enumerate(grid)])
     results: list = [None] * len(grid)
@@ -275,6 +275,7 @@ def main(argv=None) -> dict:
     batch = args.batch or (GPU_BATCH if on_gpu else CPU_BATCH)
     worlds = WORLDS if args.world == "both" else (args.world,)
     os.makedirs(args.out, exist_ok=True)
+    dynamics = load_worlds(ap, worlds)
 
     act_fn, hidden_dim, policy_name = load_policy(args.policy, args.config)
     policy_cfg = with_policy_view(cfg, args.policy, args.config)
@@ -301,8 +302,8 @@ def main(argv=None) -> dict:
               bar_format="{l_bar}{bar}| {n:.1f}/{total} [{elapsed}<{remaining}{postfix}]") as bar:
         for group, fn, dim, name, run_cfg in runs:
             for world in worlds:
-                metrics, wall = run_world(run_cfg, world, fn, dim, args.vary, grid, episodes, args.seed,
-                                          particles, batch, current, bar, name)
+                metrics, wall = run_world(run_cfg, world, dynamics[world], fn, dim, args.vary, grid, episodes,
+                                          args.seed, particles, batch, current, bar, name)
                 data["wall_s"][f"{group}/{world}"] = wall
                 for entry, m in zip(data["entries"], metrics):
                     entry[group][world] = m

@@ -20,7 +20,7 @@ import json
 import os
 import time
 
-from rl import atomic, checkpoint, cli
+from rl import atomic, checkpoint, cli, heading_models
 from rl.export import export as export_actor
 from rl.presets import PARENT, RESET_CRITIC, get_preset
 from rl.task import TaskConfig
@@ -196,6 +196,8 @@ def main(argv=None):
                      args.eval_envs)
     except (CurriculumError, checkpoint.CheckpointError) as e:  # an unfinished parent, a bad file
         raise SystemExit(f"rl.curriculum: {e}") from None
+    except heading_models.HeadingModelsError as e:  # a coefficients file that cannot be used
+        p.error(str(e))
     print("curriculum:", ", ".join(f"{s} {v}" for s, v in status.items()))
 
 

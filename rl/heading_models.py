@@ -4,6 +4,11 @@ The file (written by `python -m surrogate_fit`, schema in issue 3) holds a speed
 v = c*prop + d and, per (step length, propeller speed), a linear heading model
 dpsi = a*rudder + b. Here it becomes `HeadingParams`, a pytree of jnp arrays, so the surrogate can be
 vmapped over different model sets without recompiling.
+
+A file that cannot be used is refused as it is loaded, with a `HeadingModelsError` (a ValueError)
+naming the file, the key, the value and what it may be: unreadable or not JSON, a key missing, a
+number that is not finite (Python's JSON reader takes NaN and Infinity), or one that cannot be
+right (a speed law that does not grow with the propeller, a step length <= 0, a negative error).
 """
 from __future__ import annotations
 
@@ -23,8 +28,12 @@ _MODEL_FIELDS = {"coef": "number", "intercept": "number", "mae": "number", "r2":
 _SOURCE_FIELDS = {"model_sha256": "string", "physics_dt": "number", "command": "string"}
 
 
+class HeadingModelsError(ValueError):
+    """A coefficients file that cannot be used; the message is one line naming the file and the key."""
+
+
 def _fail(path: str, expected: str, got: Any) -> None:
-    raise ValueError(f"heading models: {path}: expected {expected}, got {type(got).__name__} {got!r:.60}")
+    raise HeadingModelsError(f"{path}: expected {expected}, got {type(got).__name__} {got!r:.60}")
 
 
 def _check(value: Any, kind: str, path: str) -> None:
@@ -43,7 +52,7 @@ def _check(value: Any, kind: str, path: str) -> None:
 
 def _get(obj: dict, key: str, kind: str, path: str) -> Any:
     if key not in obj:
-        raise ValueError(f"heading models: missing key {path}.{key} (expected {kind})")
+        raise HeadingModelsError(f"missing key {path}.{key} (expected {kind})")
     _check(obj[key], kind, f"{path}.{key}")
     return obj[key]
 
@@ -53,48 +62,72 @@ def _suffix_number(key: str, prefix: str, path: str) -> float:
     try:
         if not key.startswith(prefix):
             raise ValueError
-        return float(key[len(prefix):])
+        value = float(key[len(prefix):])
     except ValueError:
-        raise ValueError(f"heading models: {path}.{key}: expected a key like '{prefix}30'") from None
+        raise HeadingModelsError(f"{path}.{key}: expected a key like '{prefix}30'") from None
+    if not math.isfinite(value):  # float() reads 'nan' and 'inf'
+        raise HeadingModelsError(f"{path}.{key}: expected a finite number after '{prefix}', like '{prefix}30'")
+    return value
 
 
-def validate(obj: Any) -> dict:
-    """Return `obj` if it follows the schema, else raise ValueError naming the key path."""
+def _at_least(value: float, low: float, strict: bool, path: str, why: str) -> None:
+    if not (value > low if strict else value >= low):
+        _fail(path, f"a number {'>' if strict else '>='} {low:g} ({why})", value)
+
+
+def validate(obj: Any, source: str = "heading models") -> dict:
+    """Return `obj` if it follows the schema, else raise HeadingModelsError naming `source` (the
+    file, where there is one) and the key path."""
+    try:
+        return _validate(obj)
+    except HeadingModelsError as e:
+        raise HeadingModelsError(f"{source}: {e}") from None
+
+
+def _validate(obj: Any) -> dict:
     _check(obj, "object", "<root>")
     speed = _get(obj, "speed", "object", "<root>")
     _get(speed, "coef", "number", "speed")
     _get(speed, "intercept", "number", "speed")
-    if speed["coef"] <= 0:
-        _fail("speed.coef", "a positive number (speed must grow with prop)", speed["coef"])
+    _at_least(speed["coef"], 0, True, "speed.coef", "speed must grow with prop")
     heading = _get(obj, "heading", "object", "<root>")
     if not heading:
         _fail("heading", "at least one 'dt_<seconds>' table", heading)
     for dt_key, table in heading.items():
-        _suffix_number(dt_key, "dt_", "heading")
+        _at_least(_suffix_number(dt_key, "dt_", "heading"), 0, True, f"heading.{dt_key}", "a step length, s")
         _check(table, "object", f"heading.{dt_key}")
         if not table:
             _fail(f"heading.{dt_key}", "at least one 'prop_<rad/s>' model", table)
         for prop_key, model in table.items():
-            _suffix_number(prop_key, "prop_", f"heading.{dt_key}")
+            _at_least(_suffix_number(prop_key, "prop_", f"heading.{dt_key}"), 0, False,
+                      f"heading.{dt_key}.{prop_key}", "a propeller speed, rad/s")
             path = f"heading.{dt_key}.{prop_key}"
             _check(model, "object", path)
             for field, kind in _MODEL_FIELDS.items():
                 _get(model, field, kind, path)
+            _at_least(model["mae"], 0, False, f"{path}.mae", "a mean absolute error")
+            _at_least(model["n"], 2, False, f"{path}.n", "samples of a line fit")
+            if model["r2"] > 1:
+                _fail(f"{path}.r2", "a number <= 1 (a coefficient of determination)", model["r2"])
     source = _get(obj, "source", "object", "<root>")
     for field, kind in _SOURCE_FIELDS.items():
         _get(source, field, kind, "source")
+    _at_least(source["physics_dt"], 0, True, "source.physics_dt", "a physics step, s")
     return obj
 
 
 def load(path: str | None = None) -> dict:
-    """Read and validate a coefficients file (default: models/heading_models.json)."""
+    """Read and validate a coefficients file (default: models/heading_models.json); a file that
+    cannot be read or used raises HeadingModelsError naming it."""
     path = path or DEFAULT_PATH
-    with open(path) as f:
-        try:
+    try:
+        with open(path) as f:
             obj = json.load(f)
-        except json.JSONDecodeError as e:
-            raise ValueError(f"heading models: {path} is not valid JSON: {e}") from None
-    return validate(obj)
+    except OSError as e:
+        raise HeadingModelsError(f"heading models {path}: cannot read: {e.strerror or e}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise HeadingModelsError(f"heading models {path}: not valid JSON: {e}") from None
+    return validate(obj, f"heading models {path}")
 
 
 @struct.dataclass

@@ -38,7 +38,7 @@ import optax
 from flax import struct
 from flax.training.train_state import TrainState
 
-from rl import atomic, checkpoint, cli, observations, ppo_loss, spaces
+from rl import atomic, checkpoint, cli, heading_models, observations, ppo_loss, spaces
 from rl.config import TrainConfig
 from rl.curves import plot_curves
 from rl.gae import gae
@@ -380,11 +380,12 @@ def main(argv=None):
         config = ImitateConfig.from_dict(parse_set(args.set))
     except (ValueError, TypeError) as e:
         p.error(str(e))
-    teacher, teacher_hidden = circle_teacher()
     try:
+        teacher, teacher_hidden = circle_teacher()
         imitate(config, args.out, teacher, teacher_hidden, args.minutes, args.plot or None, init=args.init)
-    except checkpoint.CheckpointError as e:  # a corrupt checkpoint, or one of other settings
-        p.exit(2, f"{p.prog}: error: {e}\n")
+    except (checkpoint.CheckpointError, heading_models.HeadingModelsError) as e:
+        # a corrupt checkpoint, one of other settings, a coefficients file that cannot be used
+        p.error(str(e))
 
 
 if __name__ == "__main__":

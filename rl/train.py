@@ -26,7 +26,7 @@ import time
 import jax
 import numpy as np
 
-from rl import atomic, checkpoint, cli, sharding
+from rl import atomic, checkpoint, cli, heading_models, sharding
 from rl.config import TrainConfig
 from rl.curves import plot_curves
 from rl.evaluate import evaluate, policy_act
@@ -272,7 +272,8 @@ def main(argv=None):
     try:
         train(config, out, args.minutes, args.init, args.reset_critic, args.results,
               eval_envs=args.eval_envs, plot=args.plot)
-    except checkpoint.CheckpointError as e:  # a missing or corrupt --init, or a resume of other settings
+    except (checkpoint.CheckpointError, heading_models.HeadingModelsError) as e:
+        # a missing or corrupt --init, a resume of other settings, a coefficients file that cannot be used
         p.error(str(e))
 
 

@@ -2,23 +2,27 @@
 tests expect beside what this world gives.  python -m sim.demo [--prop 31.4] [--rudder-deg 9]"""
 from __future__ import annotations
 
-import argparse
 import math
 import time
 
 import jax
 import jax.numpy as jnp
 
+from rl import cli
+from sim.scene import ModelError
 from sim.world import World
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(prog="python -m sim.demo", description=__doc__)
+    ap = cli.ArgumentParser(prog="python -m sim.demo", description=__doc__)
     ap.add_argument("--prop", type=float, default=31.4, help="propeller speed, rad/s (Gazebo test: 300 rpm)")
     ap.add_argument("--rudder-deg", type=float, default=9.0, help="rudder angle in the turn, degrees")
     ap.add_argument("--seconds", type=float, default=200.0, help="length of each leg, s (multiple of 10)")
     args = ap.parse_args(argv)
-    world = World()
+    try:
+        world = World()
+    except ModelError as e:  # models/lrauv.xml edited into a model that cannot be used
+        ap.error(str(e))
     advance = jax.jit(lambda d, r: world.advance(d, r, jnp.full(1, args.prop), 10.0))
     data = world.init(jnp.zeros((1, 3)), jnp.zeros(1), jnp.zeros(1))
     t0 = time.perf_counter()

@@ -1,5 +1,7 @@
 """`python -m surrogate_fit`: collect one-step trajectories from the MJX world, fit the JaxLrauv
-heading models and speed law, print the table, write the coefficients file atomically."""
+heading models and speed law, print the table, write the coefficients file atomically.
+
+A vehicle model that cannot be used (sim.scene.ModelError) is one line on stderr, exit status 2."""
 from __future__ import annotations
 
 import math
@@ -14,7 +16,7 @@ from rl import cli
 from surrogate_fit import presets
 
 
-def parse_args(argv):
+def make_parser() -> cli.ArgumentParser:
     p = cli.ArgumentParser(
         prog="python -m surrogate_fit",
         description="Fit the JaxLrauv linear heading models dpsi = a*rudder + b (one per propeller speed "
@@ -34,6 +36,12 @@ def parse_args(argv):
     p.add_argument("--out", default=None, help="coefficients file to write (default models/heading_models.json)")
     p.add_argument("--samples", default=None, help="also save the raw samples here (.npz, for surrogate_fit.report)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def parse_args(argv, p: cli.ArgumentParser | None = None):
+    """The arguments, checked."""
+    p = p or make_parser()
     args = p.parse_args(argv)
     if args.props and len(set(args.props)) < 2:
         p.error("argument --props: give at least two distinct speeds (the speed law is a line over them)")
@@ -66,7 +74,8 @@ def goal_lines(heading: dict, mae_max: float = 0.015, r2_min: float = 0.99) -> s
 
 def main(argv=None) -> dict:
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = parse_args(argv)
+    parser = make_parser()
+    args = parse_args(argv, parser)
     import jax
     from tqdm import tqdm
 
@@ -81,7 +90,10 @@ def main(argv=None) -> dict:
     n = args.n or cfg["n"]
     model_path = args.model or str(scene.MODEL_PATH)
     out = args.out or heading_models.DEFAULT_PATH
-    world = World(model_path=model_path, timestep=args.timestep)
+    try:
+        world = World(model_path=model_path, timestep=args.timestep)
+    except scene.ModelError as e:
+        parser.error(str(e))
     batch = collect.default_batch(args.batch)
     if args.batch and batch < args.batch:
         print(f"batch {args.batch} capped at {batch} on CPU (vmapped MJX hangs at >= 2048 here)", file=sys.stderr)

@@ -150,11 +150,15 @@ def main(argv=None) -> str:
     args = p.parse_args(sys.argv[1:] if argv is None else argv)
 
     from rl import heading_models as hm
+    from sim.scene import ModelError
     from sim.world import World
     from surrogate_fit import analysis, collect, drift
 
-    models = hm.load(args.models)
-    world = World()
+    try:  # a coefficients file or vehicle model that cannot be used: one line, exit 2
+        models = hm.load(args.models)
+        world = World()
+    except (hm.HeadingModelsError, ModelError) as e:
+        p.error(str(e))
     if args.samples:
         samples = dict(np.load(args.samples))
     else:
