@@ -1,7 +1,10 @@
 """`python -m surrogate_fit`: collect one-step trajectories from the MJX world, fit the JaxLrauv
 heading models and speed law, print the table, write the coefficients file atomically.
 
-A vehicle model that cannot be used (sim.scene.ModelError) is one line on stderr, exit status 2."""
+The file goes to the run folder, runs/surrogate_fit_<preset>/heading_models.json under the current
+folder, unless --out names another: the shipped models/heading_models.json, which the task and the
+eval read, is replaced only when --out names it, so a trial fit never changes them. A vehicle
+model that cannot be used (sim.scene.ModelError) is one line on stderr, exit status 2."""
 from __future__ import annotations
 
 import math
@@ -14,6 +17,11 @@ import numpy as np
 
 from rl import cli
 from surrogate_fit import presets
+
+
+def default_out(preset: str) -> str:
+    """Where a run of `preset` writes its coefficients file without --out: its run folder."""
+    return os.path.join("runs", f"surrogate_fit_{preset}", "heading_models.json")
 
 
 def make_parser() -> cli.ArgumentParser:
@@ -33,18 +41,23 @@ def make_parser() -> cli.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--model", default=None, help="vehicle MJCF (default models/lrauv.xml)")
     p.add_argument("--timestep", type=cli.positive_float, default=None, help="physics step, s (default: the model's)")
-    p.add_argument("--out", default=None, help="coefficients file to write (default models/heading_models.json)")
+    p.add_argument("--out", default=None,
+                   help=f"coefficients file to write (default {default_out('<preset>')}); "
+                        "--out models/heading_models.json replaces the shipped file")
     p.add_argument("--samples", default=None, help="also save the raw samples here (.npz, for surrogate_fit.report)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
 
 def parse_args(argv, p: cli.ArgumentParser | None = None):
-    """The arguments, checked."""
+    """The arguments, checked; `args.out` is the file to write (the run folder's by default)."""
     p = p or make_parser()
     args = p.parse_args(argv)
     if args.props and len(set(args.props)) < 2:
         p.error("argument --props: give at least two distinct speeds (the speed law is a line over them)")
+    args.out = args.out or default_out(args.preset)
+    if os.path.isdir(args.out):
+        p.error(f"argument --out: {args.out} is a folder; give the coefficients file's name")
     return args
 
 
@@ -89,7 +102,7 @@ def main(argv=None) -> dict:
     dts = tuple(args.dts or cfg["dts"])
     n = args.n or cfg["n"]
     model_path = args.model or str(scene.MODEL_PATH)
-    out = args.out or heading_models.DEFAULT_PATH
+    out = args.out
     try:
         world = World(model_path=model_path, timestep=args.timestep)
     except scene.ModelError as e:
@@ -120,7 +133,10 @@ def main(argv=None) -> dict:
         np.savez_compressed(args.samples, **samples)
     print(format_table(heading, speed, g_r2))
     print(goal_lines(heading))
-    print(f"wrote {out} ({elapsed:.0f} s collecting)")
+    shipped = os.path.relpath(heading_models.DEFAULT_PATH)
+    print(f"wrote {out} ({elapsed:.0f} s collecting)" + (
+        "" if os.path.abspath(out) == os.path.abspath(shipped)
+        else f"; the shipped {shipped} is unchanged (--out {shipped} replaces it)"))
     return obj
 
 

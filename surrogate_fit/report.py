@@ -137,7 +137,9 @@ def findings(rows: list[dict], result: dict, dt: float = 30.0) -> list[str]:
 
 def main(argv=None) -> str:
     p = cli.ArgumentParser(prog="python -m surrogate_fit.report", description=__doc__.splitlines()[0])
-    p.add_argument("--models", default=None, help="coefficients file (default models/heading_models.json)")
+    p.add_argument("--models", default=None,
+                   help="coefficients file (default the shipped models/heading_models.json; a fit's own: "
+                        "runs/surrogate_fit_<preset>/heading_models.json)")
     p.add_argument("--samples", default=None, help="samples .npz from `python -m surrogate_fit --samples`; "
                                                    "without it, collect with --preset")
     p.add_argument("--preset", default="reduced", choices=sorted(presets.PRESETS), help="collection preset when --samples is not given")

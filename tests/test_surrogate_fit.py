@@ -1,5 +1,6 @@
 """surrogate_fit: exact fits on synthetic data, a small CPU collection against the shipped file,
-schema errors that name the bad key, atomic writes, the residual analysis, the CLI."""
+schema errors that name the bad key, atomic writes, the residual analysis, the CLI (which writes
+under its run folder unless --out names the shipped file)."""
 from __future__ import annotations
 
 import copy
@@ -168,3 +169,18 @@ def test_cli_help():
     r = subprocess.run([sys.executable, "-m", "surrogate_fit", "--help"], capture_output=True, text=True,
                        cwd=ROOT, timeout=60)
     assert r.returncode == 0 and "--preset" in r.stdout and "--out" in r.stdout and "--model" in r.stdout
+
+
+def test_a_bare_run_does_not_write_the_shipped_file(tmp_path, monkeypatch, capsys):
+    # Run from the repository root, where a relative models/heading_models.json is the shipped file.
+    from surrogate_fit.__main__ import default_out, parse_args
+    monkeypatch.chdir(ROOT)
+    shipped = os.path.abspath(hm.DEFAULT_PATH)
+    for argv, preset in (([], "full"), (["--preset", "small"], "small")):
+        out = parse_args(argv).out
+        assert out == default_out(preset) == os.path.join("runs", f"surrogate_fit_{preset}", "heading_models.json")
+        assert os.path.abspath(out) != shipped
+    assert os.path.abspath(parse_args(["--out", "models/heading_models.json"]).out) == shipped
+    with pytest.raises(SystemExit) as e:  # a folder is not a file to write
+        parse_args(["--out", str(tmp_path)])
+    assert e.value.code == 2 and "is a folder" in capsys.readouterr().err
