@@ -22,7 +22,7 @@ import time
 
 import jax
 
-from rl import atomic, checkpoint, cli
+from rl import atomic, checkpoint, cli, heading_models
 from rl.export import export as export_actor
 from rl.presets import CPU_EVAL_ENVS, PARENT, RESET_CRITIC, get_preset
 from rl.task import TaskConfig
@@ -202,6 +202,8 @@ def main(argv=None):
         status = run(args.out, stages, steps, args.minutes, cpu, dict(args.set), eval_envs)
     except (CurriculumError, checkpoint.CheckpointError) as e:  # an unfinished parent, a bad file
         raise SystemExit(f"rl.curriculum: {e}") from None
+    except heading_models.HeadingModelsError as e:  # a coefficients file that cannot be used
+        p.error(str(e))
     print("curriculum:", ", ".join(f"{s} {v}" for s, v in status.items()))
 
 

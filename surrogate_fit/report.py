@@ -137,7 +137,9 @@ def findings(rows: list[dict], result: dict, dt: float = 30.0) -> list[str]:
 
 def main(argv=None) -> str:
     p = cli.ArgumentParser(prog="python -m surrogate_fit.report", description=__doc__.splitlines()[0])
-    p.add_argument("--models", default=None, help="coefficients file (default models/heading_models.json)")
+    p.add_argument("--models", default=None,
+                   help="coefficients file (default the shipped models/heading_models.json; a fit's own: "
+                        "runs/surrogate_fit_<preset>/heading_models.json)")
     p.add_argument("--samples", default=None, help="samples .npz from `python -m surrogate_fit --samples`; "
                                                    "without it, collect with --preset")
     p.add_argument("--preset", default="reduced", choices=sorted(presets.PRESETS), help="collection preset when --samples is not given")
@@ -150,11 +152,15 @@ def main(argv=None) -> str:
     args = p.parse_args(sys.argv[1:] if argv is None else argv)
 
     from rl import heading_models as hm
+    from sim.scene import ModelError
     from sim.world import World
     from surrogate_fit import analysis, collect, drift
 
-    models = hm.load(args.models)
-    world = World()
+    try:  # a coefficients file or vehicle model that cannot be used: one line, exit 2
+        models = hm.load(args.models)
+        world = World()
+    except (hm.HeadingModelsError, ModelError) as e:
+        p.error(str(e))
     if args.samples:
         samples = dict(np.load(args.samples))
     else:
