@@ -10,7 +10,9 @@ linearised posterior Cramer-Rao benchmark with the manoeuvre noise approximated 
 the same covariance; a second variant also tells the filter the turn's sign (only the magnitude
 is unknown), which is more than any tracker knows. Geometry is the best one can give: the
 observers are spread evenly round the target and circle it at 1 m/s at `radius`, so their
-directions to it are as different as they can be.
+directions to it are as different as they can be. The last rows set the circle baseline's own
+geometry (its concentric orbits; one observer at its mean distance) beside better ones: what a
+policy could gain by where it puts the observers alone, with the same tracker.
 
     python bench/tracking_floor.py [--seeds 64] [--steps 300] [--out floor.json]
 
@@ -56,6 +58,9 @@ class Scenario:
     target_speed: float  # fraction of the agents' speed
     radius: float  # m, observers' orbit round the target
     turns: bool = True
+    # m, each observer's own orbit instead (the circle baseline's concentric orbits), all starting
+    # at one phase: each then circles at its own angular rate, so their bearings drift apart
+    radii: tuple[float, ...] | None = None
 
 
 SCENARIOS = (
@@ -70,6 +75,15 @@ SCENARIOS = (
     Scenario("1a 0.3 turns, 50 m", 1, 0.3, 50.0),
     Scenario("3a 0.5 turns, 80 m", 3, 0.5, 80.0),
     Scenario("5a 0.5 turns, 80 m", 5, 0.5, 80.0),
+    # how much a policy's geometry alone could gain over the circle baseline's (issue: the fleet
+    # policies' tracking goal, 0.9x the circle's): the circle's own geometry beside the best
+    # 3v1: three observers on its concentric orbits (80 / 120 / 160 m) against spread evenly at one radius
+    Scenario("3v1 circle's orbits 80/120/160 m", 3, SPEED_PRESETS["very_fast"], 80.0, radii=(80.0, 120.0, 160.0)),
+    Scenario("3v1 spread evenly, 80 m", 3, SPEED_PRESETS["very_fast"], 80.0),
+    Scenario("3v1 spread evenly, 115 m", 3, SPEED_PRESETS["very_fast"], 115.0),
+    # 3v3 / 5v5: one observer per target (the others' ranges rarely reach: mean pair distance > 1 km),
+    # at the circle's mean distance (~100 m) and closer
+    *(Scenario(f"1 on 0.5x, {r:.0f} m", 1, SPEED_PRESETS["moderate"], r) for r in (40.0, 60.0, 80.0, 100.0)),
 )
 
 # Tracking error m, (paper Jax, paper Gazebo, ours in MJX) for the Table II rows (BENCHMARKS.md,
@@ -172,13 +186,17 @@ def floor_errors(scenario, steps, seed, know_sign=False, at_ping=False):
     gain = heading_gain(speed)
     cov = np.diag([200.0 ** 2, 200.0 ** 2, 0.5 ** 2, 0.5 ** 2])  # broad prior: any tracker starts lost
     phase0 = rng.uniform(0, 2 * np.pi)
-    spread = 2 * np.pi * np.arange(scenario.n_agents) / scenario.n_agents
-    omega = AGENT_SPEED * STEP_S / scenario.radius  # rad per step of the orbit
+    if scenario.radii is None:
+        radius = np.full(scenario.n_agents, scenario.radius)
+        spread = 2 * np.pi * np.arange(scenario.n_agents) / scenario.n_agents
+    else:
+        radius, spread = np.asarray(scenario.radii, float), np.zeros(scenario.n_agents)
+    omega = AGENT_SPEED * STEP_S / radius  # rad per step of each observer's orbit
     errors = []
     for k in range(steps):
         target = states[k]
         angle = phase0 + spread + omega * k
-        observers = target[:2] + scenario.radius * np.stack([np.cos(angle), np.sin(angle)], -1)
+        observers = target[:2] + radius[:, None] * np.stack([np.cos(angle), np.sin(angle)], -1)
         # ranges the estimating agent (observer 0) has: its own ping, the others' through a link
         got = rng.random(scenario.n_agents) > P_PING_LOST
         got[1:] &= rng.random(scenario.n_agents - 1) > P_LINK_LOST
@@ -208,7 +226,7 @@ def run(seeds: int, steps: int):
             per_seed = [floor_errors(scenario, steps, seed, know_sign, at_ping)[SCORED_FROM:].mean()
                         for seed in range(seeds)]
             row[column] = float(np.mean(per_seed))
-        row["paper_jax"], row["paper_gazebo"], row["ours"] = REFERENCE[scenario.name]
+        row["paper_jax"], row["paper_gazebo"], row["ours"] = REFERENCE.get(scenario.name, (None, None, None))
         rows.append(row)
     return rows
 

@@ -10,6 +10,7 @@ count gives the same numbers on 1 or N devices.
 """
 from __future__ import annotations
 
+import sys
 import time
 from functools import partial
 
@@ -90,12 +91,12 @@ def chunk_length(n_steps: int, chunks: int = PROGRESS_CHUNKS) -> int:
 
 
 def rollout(env, params, act_fn, hidden_dim: int, n_episodes: int, n_steps: int, seed: int,
-            mesh=None, progress: str | None = None):
+            mesh=None, progress: str | None = None, show_progress: bool = False):
     """(per-step infos [S, N, ...], the vehicles' positions at each step's start [S, N, V, 3],
     rewards [S, N, A]) as numpy arrays; the episodes run split over the devices of `mesh`
     (default `rl.sharding.env_mesh()`: all of them). With `progress` (its label), a progress bar
-    of steps x episodes on stderr (tqdm, shown on a terminal only): the steps then run in chunks
-    (`chunk_length`) of the same keys, so the numbers are those of one whole scan."""
+    of steps x episodes on stderr where it is a terminal (or `show_progress`): the steps then run
+    in chunks (`chunk_length`) of the same keys, and the numbers are those of one whole scan."""
     mesh = sharding.env_mesh() if mesh is None else mesh
     n_run = sharding.padded_size(n_episodes, mesh)
     k_reset, k_run = seed_keys(seed)
@@ -111,7 +112,7 @@ def rollout(env, params, act_fn, hidden_dim: int, n_episodes: int, n_steps: int,
 
     batch = sharding.batch_sharding(mesh, 1)
     step_keys = jax.random.split(k_run, n_steps)
-    if progress is None:
+    if progress is None or not (show_progress or sys.stderr.isatty()):  # no one to show a bar to
         @partial(jax.jit, out_shardings=batch)
         def run(k_reset, xs):
             return scan_episodes(env, params, act_fn, hidden_dim, episode_keys(k_reset), xs, keys_of,
@@ -128,7 +129,7 @@ def rollout(env, params, act_fn, hidden_dim: int, n_episodes: int, n_steps: int,
     length = chunk_length(n_steps)
     carry, parts = start(k_reset), []
     with tqdm(total=n_steps * n_episodes, desc=progress, unit=" env-steps", unit_scale=True,
-              disable=None, leave=False) as bar:
+              leave=False) as bar:
         for s in range(0, n_steps, length):
             xs = step_keys[s:s + length]
             carry, out = chunk(carry, xs)

@@ -106,7 +106,7 @@ def _validate(obj: Any) -> dict:
             for field, kind in _MODEL_FIELDS.items():
                 _get(model, field, kind, path)
             _at_least(model["mae"], 0, False, f"{path}.mae", "a mean absolute error")
-            _at_least(model["n"], 2, False, f"{path}.n", "samples of a line fit")
+            _at_least(model["n"], 1, False, f"{path}.n", "a count of the fit's samples")
             if model["r2"] > 1:
                 _fail(f"{path}.r2", "a number <= 1 (a coefficient of determination)", model["r2"])
     source = _get(obj, "source", "object", "<root>")

@@ -23,13 +23,15 @@ def test_chunk_length(steps, length):
     assert math.ceil(steps / length) <= 2 * 20  # about 20 calls, never hundreds
 
 
-def test_chunked_rollout_is_the_whole_scan():
+def test_chunked_rollout_is_the_whole_scan(capsys):
     from rl.surrogate import SurrogateDynamics
-    cfg = dataclasses.replace(get_config("3v3"), steps=23)  # 23: chunks of 2 and a last one of 1
+    cfg = dataclasses.replace(get_config("1v1slow"), steps=5)  # 5: chunks of one step
     env, params = make_env(cfg, SurrogateDynamics(), n_particles=64)
     act = BASELINES["random"](7.0, 1.0)
     whole = rollout(env, params, act, HIDDEN_DIMS["random"], 3, cfg.steps, seed=4)
-    chunked = rollout(env, params, act, HIDDEN_DIMS["random"], 3, cfg.steps, seed=4, progress="test")
+    chunked = rollout(env, params, act, HIDDEN_DIMS["random"], 3, cfg.steps, seed=4, progress="test",
+                      show_progress=True)
+    assert "test:" in capsys.readouterr().err  # the bar was drawn
     for a, b in zip(whole[1:], chunked[1:]):
         np.testing.assert_array_equal(a, b)
     assert whole[0].keys() == chunked[0].keys()

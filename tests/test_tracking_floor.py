@@ -41,3 +41,13 @@ def test_floor_falls_with_observers_and_knowledge():
     assert one > three > five
     assert floor(3, know_sign=True) < three
     assert floor(3, turns=False) < 0.6 * three  # the turns are what the floor is made of
+
+
+def test_concentric_orbits_start_together_and_drift_apart():
+    """The circle baseline's geometry: every observer starts at one bearing, and the inner one
+    circles faster, so one observer's range then three's give the same information at step 0."""
+    together = tf.Scenario("c", 3, 0.5, 80.0, radii=(80.0, 120.0, 160.0))
+    spread = tf.Scenario("s", 3, 0.5, 80.0)
+    a, b = tf.floor_errors(together, 60, 0), tf.floor_errors(spread, 60, 0)
+    assert a[0] > b[0]  # three ranges along one bearing say little across it
+    assert a[20:].mean() > b[20:].mean() * 0.9  # drifted apart, close to spread (within the headroom)

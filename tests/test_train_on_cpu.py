@@ -42,8 +42,10 @@ def test_the_readme_training_command_on_a_cpu(tmp_path, capsys):
     """`python -m rl.train --preset 1v1slow --out runs/1v1slow --minutes 2` (shortened): GPU-sized,
     its first chunk (2048 envs x 128 steps) ran 7 minutes on 2 cores without a line."""
     out = tmp_path / "run"
-    rl_train.main(["--preset", "1v1slow", "--out", str(out), "--minutes", "0.2", "--eval-envs", "0",
-                   "--results", str(tmp_path / "results.jsonl")])
+    # a minute's budget and 4 updates: it ends by whichever comes first (setting up and compiling count;
+    # on a loaded 2-core machine that alone is ~40 s)
+    rl_train.main(["--preset", "1v1slow", "--out", str(out), "--minutes", "1", "--steps", "4096",
+                   "--eval-envs", "0", "--results", str(tmp_path / "results.jsonl")])
     printed = capsys.readouterr().out
     assert "JAX sees no GPU, so the run is CPU-sized" in printed
     assert "update 1/" in printed  # progress from the first update on (log_every 1 CPU-sized)
@@ -52,5 +54,4 @@ def test_the_readme_training_command_on_a_cpu(tmp_path, capsys):
     assert ckpt.config.num_steps == CPU_OVERRIDES["num_steps"]
     assert ckpt.update >= 1
     record = json.loads((tmp_path / "results.jsonl").read_text().splitlines()[-1])
-    # the budget ended it (12 s: the first update, compiled, runs whatever the budget), far from done
-    assert not record["complete"] and record["updates"] == ckpt.update
+    assert record["updates"] == ckpt.update and record["complete"] == (ckpt.update == 4)
