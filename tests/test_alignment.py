@@ -13,6 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
+import pytest
 
 from fake_env import FakeEnv
 from rl.config import TrainConfig
@@ -141,6 +142,7 @@ def test_gae_per_row_equals_loop_on_that_row():
         np.testing.assert_allclose(np.asarray(adv[:, b]), expected, rtol=1e-4, atol=1e-3)
 
 
+@pytest.mark.slow
 def test_replay_of_permuted_minibatch_matches_rollout():
     """The loss-side replay, on a shuffled subset of rows, reproduces the real network's rollout."""
     env = FakeEnv(N_AGENTS, N_TARGETS, horizon=7)

@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from eval import baselines
 from eval.configs import get_config
@@ -154,6 +155,7 @@ def test_agents_sharing_a_target_orbit_apart():
     assert preferred(0, 3, 3) == preferred(1, 3, 3) == shared[0]
 
 
+@pytest.mark.slow
 def test_short_surrogate_run_keeps_agents_apart():
     """3v3 in the surrogate: the agents never come within 10 m of each other (the collision
     distance), spawn encounters included."""

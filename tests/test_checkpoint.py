@@ -56,6 +56,7 @@ def test_round_trip(uninterrupted, tmp_path):
     assert {"preset", "seed", "wall_s", "device", "metrics"} <= set(record)
 
 
+@pytest.mark.slow
 def test_exact_resume(uninterrupted, tmp_path):
     config, _, full_state = uninterrupted
     env, params = env_for()
@@ -70,6 +71,7 @@ def test_exact_resume(uninterrupted, tmp_path):
     assert leaves_equal(resumed.key, full_state.key)
 
 
+@pytest.mark.slow
 def test_init_from_other_stage_with_reset_critic(uninterrupted):
     config, out, state = uninterrupted
     ckpt_path = os.path.join(out, CHECKPOINT)
@@ -137,6 +139,7 @@ def test_restore_into_other_shapes_is_refused(uninterrupted):
         checkpoint.restore(ckpt, template)
 
 
+@pytest.mark.slow
 def test_non_finite_training_stops_without_writing(tmp_path):
     """A run whose losses turn NaN stops with an error naming them and writes no checkpoint."""
     env, params = env_for()
@@ -146,6 +149,7 @@ def test_non_finite_training_stops_without_writing(tmp_path):
     assert not os.path.exists(os.path.join(tmp_path, CHECKPOINT))
 
 
+@pytest.mark.slow
 def test_an_actor_of_the_older_token_layout_acts_as_before():
     """The shipped 1v1 policies were trained on 15 token features: they load with a zero row for the
     rank (feature 15), so their logits do not depend on it; a team actor of that layout is shown its
@@ -186,6 +190,7 @@ def test_an_actor_of_the_older_token_layout_acts_as_before():
     assert not Policy(team.config, team.params).legacy  # a policy of today's layout reads them
 
 
+@pytest.mark.slow
 def test_an_actor_before_the_clearance_features_acts_as_before():
     """An actor of the 16-feature layout (no clearance features, no clearance term: here the fleet
     actor cut back to it) loads with zero rows and a zero term: its logits are those of its 16
@@ -215,6 +220,7 @@ def test_an_actor_before_the_clearance_features_acts_as_before():
     np.testing.assert_array_equal(policy.logits(obs, h)[0], policy.logits(close, h)[0])
 
 
+@pytest.mark.slow
 def test_sigterm_during_training_writes_a_checkpoint_and_returns(tmp_path):
     """A job's time limit (SIGTERM) ends the run after the chunk in flight, with its checkpoint
     written and the handler given back."""

@@ -4,6 +4,7 @@ import sys
 
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench"))
 
@@ -43,6 +44,7 @@ def test_close_head_on_pair_cannot_part_and_parallel_pair_can():
     assert clearance([0.0, 50.0], 0.0) >= 50.0  # side by side on the same course: hold it
 
 
+@pytest.mark.slow
 def test_eval_spawns_have_no_unavoidable_pair():
     hit, best = cf.episode_floor("3v3", 8, seed=0)
     assert best.shape == (8, 3) and not hit.any() and np.all(best > 10.0)

@@ -12,6 +12,8 @@ from rl.policy import Policy
 from rl.presets import IMITATION, PARENT, PRESETS, get_preset
 from rl.train import CHECKPOINT
 
+pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
+
 # Tiny networks and batches: one or two CPU updates of 8 envs x 16 steps per stage.
 TINY = dict(embed_dim=16, n_heads=2, ff_dim=32, num_envs=8, num_steps=16, num_minibatches=1,
             update_epochs=1, log_every=1)

@@ -41,11 +41,13 @@ def mjx_dynamics():
     return MjxDynamics()
 
 
-# Both worlds for the smallest and the largest scene (2 and 10 vehicles); the surrogate alone for the
-# rest, whose MJX scenes differ only in their vehicle count: each MJX compile costs CI a minute or more.
-WORLDS = {"1v1slow": "both", "1v1fast": "surrogate", "3v1": "surrogate", "3v3": "surrogate", "5v5": "both"}
+# Both worlds for the main command's scene (5v5, 10 vehicles); the surrogate alone for the rest, whose
+# MJX scenes differ only in their vehicle count (the 2-vehicle MJX world runs in `both_worlds` below):
+# each MJX compile costs CI a minute or more.
+WORLDS = {"1v1slow": "surrogate", "1v1fast": "surrogate", "3v1": "surrogate", "3v3": "surrogate", "5v5": "both"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("config", list(CONFIGS))
 def test_every_config_runs_headless(config, tmp_path):
     results = gazebo_like.main(["--config", config, "--out", str(tmp_path), "--world", WORLDS[config], *QUICK])
@@ -60,6 +62,7 @@ def test_every_config_runs_headless(config, tmp_path):
     assert results["worlds"].keys() == on_disk["worlds"].keys()
 
 
+@pytest.mark.slow
 def test_same_seed_gives_identical_results(tmp_path):
     # Spawns, manoeuvres and noise come from the seed's keys in either world; the surrogate's 1v1 is
     # the cheapest program to compile twice (the MJX world's own determinism: tests/test_vehicle.py).
@@ -98,6 +101,7 @@ def both_worlds(mjx_dynamics):
             for world, dyn in (("surrogate", SurrogateDynamics()), ("mjx", mjx_dynamics))}
 
 
+@pytest.mark.slow
 def test_one_agent_ends_near_the_same_place_in_both_worlds(both_worlds):
     # A fixed rudder sequence for 10 steps of 30 s from the same start: the dynamics gap, in metres.
     travelled = 10 * 30.0 * 0.96
@@ -105,6 +109,7 @@ def test_one_agent_ends_near_the_same_place_in_both_worlds(both_worlds):
     assert gap < 0.05 * travelled, f"surrogate and MJX ended {gap:.1f} m apart after {travelled:.0f} m"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("world", ["surrogate", "mjx"])
 def test_a_crossing_between_step_ends_is_a_collision(world, both_worlds):
     trace = both_worlds[world][0]
@@ -113,6 +118,7 @@ def test_a_crossing_between_step_ends_is_a_collision(world, both_worlds):
     assert float(trace.min_agent_distance) < 10.0  # but there was one along it
 
 
+@pytest.mark.slow
 def test_both_worlds_agree_on_the_closest_approach_along_the_step(both_worlds):
     """The 2 m-offset head-on pass: the surrogate's exact closest approach along its arcs and the
     MJX world's minimum over physics substeps are the same pass (the collision metric and the
@@ -134,6 +140,7 @@ def test_missing_policy_file_is_named(tmp_path):
         gazebo_like.main(["--config", "1v1slow", "--policy", missing, "--out", str(tmp_path)])
 
 
+@pytest.mark.slow
 def test_policy_for_another_observation_layout_is_named():
     def one_by_one_only(obs, hidden, key):  # a policy that only reads 1v1-sized observations
         flat = obs.tokens.reshape(obs.tokens.shape[0], -1)
@@ -144,6 +151,7 @@ def test_policy_for_another_observation_layout_is_named():
         gazebo_like.check_layout(one_by_one_only, 1, CONFIGS["3v3"], "toy")
 
 
+@pytest.mark.slow
 def test_pettingzoo_parallel_api():
     from pettingzoo.test import parallel_api_test
 
@@ -154,6 +162,7 @@ def test_pettingzoo_parallel_api():
     parallel_api_test(env, num_cycles=8)
 
 
+@pytest.mark.slow
 def test_the_eval_world_takes_the_policys_target_view(tmp_path):
     from types import SimpleNamespace
 

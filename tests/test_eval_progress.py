@@ -23,6 +23,7 @@ def test_chunk_length(steps, length):
     assert math.ceil(steps / length) <= 2 * 20  # about 20 calls, never hundreds
 
 
+@pytest.mark.slow
 def test_chunked_rollout_is_the_whole_scan(capsys):
     from rl.surrogate import SurrogateDynamics
     cfg = dataclasses.replace(get_config("1v1slow"), steps=5)  # 5: chunks of one step

@@ -14,6 +14,8 @@ from rl.mappo import MAPPO
 from rl.policy import Policy
 from rl.presets import get_preset, make_env
 
+pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
+
 SMALL = dict(num_envs=2, num_steps=6, n_particles=16, iterations=2, epochs=2, dagger_iterations=1)
 
 

@@ -6,11 +6,14 @@ on their mean: one seed's 100k steps is a noisy draw (measured 2026-12-17, retur
 wider embedding, 2026-12-18, the two seeds' mean was 1.14-1.23 at 100k steps), so they train 200k."""
 import jax
 import numpy as np
+import pytest
 
 from rl.evaluate import evaluate, policy_act, random_act
 from rl.mappo import MAPPO
 from rl.policy import Policy
 from rl.presets import get_preset, make_env
+
+pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
 
 HORIZON = 64
 STEPS = 200_000

@@ -9,6 +9,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
 
 import loss_geometry  # noqa: E402
 
+pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
+
 
 def test_excursions_are_runs_of_lost_steps_per_episode():
     lost = np.array([[0, 1], [1, 1], [1, 0], [0, 0], [1, 1]], bool)  # [steps, episodes]

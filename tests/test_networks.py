@@ -34,6 +34,7 @@ def init_actor(config, e, key=jax.random.PRNGKey(0)):
         critic.init(key, h, world, reset)
 
 
+@pytest.mark.slow
 def test_transformer_invariant_to_entity_order():
     config = TrainConfig(**SMALL)
     actor, params, critic, cparams = init_actor(config, 6)
@@ -69,6 +70,7 @@ def test_action_mask_and_reset(network):
     np.testing.assert_allclose(logits[reset], logits_zero[reset], atol=1e-6)
 
 
+@pytest.mark.slow
 def test_one_actor_runs_1v1_3v3_5v5():
     config = TrainConfig(**SMALL)
     actor, params, _, _ = init_actor(config, 2)
@@ -92,6 +94,7 @@ def test_one_actor_runs_1v1_3v3_5v5():
         assert action.shape == (2, n) and hidden2.shape == (2, n, policy.hidden_dim)
 
 
+@pytest.mark.slow
 def test_clearance_term_adds_its_hinges_to_each_actions_logit():
     """The actor's clearance term, hand-derived: with weight w on the worst-case 30 m hinge, an
     action forecast to pass a mate at 12 m gets w * (1 - 12/30) added to its logit, one at 45 m

@@ -2,10 +2,13 @@
 seed, what separate runs give."""
 import jax
 import numpy as np
+import pytest
 
 from fake_env import FakeEnv
 from rl.config import TrainConfig
 from rl.mappo import MAPPO
+
+pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
 
 
 def test_vmapped_seeds_match_single_runs():

@@ -15,6 +15,8 @@ import pytest
 
 from rl import sharding
 
+pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
+
 N_DEVICES = 4
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

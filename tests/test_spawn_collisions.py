@@ -15,6 +15,8 @@ from eval.gazebo_like import agent_speed, heading_gain  # noqa: E402
 from eval.runner import make_env, rollout  # noqa: E402
 from rl.surrogate import SurrogateDynamics  # noqa: E402
 
+pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
+
 
 def test_counts_match_the_rollouts_closest_approaches():
     """60 fresh 5v5 spawns, 3 steps: an episode counts as colliding exactly when some pair came

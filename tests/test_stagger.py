@@ -12,6 +12,8 @@ from rl.rollout import rollout
 from rl.surrogate import SurrogateDynamics
 from rl.task import TaskConfig, UTracking
 
+pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
+
 HORIZON, N_ENVS, STEPS = 24, 32, 24
 
 

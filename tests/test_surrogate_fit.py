@@ -143,6 +143,7 @@ def test_shipped_file_comes_from_the_shipped_model():
             [f"prop_{p}" for p in (*range(5, 16), 20, 25, 30)]
 
 
+@pytest.mark.slow
 def test_small_cpu_collection_reproduces_the_shipped_coefficient(tmp_path):
     # One compile (dt 30, batch 128), 128 samples: the CLI end to end on the small preset.
     from surrogate_fit.__main__ import main

@@ -48,6 +48,7 @@ def mjx_world():
     return init, advance
 
 
+@pytest.mark.slow
 def test_propeller_off_vehicle_drifts_with_the_current(mjx_world):
     init, advance = mjx_world
     # Uniform 0.3 m/s northward, vehicles broadside to it (heading east and west): after the settling
@@ -106,6 +107,7 @@ def test_surrogate_drifts_with_the_same_field():
     np.testing.assert_allclose(np.asarray(dyn.kinematics(moved).vel - dyn.kinematics(still).vel)[:, 1], 0.2, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_sweep_runs_end_to_end(tmp_path):
     # The surrogate world only: the MJX world's drift in the same field is tested above
     # (test_propeller_off_vehicle_drifts_with_the_current), and an MJX compile here cost CI minutes.

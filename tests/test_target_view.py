@@ -10,6 +10,8 @@ from rl.presets import get_preset
 from rl.surrogate import SurrogateDynamics
 from rl.task import TaskConfig, UTracking
 
+pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
+
 
 def test_visible_targets_cover_every_agent_and_target():
     np.testing.assert_array_equal(observations.visible_targets(3, 3), np.eye(3, dtype=bool))

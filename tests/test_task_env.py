@@ -149,6 +149,7 @@ def test_auto_reset(env23):
     np.testing.assert_array_equal(state.last_action, [2, 2])
 
 
+@pytest.mark.slow
 def test_collision_along_the_step():
     """Two agents driven through each other: the crash penalty and the flag fire even though they
     are far apart at both ends of the step."""
@@ -164,6 +165,7 @@ def test_collision_along_the_step():
     np.testing.assert_array_equal(reward, [-1.0, -1.0])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tracker, n_steps", [("pf", 2500), ("ls", 500)])
 def test_long_run_without_nan(tracker, n_steps):
     """10,000 env steps with the particle filter (4 envs x 2500, horizon 100, random valid
@@ -191,6 +193,7 @@ def test_long_run_without_nan(tracker, n_steps):
     assert float(rmin.min()) >= -1.0
 
 
+@pytest.mark.slow
 def test_clearance_features_match_the_circle_planners_forecast():
     """The task's clearance features (each agent's memory of its mates, in the world frame) give the
     forecast the circle planner makes from its own memory (fixes moved by its dead-reckoned arc)

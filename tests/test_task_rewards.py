@@ -2,6 +2,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from rl import rewards
 from rl.surrogate import SurrogateDynamics
@@ -42,6 +43,7 @@ def test_team_reward_keep_clear_margin_and_penalty():
     np.testing.assert_allclose(r, [-5.0, 1.0])
 
 
+@pytest.mark.slow
 def test_task_rewards_margin_while_metric_stays_at_d_safe():
     """keep_clear changes the reward only; the collision metric stays at d_safe (what eval counts)."""
     env = UTracking(TaskConfig(n_agents=2, n_targets=1, n_particles=32), SurrogateDynamics())
@@ -74,6 +76,7 @@ def test_proximity_term_ramps_between_near_and_far():
     np.testing.assert_allclose(r, [-1.0])
 
 
+@pytest.mark.slow
 def test_task_proximity_weight_adds_the_ramp_to_the_reward():
     env = UTracking(TaskConfig(n_agents=1, n_targets=1, n_particles=32), SurrogateDynamics())
     key = jax.random.PRNGKey(1)

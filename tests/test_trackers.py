@@ -84,6 +84,7 @@ def test_pf_moving_target(motion, turns, limit):
     assert np.percentile(late, 90) < 2 * limit
 
 
+@pytest.mark.slow
 def test_tuned_beats_paper_parameters_one_agent_slow_target():
     """One agent circling a 0.3x target at 50 m (a single range per step): the tuned motion model
     (near-constant velocity, manoeuvre mixture, roughening) against SPEC's parameters."""
@@ -93,6 +94,7 @@ def test_tuned_beats_paper_parameters_one_agent_slow_target():
     assert e_tuned < 0.8 * e_paper, (e_tuned, e_paper)
 
 
+@pytest.mark.slow
 def test_tuned_beats_generic_on_turning_targets():
     """Three agents at 100 m on a 0.8x target turning as the task's do (turns up to 1.4 rad): the
     manoeuvres matched to the targets' turns against turns of any size under 1 rad (docs/tracker.md:
@@ -171,6 +173,7 @@ def test_least_squares_static_target():
     assert np.mean(err[:, 20:]) < 5.0, np.mean(err[:, 20:])
 
 
+@pytest.mark.slow
 def test_particle_count_2000_as_accurate_as_5000():
     """The training presets' 2000 particles track as well as the task's (SPEC's) 5000 in the hardest
     scripted case (one agent, a 0.6x target: a single range per step); the default filter: 20.4 vs
@@ -228,6 +231,7 @@ def test_lost_ping_moves_the_belief_out_of_range():
     assert not bool(fresh.ready)
 
 
+@pytest.mark.slow
 def test_task_weighs_lost_pings_only_when_asked():
     """TaskConfig.pf_lost_pings: 'weigh' reaches the filter (an out-of-range target moves the
     belief), 'ignore' is SPEC's filter, anything else is refused by name."""

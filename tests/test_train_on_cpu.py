@@ -38,6 +38,7 @@ def test_cpu_and_full_size_exclude_each_other(capsys):
     assert e.value.code == 2 and "not allowed with" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_the_readme_training_command_on_a_cpu(tmp_path, capsys):
     """`python -m rl.train --preset 1v1slow --out runs/1v1slow --minutes 2` (shortened): GPU-sized,
     its first chunk (2048 envs x 128 steps) ran 7 minutes on 2 cores without a line."""

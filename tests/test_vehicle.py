@@ -70,6 +70,7 @@ def test_model_without_a_coefficient_is_refused(tmp_path):
         World(model_path=tmp_path / "lrauv.xml")
 
 
+@pytest.mark.slow
 def test_gazebo_speed_from_rest_at_300_rpm(world, advance):
     # Gazebo system test: propeller at 300 rpm (31.4 rad/s) settles at 1.0 +- 0.06 m/s.
     _, s, _ = run(world, advance, start(world), [0.0, 0.0, 0.0], [31.4, 31.4, 31.4], 300.0)
@@ -126,6 +127,7 @@ def test_one_hour_of_random_rudder_is_stable(world, advance):
     assert np.max(np.abs(np.asarray(depths) + 10.0)) < 0.5  # neutral buoyancy, elevator at zero
 
 
+@pytest.mark.slow
 def test_heading_change_converges_in_the_physics_step(world, advance):
     # A 30 s step from cruise with the previous rudder held before it, at the default step and at 0.005 s.
     fine = World(timestep=0.005)
@@ -141,6 +143,7 @@ def test_heading_change_converges_in_the_physics_step(world, advance):
     np.testing.assert_allclose(changes["default"], changes["fine"], rtol=0.01)
 
 
+@pytest.mark.slow
 def test_vehicles_in_one_scene_evolve_as_alone(world, advance):
     # The same three vehicles as one PyMJCF scene and as independent one-vehicle models; then the
     # first vehicle once more with different company: no hidden coupling through the scene.
