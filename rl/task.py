@@ -305,7 +305,7 @@ class UTracking:
         silence = (missed, params.range_loss, params.range_max) if cfg.pf_lost_pings == "weigh" else None
         tracker_state, est, est_ok = self.tracker.update(
             k_trk, state.tracker, start.pos[:n_agents], ranges, mask, state.target_z, cfg.step_s,
-            silence)
+            silence, params.range_sigma)
 
         all_pairs, nearest, error = self._errors(end.pos, est, est_ok)
         follow = nearest <= params.follow_radius

@@ -272,3 +272,31 @@ def test_spatial_median_takes_the_heavier_mode():
     x, y = rng.normal(30.0, 20.0, n), rng.normal(-10.0, 20.0, n)
     point = np.asarray(spatial_median(jnp.asarray(x, jnp.float32), jnp.asarray(y, jnp.float32)))
     np.testing.assert_allclose(point, [x.mean(), y.mean()], atol=1.0)
+
+
+def test_the_likelihood_takes_the_noise_it_is_given():
+    from rl.trackers.particle_filter import _log_likelihood
+    x, y = jnp.array([30.0, 0.0]), jnp.array([40.0, 0.0])
+    obs, r, mask = jnp.zeros((1, 3)), jnp.array([45.0]), jnp.array([True])
+    ll = _log_likelihood(x, y, 0.0, obs, r, mask, sigma=20.0)
+    np.testing.assert_allclose(ll, [-0.5 * 5.0 ** 2 / 400.0, -0.5 * 45.0 ** 2 / 400.0], rtol=1e-6)
+
+
+def test_the_task_gives_its_filter_its_own_range_noise():
+    """A task of noisier ranges (TaskParams.range_sigma, say in a sweep) must not run a filter that
+    believes them 10 m good: the task hands the tracker its own sigma every step."""
+    from rl.surrogate import SurrogateDynamics
+    from rl.task import TaskConfig, UTracking
+
+    env = UTracking(TaskConfig(n_agents=1, n_targets=1, n_particles=32), dynamics=SurrogateDynamics())
+    params = env.default_params(dyn_params=env.dynamics.default_params()).replace(range_sigma=jnp.float32(37.0))
+    seen, update = [], env.tracker.update
+
+    def spy(*args, **kwargs):
+        seen.append(float(args[-1] if len(args) > 8 else kwargs["sigma"]))
+        return update(*args, **kwargs)
+
+    object.__setattr__(env.tracker, "update", spy)  # the tracker is a frozen dataclass
+    _, state = env.reset(jax.random.PRNGKey(0), params)
+    env.step(jax.random.PRNGKey(1), state, jnp.zeros(1, jnp.int32), params)
+    assert seen == [37.0]

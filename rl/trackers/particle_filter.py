@@ -2,7 +2,7 @@
 (agent, target) with vmap.
 
 Per step (SPEC §2): the particles hold the belief at the ping time (the step's start); weight them
-with a Gaussian range likelihood (sigma 10 m) of every range the agent has; if the effective sample
+with a Gaussian range likelihood (the task's range noise, 10 m) of every range the agent has; if the effective sample
 size falls under 1% (or there is no track yet) replace them by a ring around an observer at its
 measured range (speed prior N(0.6, 0.4) m/s, uniform heading), weighted by the other ranges;
 systematic resampling; then predict to the step's end. The estimate is the particles' spatial
@@ -125,13 +125,13 @@ def _unit(word: jax.Array) -> tuple[jax.Array, jax.Array]:
     return (hi + 0.5) * scale, (lo + 0.5) * scale
 
 
-def _log_likelihood(x, y, z, obs, r, mask, silence=None):
-    """Sum over the agent's ranges of log N(r; |p - obs|, SIGMA), up to a constant. x, y [N].
+def _log_likelihood(x, y, z, obs, r, mask, silence=None, sigma=SIGMA):
+    """Sum over the agent's ranges of log N(r; |p - obs|, sigma), up to a constant. x, y [N].
     `silence` (missed [M] bool, log_p_loss, max_range): a ping known to be lost says the target is
     beyond max_range (where a ping is always lost) or was unlucky (p_loss) within it."""
     d = jnp.sqrt((x[:, None] - obs[None, :, 0]) ** 2 + (y[:, None] - obs[None, :, 1]) ** 2
                  + (z - obs[None, :, 2]) ** 2)
-    ll = -0.5 / SIGMA**2 * jnp.sum(jnp.where(mask[None, :], (d - r[None, :]) ** 2, 0.0), -1)
+    ll = -0.5 / sigma**2 * jnp.sum(jnp.where(mask[None, :], (d - r[None, :]) ** 2, 0.0), -1)
     if silence is not None:
         missed, log_p_loss, max_range = silence
         ll = ll + jnp.sum(jnp.where(missed[None, :] & (d <= max_range), log_p_loss, 0.0), -1)
@@ -163,8 +163,8 @@ def _systematic_parents(w: jax.Array, u: jax.Array) -> jax.Array:
     return jnp.minimum(_prefix_sum(hist)[:n].astype(jnp.int32), n - 1)
 
 
-def _ring(index, seed, center, r_h, m: MotionModel):
-    """Ring particles [N] at horizontal range r_h (+ N(0, SIGMA)) around center [3], uniform bearing
+def _ring(index, seed, center, r_h, m: MotionModel, sigma=SIGMA):
+    """Ring particles [N] at horizontal range r_h (+ N(0, sigma)) around center [3], uniform bearing
     and heading, speed ~ N(m.speed_mean, m.speed_std) >= 0, each a pure function of its index: so the
     resampled ring particles are recomputed at their parents instead of being stored and gathered.
     Their manoeuvre clocks are a renewal process's residual: k ~ U{k_min..k_max}, then U{1..k}."""
@@ -174,7 +174,7 @@ def _ring(index, seed, center, r_h, m: MotionModel):
     g1, g2 = _unit(w2)  # Box-Muller: two independent standard normals
     rad = jnp.sqrt(-2.0 * jnp.log(g1))
     radial, speed_n = rad * jnp.cos(2 * jnp.pi * g2), rad * jnp.sin(2 * jnp.pi * g2)
-    rho = r_h + SIGMA * radial
+    rho = r_h + sigma * radial
     if m.turn_interval:
         k_min, k_max = m.turn_interval
         c1, c2 = _unit(_hash(w2 ^ jnp.uint32(0x27D4EB2F)))
@@ -210,11 +210,12 @@ def spatial_median(x, y, iterations: int = MEDIAN_ITERATIONS):
 
 
 def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_s,
-                motion: MotionModel | None = None, silence=None, estimate: str = "median"):
+                motion: MotionModel | None = None, silence=None, estimate: str = "median",
+                sigma=SIGMA):
     """One filter (one agent, one target). p fields [N]; seed uint32 []; obs [M,3]; r, mask [M];
     own: index of this agent's own range in the M ranges; silence: None, or (missed [M] bool: pings
     known to be lost, log of the loss probability within range, max_range) to weigh the particles
-    by them too. Returns (PFState, estimate [3])."""
+    by them too; sigma: the ranges' noise (m), the task's own. Returns (PFState, estimate [3])."""
     m = PAPER if motion is None else motion
     n = p.x.shape[0]
     index = jnp.arange(n, dtype=jnp.uint32)
@@ -226,16 +227,16 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
     m0 = jnp.where(mask[own], own, jnp.argmax(mask))
     dz = target_z - obs[m0, 2]
     r_h = jnp.sqrt(jnp.maximum(r[m0] ** 2 - dz**2, 1.0))
-    ring_x, ring_y, ring_h, ring_s, _ = _ring(index, seed, obs[m0], r_h, m)
+    ring_x, ring_y, ring_h, ring_s, _ = _ring(index, seed, obs[m0], r_h, m, sigma)
 
     # Weight the current particles; collapse (ESS < 1%) or no track yet -> use the ring instead,
     # weighted by the other ranges.
-    w = jnp.exp(_log_likelihood(p.x, p.y, target_z, obs, r, mask, silence))
+    w = jnp.exp(_log_likelihood(p.x, p.y, target_z, obs, r, mask, silence, sigma))
     sw, sw2 = jnp.sum(w), jnp.sum(w * w)
     collapsed = (sw <= 1e-30) | (sw * sw < ESS_FRACTION * n * sw2)
     use_ring = any_meas & (~p.ready | collapsed)
     others = mask & (jnp.arange(mask.shape[0]) != m0)
-    w_ring = jnp.exp(_log_likelihood(ring_x, ring_y, target_z, obs, r, others, silence))
+    w_ring = jnp.exp(_log_likelihood(ring_x, ring_y, target_z, obs, r, others, silence, sigma))
     w = jnp.where(use_ring, w_ring, w)
     # Nothing heard: keep the particles as they are (uniform weights resample to identity).
     w = jnp.where(informed & (jnp.sum(w) > 1e-30), w, 1.0)
@@ -257,7 +258,7 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
         var_v = jnp.maximum((jnp.sum(w * ps * ps) / ws - mvx * mvx - mvy * mvy) / 2, 0.0)
 
     parent = _systematic_parents(w, u_resample)
-    ring = _ring(parent.astype(jnp.uint32), seed, obs[m0], r_h, m)
+    ring = _ring(parent.astype(jnp.uint32), seed, obs[m0], r_h, m, sigma)
     x, y, hd, sp, clock = (jnp.where(use_ring, a, b[parent])
                            for a, b in zip(ring, (p.x, p.y, p.heading, p.speed, p.clock)))
 
@@ -321,9 +322,12 @@ class ParticleFilterTracker:
     def reset(self, state: PFState, done) -> PFState:
         return state.replace(ready=state.ready & ~done)
 
-    def update(self, key, state: PFState, observer_pos, ranges, mask, target_z, step_s, silence=None):
+    def update(self, key, state: PFState, observer_pos, ranges, mask, target_z, step_s, silence=None,
+               sigma=SIGMA):
         """`silence`: None (SPEC's filter: a lost ping says nothing), or (missed [A,T,A] like mask:
-        the receiver knows the sender's ping was lost, p_loss, max_range) to weigh by those too."""
+        the receiver knows the sender's ping was lost, p_loss, max_range) to weigh by those too.
+        `sigma`: the ranges' noise (m); the task passes its own (TaskParams.range_sigma), so a task
+        of other noise gets a filter that knows it."""
         n_agents, n_targets = state.ready.shape
         k_seed, k_u = jax.random.split(key)
         seed = jax.random.bits(k_seed, (n_agents, n_targets), jnp.uint32)
@@ -334,7 +338,7 @@ class ParticleFilterTracker:
         def step(p, seed, u, obs, r, mask, own, z, missed):
             heard_lost = None if missed is None else (missed, log_p_loss, max_range)
             return filter_step(p, seed, u, obs, r, mask, own, z, step_s, self.motion, heard_lost,
-                               self.estimate)
+                               self.estimate, sigma)
 
         # None (no silence) is an empty pytree: vmap passes it through
         per_target = jax.vmap(step, in_axes=(0, 0, 0, None, 1, 0, None, 0, 0))
