@@ -85,3 +85,25 @@ def test_results_files_never_hold_a_bare_nan(tmp_path):
     with pytest.raises(ValueError):
         atomic.write_json(path, {"tracking_error_mean": float("nan")})
     assert not path.exists() and not list(tmp_path.iterdir())  # nor a temp file left behind
+
+
+@pytest.mark.parametrize("flags, expected", [([], "default"), (["--no-cache"], None),
+                                             (["--compile-cache", "elsewhere"], "elsewhere")])
+def test_the_eval_keeps_compiled_programs_by_default(flags, expected, monkeypatch, capsys):
+    from rl import cli
+    calls = []
+    monkeypatch.setattr(cli, "enable_compile_cache", calls.append)
+    with pytest.raises(SystemExit):  # an unknown config: refused after the cache is set up
+        gazebo_like.main(["--config", "nope", *flags])
+    want = cli.default_compile_cache() if expected == "default" else expected
+    assert calls == [want]
+    assert cli.default_compile_cache().endswith("lrauv-mjx/jax")
+
+
+def test_the_default_cache_is_under_the_users_cache_folder(monkeypatch, tmp_path):
+    from rl import cli
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert cli.default_compile_cache() == str(tmp_path / "lrauv-mjx" / "jax")
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert cli.default_compile_cache() == str(tmp_path / "home" / ".cache" / "lrauv-mjx" / "jax")
