@@ -11,21 +11,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from cli_checks import refused
 from eval import gazebo_like, sweep
 from rl import cli
 from rl import train as rl_train
 from surrogate_fit import __main__ as surrogate_fit
-
-
-def refused(main, argv, capsys) -> str:
-    """The one stderr line of a CLI refusing `argv` with exit status 2."""
-    with pytest.raises(SystemExit) as e:
-        main(argv)
-    err = capsys.readouterr().err
-    assert e.value.code == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in err, err
-    return lines[0]
 
 
 @pytest.mark.parametrize("check, text, message", [

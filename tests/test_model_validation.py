@@ -9,6 +9,7 @@ import pathlib
 
 import pytest
 
+from cli_checks import refused
 from rl import heading_models as hm
 from sim import scene
 from sim.vehicle import REQUIRED_NUMERICS, vehicle_params
@@ -135,17 +136,6 @@ def test_an_unreadable_coefficient_file_names_it(tmp_path):
     (tmp_path / "broken.json").write_text('{"speed": ')
     with pytest.raises(hm.HeadingModelsError, match=f"heading models {tmp_path / 'broken.json'}: not valid JSON"):
         hm.load(str(tmp_path / "broken.json"))
-
-
-def refused(main, argv, capsys) -> str:
-    """The one stderr line of a CLI refusing `argv` with exit status 2 (no traceback)."""
-    with pytest.raises(SystemExit) as e:
-        main(argv)
-    err = capsys.readouterr().err
-    assert e.value.code == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in err, err
-    return lines[0]
 
 
 def test_surrogate_fit_refuses_a_bad_model_in_one_line(tmp_path, capsys):
