@@ -17,7 +17,7 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
-# The longest files first (measured cold on 2 cores, BENCHMARKS.md "Session 21"): pytest-xdist hands
+# The longest files first (measured cold on 2 cores: BENCHMARKS.md, the tests' times): pytest-xdist hands
 # out whole files in collection order, so a long one collected late leaves one worker running it alone
 # at the end while the other idles.
 LONGEST_FIRST = ("test_learning.py", "test_eval.py", "test_vehicle.py", "test_curriculum.py",
