@@ -14,22 +14,18 @@ batch step for both, so the env's overhead over its filter is the difference).
 from __future__ import annotations
 
 import argparse
-import os
 import platform
-import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import jax
+import jax.numpy as jnp
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-
-from rl import acoustics  # noqa: E402
-from rl import atomic  # noqa: E402
-from rl.presets import TRAIN_PARTICLES  # noqa: E402
-from rl.surrogate import SurrogateDynamics  # noqa: E402
-from rl.task import LOST_PINGS, TaskConfig, UTracking  # noqa: E402
-from rl.trackers.particle_filter import ESTIMATES, MOTION_PRESETS  # noqa: E402
+from rl import acoustics
+from rl import atomic
+from rl.presets import TRAIN_PARTICLES
+from rl.surrogate import SurrogateDynamics
+from rl.task import LOST_PINGS, TaskConfig, UTracking
+from rl.trackers.particle_filter import ESTIMATES, MOTION_PRESETS
 
 # Paper Table I (env steps/s, one H100): config -> {n_envs: value}.
 PAPER = {1: {1: 1289, 128: 68508, 1024: 81686}, 2: {1: 1068, 128: 19712, 1024: 21534},

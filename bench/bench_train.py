@@ -13,18 +13,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import jax
 
-import jax  # noqa: E402
-
-from rl import atomic  # noqa: E402
-from rl.mappo import MAPPO  # noqa: E402
-from rl.presets import get_preset, make_env  # noqa: E402
-from rl.train import device_name, parse_set  # noqa: E402
+from rl import atomic
+from rl.mappo import MAPPO
+from rl.presets import get_preset, make_env
+from rl.train import device_name, parse_set
 
 
 def bench_case(network: str, preset: str, num_envs: int, updates: int, repeats: int, extra: dict):

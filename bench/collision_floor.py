@@ -20,22 +20,18 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import os
-import sys
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-from eval.configs import CONFIGS, get_team_config  # noqa: E402
-from eval.gazebo_like import agent_speed, heading_gain  # noqa: E402
-from eval.runner import make_env, seed_keys  # noqa: E402
-from rl import atomic, spaces  # noqa: E402
-from rl.clearance import arc  # noqa: E402  (the keep-clear planner's own motion model)
-from rl.task import TaskConfig  # noqa: E402
-from rl.surrogate import SurrogateDynamics  # noqa: E402
+from eval.configs import CONFIGS, get_team_config
+from eval.gazebo_like import agent_speed, heading_gain
+from eval.runner import make_env, seed_keys
+from rl import atomic, spaces
+from rl.clearance import arc  # the keep-clear planner's own motion model
+from rl.task import TaskConfig
+from rl.surrogate import SurrogateDynamics
 
 HORIZON = 3  # steps: by the third, full rudder is reachable (a collision within it under every plan
 # pair is unavoidable, so the floor is a lower bound whatever comes after)

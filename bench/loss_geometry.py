@@ -13,17 +13,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
-import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-from eval import gazebo_like, runner  # noqa: E402
-from eval.configs import add_filter_args, filter_settings, get_config, with_filter_args  # noqa: E402
-from rl import atomic  # noqa: E402
-from tracking_floor import SCORED_FROM  # noqa: E402  (the filter's convergence is left out, as there)
+from bench.tracking_floor import SCORED_FROM  # the filter's convergence is left out, as there
+from eval import gazebo_like, runner
+from eval.configs import add_filter_args, filter_settings, get_config, with_filter_args
+from rl import atomic
 
 DISTANCE_BINS = (0, 80, 120, 160, 200, 500)  # m
 BEARING_BINS = (0, 60, 120, 180)  # degrees either side of the target's course

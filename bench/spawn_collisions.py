@@ -21,19 +21,15 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
-import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-from eval.baselines import CIRCLE, HIDDEN_DIM, circle_act  # noqa: E402
-from eval.configs import CONFIGS, get_team_config  # noqa: E402
-from eval.gazebo_like import WORLDS, agent_speed, heading_gain, make_dynamics  # noqa: E402
-from eval.runner import make_env, rollout, summarise  # noqa: E402
-from rl import atomic  # noqa: E402
+from eval.baselines import CIRCLE, HIDDEN_DIM, circle_act
+from eval.configs import CONFIGS, get_team_config
+from eval.gazebo_like import WORLDS, agent_speed, heading_gain, make_dynamics
+from eval.runner import make_env, rollout, summarise
+from rl import atomic
 
 
 def spawn_collisions(config: str, world: str, episodes: int, steps: int, seed: int, particles: int,

@@ -23,17 +23,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import sys
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-from rl import atomic, heading_models  # noqa: E402
-from rl.targets import SPEED_PRESETS  # noqa: E402
-from rl.task import _DEFAULTS, TaskConfig  # noqa: E402  (the task's own defaults, as eval.sweep reads them)
+from rl import atomic, heading_models
+from rl.targets import SPEED_PRESETS
+from rl.task import _DEFAULTS, TaskConfig  # the task's own defaults, as eval.sweep reads them
 
 
 def _task(name: str) -> float:

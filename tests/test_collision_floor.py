@@ -1,16 +1,12 @@
 """bench/collision_floor.py: the plans and the pair's best clearance against hand-derived values."""
-import os
-import sys
 
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench"))
-
-import collision_floor as cf  # noqa: E402
-from eval.gazebo_like import agent_speed, heading_gain  # noqa: E402
-from rl import spaces  # noqa: E402
+from bench import collision_floor as cf
+from eval.gazebo_like import agent_speed, heading_gain
+from rl import spaces
 
 GAIN, SPEED, STEP_S = heading_gain(), agent_speed(), 30.0
 PLANS = jnp.asarray(cf.rudder_plans())

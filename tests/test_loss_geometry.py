@@ -1,13 +1,9 @@
 """bench/loss_geometry.py: the excursion counter by hand, and a short run end to end."""
-import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench"))
-
-import loss_geometry  # noqa: E402
+from bench import loss_geometry
 
 pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
 

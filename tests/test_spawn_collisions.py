@@ -1,19 +1,15 @@
 """bench/spawn_collisions.py: its counts agree with the distances of the same rollout, and bad
 input is refused."""
-import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench"))
-
-import spawn_collisions as sc  # noqa: E402
-from eval.baselines import HIDDEN_DIM, circle_act  # noqa: E402
-from eval.configs import CONFIGS  # noqa: E402
-from eval.gazebo_like import agent_speed, heading_gain  # noqa: E402
-from eval.runner import make_env, rollout  # noqa: E402
-from rl.surrogate import SurrogateDynamics  # noqa: E402
+from bench import spawn_collisions as sc
+from eval.baselines import HIDDEN_DIM, circle_act
+from eval.configs import CONFIGS
+from eval.gazebo_like import agent_speed, heading_gain
+from eval.runner import make_env, rollout
+from rl.surrogate import SurrogateDynamics
 
 pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
 

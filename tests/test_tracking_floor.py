@@ -1,12 +1,8 @@
 """bench/tracking_floor.py: the oracle filter's pieces against hand-derived values."""
-import os
-import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench"))
-
-import tracking_floor as tf  # noqa: E402
+from bench import tracking_floor as tf
 
 
 def test_range_information_of_spread_observers():
