@@ -20,13 +20,11 @@ import json
 import os
 import time
 
-import jax
-
 from rl import atomic, checkpoint, cli, heading_models
 from rl.export import export as export_actor
 from rl.presets import CPU_EVAL_ENVS, PARENT, RESET_CRITIC, get_preset
 from rl.task import TaskConfig
-from rl.train import CHECKPOINT, device_name, set_item, train
+from rl.train import CHECKPOINT, device_name, run_size, set_item, train
 
 # Both branches of SPEC §3 in an order where every stage comes after its parent.
 STAGES = ("1v1", "1v1_h256", "1v1_h512", "1v1_h1024", "1v1_near", "2v2", "3v3", "4v4", "5v5", "2v1", "3v1")
@@ -187,10 +185,7 @@ def main(argv=None):
         print("\n".join(rows))
         return
     cli.enable_compile_cache(args.compile_cache)
-    cpu, note = cli.cpu_sized(args, jax.default_backend())
-    if note:
-        print(note, flush=True)
-    eval_envs = args.eval_envs if args.eval_envs is not None else (CPU_EVAL_ENVS if cpu else 256)
+    cpu, eval_envs = run_size(args)
     steps = {}
     for item in args.steps:
         stage, _, n = item.partition("=")

@@ -194,6 +194,15 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
     return state, metrics
 
 
+def run_size(args) -> tuple[bool, int]:
+    """(CPU-sized?, greedy evaluation envs) of a trainer's flags (`cli.add_size_args`, --eval-envs)
+    on this machine's JAX backend; says so when the CPU sizes were chosen for the user."""
+    cpu, note = cli.cpu_sized(args, jax.default_backend())
+    if note:
+        print(note, flush=True)
+    return cpu, args.eval_envs if args.eval_envs is not None else (CPU_EVAL_ENVS if cpu else 256)
+
+
 def parse_set(items) -> dict:
     """--set key=JSON pairs as a dict (strings may be given bare)."""
     values = {}
@@ -250,10 +259,7 @@ def main(argv=None):
     args = p.parse_args(argv)
     sharding.initialize_distributed(args.distributed or None)
     cli.enable_compile_cache(args.compile_cache)
-    cpu, note = cli.cpu_sized(args, jax.default_backend())
-    if note:
-        print(note, flush=True)
-    eval_envs = args.eval_envs if args.eval_envs is not None else (CPU_EVAL_ENVS if cpu else 256)
+    cpu, eval_envs = run_size(args)
     overrides = {"seed": args.seed, **dict(args.set)}
     for key, value in (("total_steps", args.steps), ("network", args.network),
                        ("num_envs", args.num_envs)):
