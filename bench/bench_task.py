@@ -20,12 +20,12 @@ import time
 import jax
 import jax.numpy as jnp
 
-from rl import acoustics
+from rl.task import acoustics
 from rl import atomic
 from rl.presets import TRAIN_PARTICLES
-from rl.surrogate import SurrogateDynamics
+from rl.task.worlds.surrogate import SurrogateDynamics
 from rl.task import LOST_PINGS, TaskConfig, UTracking
-from rl.trackers.particle_filter import ESTIMATES, MOTION_PRESETS
+from rl.task.trackers.particle_filter import ESTIMATES, MOTION_PRESETS
 
 # Paper Table I (env steps/s, one H100): config -> {n_envs: value}.
 PAPER = {1: {1: 1289, 128: 68508, 1024: 81686}, 2: {1: 1068, 128: 19712, 1024: 21534},
@@ -37,7 +37,7 @@ GAZEBO = {1: 2.7, 2: 1.0, 3: 0.4, 4: 0.3, 5: 0.2}
 
 def make_dynamics(world: str):
     if world == "mjx":
-        from sim.task_world import MjxDynamics
+        from rl.task.worlds.mjx import MjxDynamics
         return MjxDynamics()
     return SurrogateDynamics()
 
@@ -182,7 +182,7 @@ def main(argv=None):
     ap.add_argument("--configs", default="1,2,3,4,5", help="n for each nAnT config")
     ap.add_argument("--envs", default="1,128,1024,4096", help="numbers of parallel environments")
     ap.add_argument("--particles", default=f"{TRAIN_PARTICLES},{TaskConfig.n_particles}",
-                    help="particle counts (default: training's 2000 and the task's 5000, SPEC's)")
+                    help="particle counts (default: training's 2000 and the task's 5000, the paper's)")
     ap.add_argument("--tracker", default="pf", choices=("pf", "ls"))
     ap.add_argument("--estimate", default=TaskConfig.pf_estimate, choices=ESTIMATES,
                     help="the particle filter's point estimate (rl.task.TaskConfig.pf_estimate)")

@@ -1,6 +1,6 @@
-"""The collision floor of SPEC's spawn: in how many episodes can no pair of agents keep clear?
+"""The collision floor of the paper's spawn: in how many episodes can no pair of agents keep clear?
 
-SPEC spawns every pair of entities 50-200 m apart with random headings, and the rudder moves one
+The paper spawns every pair of entities 50-200 m apart with random headings, and the rudder moves one
 notch (0.12 rad) per 30 s step from amidships, so two agents spawned close and heading at each
 other may be unable to pass 10 m apart whatever they do. For each pair of agents of the task's own
 spawns (`UTracking.reset`, the eval's keys for the seed), every pair of rudder plans over the first
@@ -28,10 +28,11 @@ import numpy as np
 from eval.configs import CONFIGS, get_team_config
 from eval.gazebo_like import agent_speed, heading_gain
 from eval.runner import make_env, seed_keys
-from rl import atomic, spaces
-from rl.clearance import arc  # the keep-clear planner's own motion model
+from rl import atomic
+from rl.task import spaces
+from rl.task.clearance import arc  # the keep-clear planner's own motion model
 from rl.task import TaskConfig
-from rl.surrogate import SurrogateDynamics
+from rl.task.worlds.surrogate import SurrogateDynamics
 
 HORIZON = 3  # steps: by the third, full rudder is reachable (a collision within it under every plan
 # pair is unavoidable, so the floor is a lower bound whatever comes after)

@@ -1,4 +1,4 @@
-"""The tracking-error floor of SPEC's sensing model: how well could any tracker do?
+"""The tracking-error floor of the paper's sensing model: how well could any tracker do?
 
 A Kalman filter linearised at the true target path, told when the target turns, is run on the
 task's measurements (10 m range noise, 10% ping loss, 10% link loss, one ping per 30 s step, the
@@ -27,20 +27,21 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from rl import atomic, heading_models
-from rl.targets import SPEED_PRESETS
-from rl.task import _DEFAULTS, TaskConfig  # the task's own defaults, as eval.sweep reads them
+from rl import atomic
+from rl.task import heading_models
+from rl.task.targets import SPEED_PRESETS
+from rl.task import PARAM_DEFAULTS, TaskConfig  # the task's own defaults, as eval.sweep reads them
 
 
 def _task(name: str) -> float:
-    return float(_DEFAULTS[name][0])
+    return float(PARAM_DEFAULTS[name][0])
 
 
 SIGMA = _task("range_sigma")  # m, range noise
 STEP_S = TaskConfig.step_s
 P_PING_LOST = _task("range_loss")
 P_LINK_LOST = _task("comm_loss")
-AGENT_SPEED = 0.99  # m/s at prop 30 rad/s (SPEC)
+AGENT_SPEED = 0.99  # m/s at prop 30 rad/s (the paper)
 RUDDER_MIN, RUDDER_MAX = _task("target_rudder_min"), _task("target_rudder_max")
 TURN_EVERY = (int(_task("dirchange_min")), int(_task("dirchange_max")))  # steps, inclusive
 DEPTH = 0.5 * (_task("depth_min") + _task("depth_max"))  # m, mid of the spawn's depths

@@ -14,7 +14,7 @@ unchanged in both worlds. Every step:
    and the steps since the fix. The agent's own displacement over a step is the arc between its
    heading before and after, so a fix stays put while the agent moves; a mate whose link is lost is
    dead-reckoned straight on from its last fix (`mate_forecast`) and forgotten after `MAX_AGE`.
-   Steps 3 and 4 are rl.clearance's, which also gives every agent's observation the same forecast
+   Steps 3 and 4 are rl.task.clearance's, which also gives every agent's observation the same forecast
    (its clearance features, from the task's memory of the broadcasts).
 3. Forecast of each mate over the look-ahead: it starts from its estimated position and heading
    and holds one rudder notch. Which (heading error, notch) hypotheses count: within one notch of
@@ -44,8 +44,8 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from rl import clearance, observations, spaces
-from rl.clearance import MATE_FIELDS, arc, wrap as _wrap
+from rl.task import clearance, observations, spaces
+from rl.task.clearance import MATE_FIELDS, arc, wrap as _wrap
 from rl.task import TaskConfig
 from rl.evaluate import random_act
 
@@ -109,7 +109,7 @@ def _own_move(hidden, heading, speed):
 
 def update_mates(tokens, mask, hidden, n_agents, heading_gain, speed):
     """The mates' memory after this step's observation, [M, MATE_FIELDS] (M = n_agents - 1,
-    rl.clearance.update_memory): fixes relative to the agent now, its own move over the last step
+    rl.task.clearance.update_memory): fixes relative to the agent now, its own move over the last step
     dead-reckoned."""
     m = n_agents - 1
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])

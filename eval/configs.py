@@ -2,7 +2,7 @@
 
 Each config fixes the team (agents vs targets), the targets' speed as a fraction of the agents',
 the episode length, the reward the policy was trained for, and the follow radius (100 m for fast
-targets, SPEC §2). `PAPER[config]` holds Table II's (JaxLrauv, Gazebo) pairs.
+targets, docs/task.md). `PAPER[config]` holds Table II's (JaxLrauv, Gazebo) pairs.
 """
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from rl.task import LOST_PINGS, TaskConfig
-from rl.trackers.particle_filter import ESTIMATES, MOTION_PRESETS
+from rl.task.trackers.particle_filter import ESTIMATES, MOTION_PRESETS
 
 
 @dataclass(frozen=True)
@@ -24,7 +24,7 @@ class EvalConfig:
     follow_radius: float  # m
     policy: str  # shipped checkpoint, relative to the repository root
     target_view: str = "all"  # rl.task.TaskConfig.target_view: set from the policy's checkpoint
-    lost_pings: str = TaskConfig.pf_lost_pings  # 'ignore' (SPEC's filter) | 'weigh'
+    lost_pings: str = TaskConfig.pf_lost_pings  # 'ignore' (the paper's filter) | 'weigh'
     estimate: str = TaskConfig.pf_estimate  # the particle filter's point estimate: 'mean' | 'median'
     motion: str = TaskConfig.pf_motion  # the particle filter's motion model (MOTION_PRESETS)
 
@@ -66,14 +66,14 @@ def add_filter_args(ap: argparse.ArgumentParser) -> None:
     """The particle filter's settings as command-line flags (default: the task's)."""
     ap.add_argument("--lost-pings", choices=LOST_PINGS,
                     help="what the particle filter makes of a ping it knows was lost: 'ignore' "
-                         "(SPEC's filter) or 'weigh' (evidence that the target is out of range); "
+                         "(the paper's filter) or 'weigh' (evidence that the target is out of range); "
                          "default: the task's")
     ap.add_argument("--estimate", choices=ESTIMATES,
                     help="the particle filter's point estimate: the particles' 'mean' or spatial "
                          "'median'; default: the task's")
     ap.add_argument("--motion", choices=sorted(MOTION_PRESETS),
-                    help="the particle filter's motion model (rl/trackers/particle_filter.py: 'paper' "
-                         "is SPEC's); default: the task's")
+                    help="the particle filter's motion model (rl/task/trackers/particle_filter.py: 'paper' "
+                         "is the paper's); default: the task's")
 
 
 def with_filter_args(cfg: EvalConfig, args: argparse.Namespace) -> EvalConfig:

@@ -41,9 +41,9 @@ def make_dynamics(world: str):
     if world not in WORLDS:
         raise ValueError(f"unknown world {world!r}; valid worlds: {', '.join(WORLDS)}")
     if world == "surrogate":
-        from rl.surrogate import SurrogateDynamics
+        from rl.task.worlds.surrogate import SurrogateDynamics
         return SurrogateDynamics()
-    from sim.task_world import MjxDynamics
+    from rl.task.worlds.mjx import MjxDynamics
     return MjxDynamics()
 
 
@@ -52,7 +52,7 @@ def load_worlds(ap: cli.ArgumentParser, worlds) -> dict:
     a coefficients file or vehicle model that cannot be used (a non-finite or impossible number, a
     malformed file) is then one line on stderr naming it, exit status 2, not a traceback minutes
     into the run."""
-    from rl import heading_models
+    from rl.task import heading_models
     from sim.scene import ModelError
     try:
         heading_models.load()
@@ -63,13 +63,13 @@ def load_worlds(ap: cli.ArgumentParser, worlds) -> dict:
 
 def heading_gain() -> float:
     """The agents' turn per rad of rudder per 30 s step (prop 30), from the coefficients file."""
-    from rl import heading_models
+    from rl.task import heading_models
     return float(heading_models.load()["heading"]["dt_30"]["prop_30"]["coef"])
 
 
 def agent_speed() -> float:
     """The agents' speed (m/s) at their propeller speed, from the coefficients file's speed law."""
-    from rl import heading_models
+    from rl.task import heading_models
     from rl.task import TaskConfig
     law = heading_models.load()["speed"]
     return float(law["coef"] * TaskConfig.agent_prop + law["intercept"])
@@ -133,7 +133,7 @@ def with_policy_view(cfg, spec: str | None, config_name: str):
 
 def check_layout(act_fn, hidden_dim: int, cfg, policy_name: str) -> None:
     """Fail clearly if the policy cannot read this task's observations (another token layout)."""
-    from rl.surrogate import SurrogateDynamics
+    from rl.task.worlds.surrogate import SurrogateDynamics
     env, params = make_env(cfg, SurrogateDynamics(), n_particles=16)
     obs, _ = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(jax.random.PRNGKey(0), 1), params)
     hidden = np.zeros(obs.tokens.shape[:2] + (hidden_dim,), np.float32)

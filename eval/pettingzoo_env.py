@@ -9,7 +9,7 @@ at a time on the CPU, for users who drive vehicles from ordinary Python loops.
         observations, rewards, terminations, truncations, infos = env.step(actions)
 
 Each agent observes {"tokens" [E, TOKEN_DIM] float32, "token_mask" [E] int8, "action_mask" [5] int8}
-(layout: rl.spaces); actions are indices of rl.spaces.RUDDER_ACTIONS. Episodes end by truncation at
+(layout: rl.task.spaces); actions are indices of rl.task.spaces.RUDDER_ACTIONS. Episodes end by truncation at
 the config's step count. The task logic is rl.task.UTracking itself: this is only an adapter.
 """
 from __future__ import annotations
@@ -25,7 +25,7 @@ from pettingzoo import ParallelEnv
 
 from eval.configs import get_config
 from eval.runner import make_env
-from rl import spaces
+from rl.task import spaces
 
 
 class UTrackingParallelEnv(ParallelEnv):

@@ -82,7 +82,7 @@ def with_value(vary: str, params, value, key, world: str, current: CurrentSettin
                                     current.period)
         if world == "mjx":
             return params.replace(dyn=params.dyn.replace(current=field))
-        from rl.surrogate import SurrogateParams
+        from rl.task.worlds.surrogate import SurrogateParams
         return params.replace(dyn=SurrogateParams(heading=params.dyn, current=field))
     return params  # n_agents: a static shape, one env per value
 
@@ -147,9 +147,9 @@ def run_world(cfg, world: str, dynamics, act_fn, hidden_dim: int, vary: str, gri
 def training_range(vary: str, policy_spec: str | None, policy_name: str, cfg) -> tuple[float, float, str]:
     """(low, high, what) of the varied quantity in the policy's training, from its checkpoint's
     config and the curriculum stages it descends from; for a baseline, the eval config's value."""
-    from rl.task import _DEFAULTS
+    from rl.task import PARAM_DEFAULTS
 
-    dir_lo, dir_hi = _DEFAULTS["dirchange_min"][0], _DEFAULTS["dirchange_max"][0]
+    dir_lo, dir_hi = PARAM_DEFAULTS["dirchange_min"][0], PARAM_DEFAULTS["dirchange_max"][0]
     if policy_name in BASELINES:
         values = {"target_speed": [cfg.target_speed], "dirchange_interval": [dir_lo, dir_hi],
                   "current": [0.0], "n_agents": [cfg.n_agents]}[vary]
@@ -163,7 +163,7 @@ def training_range(vary: str, policy_spec: str | None, policy_name: str, cfg) ->
         chain.append(presets.get_preset(name))
         name = presets.PARENT.get(name)
     values = {
-        "target_speed": [float(c.task_params.get("target_speed", _DEFAULTS["target_speed"][0])) for c in chain],
+        "target_speed": [float(c.task_params.get("target_speed", PARAM_DEFAULTS["target_speed"][0])) for c in chain],
         "dirchange_interval": [v for c in chain for v in (c.task_params.get("dirchange_min", dir_lo),
                                                           c.task_params.get("dirchange_max", dir_hi))],
         "current": [0.0],

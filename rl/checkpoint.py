@@ -18,7 +18,8 @@ import jax
 import numpy as np
 from flax import serialization, traverse_util
 
-from rl import atomic, spaces
+from rl import atomic
+from rl.task import spaces
 from rl.config import TrainConfig
 from rl.networks.layers import CLEARANCE_HEAD, CLEARANCE_KNOTS
 

@@ -1,4 +1,4 @@
-"""The whole curriculum (SPEC §3) as one resumable job: `python -m rl.curriculum --out DIR`.
+"""The whole curriculum (docs/task.md, "How the agents learn") as one resumable job: `python -m rl.curriculum --out DIR`.
 
     python -m rl.curriculum --out runs/curriculum --minutes 9     # one device call; run it again to go on
     python -m rl.curriculum --out runs/curriculum --export policies   # ship the finished stages
@@ -20,13 +20,14 @@ import json
 import os
 import time
 
-from rl import atomic, checkpoint, cli, heading_models
+from rl import atomic, checkpoint, cli
+from rl.task import heading_models
 from rl.export import export as export_actor
 from rl.presets import CPU_EVAL_ENVS, PARENT, RESET_CRITIC, get_preset
 from rl.task import TaskConfig
 from rl.train import CHECKPOINT, device_name, run_size, set_item, train
 
-# Both branches of SPEC §3 in an order where every stage comes after its parent.
+# Both branches of the paper's curriculum in an order where every stage comes after its parent.
 STAGES = ("1v1", "1v1_h256", "1v1_h512", "1v1_h1024", "1v1_near", "2v2", "3v3", "4v4", "5v5", "2v1", "3v1")
 
 # Env steps per stage (whole updates of each preset), first sized for three 10-minute device calls

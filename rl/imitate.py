@@ -38,7 +38,8 @@ import optax
 from flax import struct
 from flax.training.train_state import TrainState
 
-from rl import atomic, checkpoint, cli, heading_models, observations, ppo_loss, spaces
+from rl import atomic, checkpoint, cli, ppo_loss
+from rl.task import heading_models, observations, spaces
 from rl.config import TrainConfig
 from rl.curves import plot_curves
 from rl.gae import gae

@@ -5,7 +5,7 @@
     action, hidden = policy.act(obs, hidden)            # argmax
     action, hidden = policy.act(obs, hidden, key)       # sampled
 
-`obs` is an `rl.spaces.Observation` with agents on axis -3 of the tokens ([..., A, E, TOKEN_DIM];
+`obs` is an `rl.task.spaces.Observation` with agents on axis -3 of the tokens ([..., A, E, TOKEN_DIM];
 any leading batch axes, any number of agents and targets for TransfMAPPO); the action mask inside
 it is applied. `hidden` is [..., A, H]. Only the actor is used; `world_tokens` are ignored.
 """
@@ -17,7 +17,7 @@ import jax.numpy as jnp
 from rl import checkpoint
 from rl.config import TrainConfig
 from rl.networks import hidden_dim, make_networks
-from rl.spaces import SELF, Observation
+from rl.task.spaces import SELF, Observation
 
 
 class Policy:
@@ -26,7 +26,7 @@ class Policy:
     def __init__(self, config: TrainConfig, params, legacy: bool = False):
         self.config = config
         self.params = params
-        # trained on the token layout before the broadcast heading (rl.spaces.LEGACY_TOKEN_DIM):
+        # trained on the token layout before the broadcast heading (rl.task.spaces.LEGACY_TOKEN_DIM):
         # it is shown the observation of that layout, mates' heading slots zero
         self.legacy = legacy
         self.actor, _ = make_networks(config)

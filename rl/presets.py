@@ -1,4 +1,4 @@
-"""Curriculum presets (SPEC §3) and the environment each config builds.
+"""Curriculum presets (docs/task.md, "How the agents learn") and the environment each config builds.
 
 Stages (`task` -> `rl.task.TaskConfig`, `task_params` -> `UTracking.default_params`):
 '1v1' (tracking, erratic fast 0.6x target, horizon 128) and '1v1slow' (0.3x target);
@@ -24,12 +24,12 @@ BASE = dict(network="transformer", num_envs=2048, num_steps=128, update_epochs=4
             num_minibatches=4, actor_lr=5e-4, critic_lr=5e-4, ent_coef=0.01, total_steps=100_000_000,
             log_every=2)
 
-# Target speed as a fraction of the agents' speed (SPEC §2).
+# Target speed as a fraction of the agents' speed (docs/task.md).
 SLOW, MODERATE, FAST, VERY_FAST = 0.3, 0.5, 0.6, 0.8
 
 
 # Particles per filter in training: the filter's cost is linear in them and 2000 track as well on
-# average as the task's (SPEC's) 5000, which the evaluation keeps for its tails (rl.task.TaskConfig).
+# average as the task's (the paper's) 5000, which the evaluation keeps for its tails (rl.task.TaskConfig).
 TRAIN_PARTICLES = 2000
 
 
@@ -54,7 +54,7 @@ def _team_stage(n_agents, n_targets, reward, speed, horizon, view, **train):
 
 def _near_stage():
     """1v1fast's shipped stage: 1v1_h1024 fine-tuned at a constant learning rate with the proximity
-    term (rl/rewards.py: + 0.3 within 50 m of the target, none beyond 150 m). Its parent trailed the
+    term (rl/task/rewards.py: + 0.3 within 50 m of the target, none beyond 150 m). Its parent trailed the
     target at ~132 m, where one observer's range-only floor is ~21 m against ~16 m at 60 m
     (BENCHMARKS.md "Session 13")."""
     stage = _stage(1, 1, "tracking", FAST, 1024, num_envs=512, anneal_lr=False, actor_lr=2.5e-4,
@@ -119,7 +119,7 @@ def _tuples(value):
 
 def make_env(config: TrainConfig):
     """(env, env_params) of `config`: the UTracking task on the fitted surrogate."""
-    from rl.surrogate import SurrogateDynamics
+    from rl.task.worlds.surrogate import SurrogateDynamics
     from rl.task import TaskConfig, UTracking
 
     env = UTracking(TaskConfig(**{k: _tuples(v) for k, v in config.task.items()}),

@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from rl.spaces import Observation
+from rl.task.spaces import Observation
 
 
 def flatten_agents(x):

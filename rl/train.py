@@ -26,7 +26,8 @@ import time
 import jax
 import numpy as np
 
-from rl import atomic, checkpoint, cli, heading_models, sharding
+from rl import atomic, checkpoint, cli, sharding
+from rl.task import heading_models
 from rl.config import TrainConfig
 from rl.curves import plot_curves
 from rl.evaluate import evaluate, policy_act

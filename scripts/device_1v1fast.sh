@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# One GPU job: fine-tune the 1v1fast policy with the proximity term (rl/rewards.py), then evaluate
+# One GPU job: fine-tune the 1v1fast policy with the proximity term (rl/task/rewards.py), then evaluate
 # it in both worlds beside the shipped policy on the same episodes (MJX):
 #
 #     OUT=... bash scripts/device_1v1fast.sh [WEIGHT] [MINUTES] [EPISODES] [INIT]

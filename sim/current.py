@@ -11,10 +11,10 @@ a mean current `velocity` whose speed is modulated by +-`variation` (relative) a
 swings by +-`swing` radians, along a travelling wave of wavevector k (wavelength 2 pi / |k|) and
 angular frequency omega. variation = swing = 0 is a uniform, steady current.
 
-- MJX world (`sim.world.World.advance`, `sim.task_world.MjxParams.current`): the field is evaluated
+- MJX world (`sim.world.World.advance`, `rl.task.worlds.mjx.MjxParams.current`): the field is evaluated
   at every vehicle's position and the simulated time at every physics substep, and `sim.hydro`
   computes drag, fin forces and added mass on the velocity relative to that water.
-- Surrogate (`rl.surrogate.SurrogateParams.current`): each step the vehicle is displaced by the
+- Surrogate (`rl.task.worlds.surrogate.SurrogateParams.current`): each step the vehicle is displaced by the
   water it sits in (the field at mid-step times the step length) and its heading turns by minus the
   field's vertical vorticity times the step length (an empirical match to the MJX vehicle).
 

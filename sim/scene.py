@@ -27,7 +27,9 @@ import numpy as np  # noqa: E402
 from dm_control import mjcf  # noqa: E402
 from lxml import etree  # noqa: E402
 
-MODEL_PATH = pathlib.Path(__file__).resolve().parent.parent / "models" / "lrauv.xml"
+# The models folder of the checkout: the vehicle here, the fitted heading models beside it.
+MODELS_DIR = pathlib.Path(__file__).resolve().parent.parent / "models"
+MODEL_PATH = MODELS_DIR / "lrauv.xml"
 # Per-vehicle layout of every scene (the vehicle model has two hinge joints and three actuators).
 QPOS_PER_VEHICLE = 9  # free joint (3 + 4) + rudder + elevator
 QVEL_PER_VEHICLE = 8

@@ -95,7 +95,7 @@ def main(argv=None) -> dict:
     from sim import scene
     from sim.world import World
     from surrogate_fit import collect, fit, write
-    from rl import heading_models
+    from rl.task import heading_models
 
     cfg = dict(presets.PRESETS[args.preset])
     props = tuple(args.props or cfg["props"])

@@ -1,4 +1,4 @@
-"""Drift of the JaxLrauv surrogate (rl.surrogate) from the MJX world over autoregressive steps.
+"""Drift of the JaxLrauv surrogate (rl.task.worlds.surrogate) from the MJX world over autoregressive steps.
 
 Episodes start cruising straight at the propeller speed's steady speed (last action: rudder 0) with
 a random heading and depth; rudder commands follow the task's action mask (a random walk over the
@@ -14,8 +14,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rl import heading_models as hm
-from rl.surrogate import SurrogateDynamics
+from rl.task import heading_models as hm
+from rl.task.worlds.surrogate import SurrogateDynamics
 from sim.world import World
 from surrogate_fit.collect import DEPTH_RANGE, DISCRETE_RUDDER, steady_speed
 

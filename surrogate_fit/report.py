@@ -151,7 +151,7 @@ def main(argv=None) -> str:
     p.add_argument("--out", required=True, help="markdown file to write")
     args = p.parse_args(sys.argv[1:] if argv is None else argv)
 
-    from rl import heading_models as hm
+    from rl.task import heading_models as hm
     from sim.scene import ModelError
     from sim.world import World
     from surrogate_fit import analysis, collect, drift

@@ -1,10 +1,11 @@
-"""Assemble the coefficients file, validate it with rl.heading_models, write it atomically."""
+"""Assemble the coefficients file, validate it with rl.task.heading_models, write it atomically."""
 from __future__ import annotations
 
 import hashlib
 import os
 
-from rl import atomic, heading_models
+from rl import atomic
+from rl.task import heading_models
 
 
 def sha256_of(path: str | os.PathLike) -> str:

@@ -1,6 +1,6 @@
 """A tiny stand-in for `rl.task.UTracking` with the same API and observation layout, for testing the
 learners without the real task: 2D kinematics, 30 m steps, targets estimated with Gaussian noise,
-reward from the agent-target distance (the SPEC tracking shape on distance / 4), -1 for pairs
+reward from the agent-target distance (the paper's tracking shape on distance / 4), -1 for pairs
 closer than 10 m, fixed horizon with auto-reset.
 """
 from __future__ import annotations
@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from rl.spaces import AGENT, N_ACTIONS, RUDDER_ACTIONS, SELF, TARGET, TOKEN_DIM, WORLD_TOKEN_DIM
+from rl.task.spaces import AGENT, N_ACTIONS, RUDDER_ACTIONS, SELF, TARGET, TOKEN_DIM, WORLD_TOKEN_DIM
 
 
 @struct.dataclass
@@ -76,19 +76,19 @@ class FakeEnv:
                     world_tokens=world)
 
     def reset(self, key, params):
-        from rl.spaces import Observation
+        from rl.task.spaces import Observation
         k1, k2 = jax.random.split(key)
         s = self._fresh(k1)
         return Observation(**self._obs(k2, s, params)), s
 
     def stagger(self, key, s, params):
-        from rl.spaces import Observation
+        from rl.task.spaces import Observation
         k_t, k_obs = jax.random.split(key)
         s = s.replace(t=jax.random.randint(k_t, (), 0, self.horizon, jnp.int32))
         return Observation(**self._obs(k_obs, s, params)), s
 
     def step(self, key, s, actions, params):
-        from rl.spaces import Observation
+        from rl.task.spaces import Observation
         a = self.n_agents
         k_turn, k_obs, k_reset = jax.random.split(key, 3)
         rudder = jnp.asarray(RUDDER_ACTIONS)[actions]

@@ -20,7 +20,7 @@ from rl.config import TrainConfig
 from rl.gae import gae
 from rl.mappo import MAPPO
 from rl.rollout import EnvCarry, flatten_agents, per_agent, replay, rollout, unflatten_agents
-from rl.spaces import N_ACTIONS, TOKEN_DIM, WORLD_TOKEN_DIM, Observation
+from rl.task.spaces import N_ACTIONS, TOKEN_DIM, WORLD_TOKEN_DIM, Observation
 from test_gae_loss import python_gae
 
 N_ENVS, N_AGENTS, N_TARGETS, T = 5, 3, 2, 23

@@ -9,8 +9,8 @@ from eval import baselines
 from eval.configs import get_config
 from eval.gazebo_like import agent_speed, heading_gain, load_policy
 from eval.runner import make_env, rollout
-from rl import clearance, observations, spaces
-from rl.surrogate import SurrogateDynamics
+from rl.task import clearance, observations, spaces
+from rl.task.worlds.surrogate import SurrogateDynamics
 
 GAIN = heading_gain()
 SPEED = agent_speed()

@@ -154,7 +154,7 @@ def test_an_actor_of_the_older_token_layout_acts_as_before():
     """The shipped 1v1 policies were trained on 15 token features: they load with a zero row for the
     rank (feature 15), so their logits do not depend on it; a team actor of that layout is shown its
     mates' tokens without the broadcast heading (slots 7:9 zero, as in its training)."""
-    from rl import spaces
+    from rl.task import spaces
     policy = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "1v1slow.msgpack"))
     kernel = np.asarray(policy.params["params"]["body"]["Dense_0"]["kernel"])
     assert kernel.shape[0] == spaces.TOKEN_DIM and not kernel[spaces.LEGACY_TOKEN_DIM:].any()
@@ -196,7 +196,7 @@ def test_an_actor_before_the_clearance_features_acts_as_before():
     actor cut back to it) loads with zero rows and a zero term: its logits are those of its 16
     features, whatever the clearances say."""
     from flax import traverse_util
-    from rl import spaces
+    from rl.task import spaces
     from rl.checkpoint import EMBEDDING, token_layout, upgrade_actor_params
     from rl.networks.layers import CLEARANCE_HEAD
     fleet = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "fleet.msgpack"))

@@ -6,7 +6,7 @@ import pytest
 
 from bench import collision_floor as cf
 from eval.gazebo_like import agent_speed, heading_gain
-from rl import spaces
+from rl.task import spaces
 
 GAIN, SPEED, STEP_S = heading_gain(), agent_speed(), 30.0
 PLANS = jnp.asarray(cf.rudder_plans())
@@ -32,7 +32,7 @@ def test_head_on_pair_best_clearance_is_both_turning_one_notch_away():
     t = np.linspace(0.0, GAIN * spaces.RUDDER_ACTIONS[3], 20001)
     expect = np.hypot(d - 2 * radius * np.sin(t), 2 * radius * (1 - np.cos(t))).min()
     assert abs(clearance([d, 0.0], np.pi) - expect) < 0.5, (clearance([d, 0.0], np.pi), expect)
-    assert expect > 10.0  # SPEC's closest spawn can always part, head-on
+    assert expect > 10.0  # the paper's closest spawn can always part, head-on
 
 
 def test_close_head_on_pair_cannot_part_and_parallel_pair_can():

@@ -12,8 +12,8 @@ import pytest
 
 from eval import gazebo_like
 from eval.configs import CONFIGS
-from rl.surrogate import SurrogateDynamics
-from sim.task_world import MjxDynamics
+from rl.task.worlds.surrogate import SurrogateDynamics
+from rl.task.worlds.mjx import MjxDynamics
 
 RESULT_KEYS = {"tracking_error_mean", "tracking_error_std", "distance_nearest_mean", "distance_all_pairs_mean",
                "p_collision", "p_lose_target", "p_lose_step", "follow_rate", "wall_s"}

@@ -25,7 +25,7 @@ def test_chunk_length(steps, length):
 
 @pytest.mark.slow
 def test_chunked_rollout_is_the_whole_scan(capsys):
-    from rl.surrogate import SurrogateDynamics
+    from rl.task.worlds.surrogate import SurrogateDynamics
     cfg = dataclasses.replace(get_config("1v1slow"), steps=5)  # 5: chunks of one step
     env, params = make_env(cfg, SurrogateDynamics(), n_particles=64)
     act = BASELINES["random"](7.0, 1.0)

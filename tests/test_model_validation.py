@@ -10,7 +10,7 @@ import pathlib
 import pytest
 
 from cli_checks import refused
-from rl import heading_models as hm
+from rl.task import heading_models as hm
 from sim import scene
 from sim.vehicle import REQUIRED_NUMERICS, vehicle_params
 

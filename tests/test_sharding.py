@@ -48,7 +48,7 @@ COMMON = textwrap.dedent("""
         from eval.configs import get_config
         from eval.runner import evaluate_world
         from rl.evaluate import random_act
-        from rl.surrogate import SurrogateDynamics
+        from rl.task.worlds.surrogate import SurrogateDynamics
         cfg = dataclasses.replace(get_config("1v1slow"), steps=STEPS)
         metrics, pos = evaluate_world(cfg, SurrogateDynamics(), random_act, 1, EPISODES, seed=3,
                                       n_particles=32)

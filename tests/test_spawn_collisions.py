@@ -9,7 +9,7 @@ from eval.baselines import HIDDEN_DIM, circle_act
 from eval.configs import CONFIGS
 from eval.gazebo_like import agent_speed, heading_gain
 from eval.runner import make_env, rollout
-from rl.surrogate import SurrogateDynamics
+from rl.task.worlds.surrogate import SurrogateDynamics
 
 pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
 

@@ -9,7 +9,7 @@ import pytest
 from rl.config import TrainConfig
 from rl.mappo import MAPPO
 from rl.rollout import rollout
-from rl.surrogate import SurrogateDynamics
+from rl.task.worlds.surrogate import SurrogateDynamics
 from rl.task import TaskConfig, UTracking
 
 pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out

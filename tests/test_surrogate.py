@@ -7,8 +7,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rl import heading_models as hm
-from rl.surrogate import SurrogateDynamics, segment_closest_approach
+from rl.task import heading_models as hm
+from rl.task.worlds.surrogate import SurrogateDynamics, segment_closest_approach
 
 
 @pytest.fixture(scope="module")

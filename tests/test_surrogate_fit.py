@@ -13,7 +13,7 @@ import sys
 import numpy as np
 import pytest
 
-from rl import heading_models as hm
+from rl.task import heading_models as hm
 from surrogate_fit import analysis, fit, write
 from surrogate_fit.collect import DISCRETE_RUDDER, draw_inputs
 from surrogate_fit.drift import rudder_walks

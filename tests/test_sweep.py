@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from eval import sweep
-from rl.surrogate import DriftState, SurrogateDynamics, SurrogateParams, SurrogateState
+from rl.task.worlds.surrogate import DriftState, SurrogateDynamics, SurrogateParams, SurrogateState
 from sim.current import CurrentField
 from sim.world import World
 

@@ -5,9 +5,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rl import observations
+from rl.task import observations
 from rl.presets import get_preset
-from rl.surrogate import SurrogateDynamics
+from rl.task.worlds.surrogate import SurrogateDynamics
 from rl.task import TaskConfig, UTracking
 
 pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out

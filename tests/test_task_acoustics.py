@@ -1,9 +1,9 @@
-"""Ranging and communication statistics (SPEC §2), with stated tolerances."""
+"""Ranging and communication statistics (docs/task.md), with stated tolerances."""
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rl import acoustics
+from rl.task import acoustics
 
 
 def test_range_statistics():

@@ -1,11 +1,11 @@
-"""Reward values against hand-computed cases (SPEC §2)."""
+"""Reward values against hand-computed cases (docs/task.md)."""
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rl import rewards
-from rl.surrogate import SurrogateDynamics
+from rl.task import rewards
+from rl.task.worlds.surrogate import SurrogateDynamics
 from rl.task import TaskConfig, UTracking
 
 
@@ -62,7 +62,7 @@ def test_task_rewards_margin_while_metric_stays_at_d_safe():
 
 
 def test_proximity_term_ramps_between_near_and_far():
-    # weight 0.3 from 50 m (whole) to 150 m (none): 100 m is half; off by default (SPEC's rewards)
+    # weight 0.3 from 50 m (whole) to 150 m (none): 100 m is half; off by default (the paper's rewards)
     err = jnp.array([5.0, 5.0, 5.0, 5.0])
     nearest = jnp.array([20.0, 50.0, 100.0, 200.0])
     r = rewards.team_reward(rewards.TRACKING, err, nearest, 50.0, jnp.array([100.0]), 10.0, 1.0,

@@ -4,9 +4,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rl import targets
-from rl.spawn import spawn
-from rl.surrogate import SurrogateDynamics
+from rl.task import targets
+from rl.task.spawn import spawn
+from rl.task.worlds.surrogate import SurrogateDynamics
 from rl.task import TaskConfig, UTracking
 
 

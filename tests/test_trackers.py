@@ -1,5 +1,5 @@
 """Trackers on scripted geometry: three agents circling a target (static, or moving at 0.5x), one
-agent circling a 0.3x target (the tuned filter against SPEC's parameters), and the particle count
+agent circling a 0.3x target (the tuned filter against the paper's parameters), and the particle count
 that keeps the 5000-particle filter's accuracy. Measurements: docs/tracker.md."""
 import dataclasses
 
@@ -8,14 +8,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rl import acoustics
-from rl import heading_models
-from rl.trackers import make_tracker
-from rl.trackers.particle_filter import CLOCKED, TARGET_TURN_GAIN, TUNED, PFState, filter_step
+from rl.task import acoustics
+from rl.task import heading_models
+from rl.task.trackers import make_tracker
+from rl.task.trackers.particle_filter import CLOCKED, TARGET_TURN_GAIN, TUNED, PFState, filter_step
 
 TARGET_Z = -10.0
 STEP_S = 30.0
-LIMIT_MOVING = 10.0  # tuned ~7.3 m here, SPEC's parameters ~9.7 m
+LIMIT_MOVING = 10.0  # tuned ~7.3 m here, the paper's parameters ~9.7 m
 
 
 def circling_errors(tracker_name, n_particles, target_speed, n_seeds, n_steps, n_agents=3,
@@ -65,7 +65,7 @@ def circling_errors(tracker_name, n_particles, target_speed, n_seeds, n_steps, n
 
 
 def test_pf_static_target_converges():
-    """From ~14 m in the first steps to ~3.5 m (SPEC's parameters: ~6 m, their heading and speed
+    """From ~14 m in the first steps to ~3.5 m (the paper's parameters: ~6 m, their heading and speed
     random walk keeps a still target drifting a few metres per step in the filter's belief)."""
     err = circling_errors("pf", 1000, 0.0, n_seeds=8, n_steps=40)
     assert np.mean(err[:, :5]) > 10.0
@@ -87,7 +87,7 @@ def test_pf_moving_target(motion, turns, limit):
 @pytest.mark.slow
 def test_tuned_beats_paper_parameters_one_agent_slow_target():
     """One agent circling a 0.3x target at 50 m (a single range per step): the tuned motion model
-    (near-constant velocity, manoeuvre mixture, roughening) against SPEC's parameters."""
+    (near-constant velocity, manoeuvre mixture, roughening) against the paper's parameters."""
     kw = dict(target_speed=0.3, n_seeds=16, n_steps=80, n_agents=1, radius=50.0)
     e_paper = circling_errors("pf", 2000, motion="paper", **kw)[:, 30:].mean()
     e_tuned = circling_errors("pf", 2000, motion="tuned", **kw)[:, 30:].mean()
@@ -175,7 +175,7 @@ def test_least_squares_static_target():
 
 @pytest.mark.slow
 def test_particle_count_2000_as_accurate_as_5000():
-    """The training presets' 2000 particles track as well as the task's (SPEC's) 5000 in the hardest
+    """The training presets' 2000 particles track as well as the task's (the paper's) 5000 in the hardest
     scripted case (one agent, a 0.6x target: a single range per step); the default filter: 20.4 vs
     20.2 m (a straight target is off its schedule, docs/tracker.md; tuned: 13.8 vs 13.2 m)."""
     kw = dict(target_speed=0.6, n_seeds=16, n_steps=60, n_agents=1)
@@ -186,7 +186,7 @@ def test_particle_count_2000_as_accurate_as_5000():
 
 def test_systematic_resampling_counts():
     """Every particle gets floor or ceil of N*w offspring, in order; zero weight gets none."""
-    from rl.trackers.particle_filter import _systematic_parents
+    from rl.task.trackers.particle_filter import _systematic_parents
     rng = np.random.default_rng(0)
     for n in (8, 100, 2000):
         w = rng.random(n) ** 4
@@ -208,7 +208,7 @@ def _still(motion=TUNED):
 
 def test_lost_ping_moves_the_belief_out_of_range():
     """Half the particles 300 m from the observer, half 600 m; the ping is known lost. Within 450 m a
-    ping is lost with p 0.1, beyond always: Bayes puts 1/1.1 of the belief beyond range; SPEC's
+    ping is lost with p 0.1, beyond always: Bayes puts 1/1.1 of the belief beyond range; the paper's
     filter (no silence) keeps the halves."""
     n = 2000
     near = np.random.default_rng(0).permutation(n) < n // 2  # shuffled: systematic resampling aliases a regular pattern
@@ -234,8 +234,8 @@ def test_lost_ping_moves_the_belief_out_of_range():
 @pytest.mark.slow
 def test_task_weighs_lost_pings_only_when_asked():
     """TaskConfig.pf_lost_pings: 'weigh' reaches the filter (an out-of-range target moves the
-    belief), 'ignore' is SPEC's filter, anything else is refused by name."""
-    from rl.surrogate import SurrogateDynamics
+    belief), 'ignore' is the paper's filter, anything else is refused by name."""
+    from rl.task.worlds.surrogate import SurrogateDynamics
     from rl.task import TaskConfig, UTracking
     with pytest.raises(ValueError, match="pf_lost_pings.*ignore, weigh"):
         UTracking(TaskConfig(pf_lost_pings="always"), SurrogateDynamics())
@@ -260,7 +260,7 @@ def test_task_weighs_lost_pings_only_when_asked():
 def test_spatial_median_takes_the_heavier_mode():
     """A belief split 70/30 between two points 100 m apart (a range-only mirror image): the mean
     sits 40 m from the heavier mode, the spatial median on it; on one round cloud the two agree."""
-    from rl.trackers.particle_filter import spatial_median
+    from rl.task.trackers.particle_filter import spatial_median
     rng = np.random.default_rng(0)
     n = 5000
     heavy = rng.random(n) < 0.7
@@ -275,7 +275,7 @@ def test_spatial_median_takes_the_heavier_mode():
 
 
 def test_the_likelihood_takes_the_noise_it_is_given():
-    from rl.trackers.particle_filter import _log_likelihood
+    from rl.task.trackers.particle_filter import _log_likelihood
     x, y = jnp.array([30.0, 0.0]), jnp.array([40.0, 0.0])
     obs, r, mask = jnp.zeros((1, 3)), jnp.array([45.0]), jnp.array([True])
     ll = _log_likelihood(x, y, 0.0, obs, r, mask, sigma=20.0)
@@ -285,7 +285,7 @@ def test_the_likelihood_takes_the_noise_it_is_given():
 def test_the_task_gives_its_filter_its_own_range_noise():
     """A task of noisier ranges (TaskParams.range_sigma, say in a sweep) must not run a filter that
     believes them 10 m good: the task hands the tracker its own sigma every step."""
-    from rl.surrogate import SurrogateDynamics
+    from rl.task.worlds.surrogate import SurrogateDynamics
     from rl.task import TaskConfig, UTracking
 
     env = UTracking(TaskConfig(n_agents=1, n_targets=1, n_particles=32), dynamics=SurrogateDynamics())

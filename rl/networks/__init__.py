@@ -8,12 +8,12 @@ from __future__ import annotations
 from rl.networks.layers import Actor, Critic
 from rl.networks.rnn import GRUBody
 from rl.networks.transformer import TransformerBody
-from rl.observations import CLEARANCE_CAP, KM
-from rl.spaces import CLEARANCE, TOKEN_DIM, WORLD_TOKEN_DIM
+from rl.task.observations import CLEARANCE_CAP, KM
+from rl.task.spaces import CLEARANCE, TOKEN_DIM, WORLD_TOKEN_DIM
 
 NETWORKS = ("transformer", "rnn")
 
-# Positions arrive in km (rl.spaces); the networks see them in units of 100 m, so that the
+# Positions arrive in km (rl.task.spaces); the networks see them in units of 100 m, so that the
 # distances that matter (10-500 m) are of order 1 like the other features (the clearances too).
 POSITION_SCALE = 10.0
 ACTOR_INPUT_SCALE = tuple(POSITION_SCALE if i in (0, 1, 2, 14) or i >= 16 else 1.0 for i in range(TOKEN_DIM))

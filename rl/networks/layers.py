@@ -2,7 +2,7 @@
 actor and critic wrappers that turn a recurrent body into a policy or a value function.
 
 The actor's logits have a second, per-action term: each action's own forecast clearance to the
-nearest mate (the self token's `rl.spaces.CLEARANCE` features, worst case and likeliest) through
+nearest mate (the self token's `rl.task.spaces.CLEARANCE` features, worst case and likeliest) through
 hinges at `CLEARANCE_KNOTS`, weighed by learned weights shared by all actions. A body sees the
 features too, but only mixed into one vector for all actions; this term lets a policy learn "this
 action comes too close" as directly as the keep-clear planners compute it. It starts at zero and
@@ -19,7 +19,7 @@ from typing import Sequence
 import flax.linen as nn
 import jax.numpy as jnp
 
-from rl.spaces import CLEARANCE, N_ACTIONS
+from rl.task.spaces import CLEARANCE, N_ACTIONS
 
 # Logit given to masked-out actions: far below any real logit, yet finite, so that
 # probabilities are exactly 0 and entropies stay free of NaN.

@@ -1,4 +1,4 @@
-"""TransfMAPPO body (SPEC §3): a Transformer over the entity tokens plus one recurrent
+"""TransfMAPPO body (docs/task.md, "How the agents learn"): a Transformer over the entity tokens plus one recurrent
 hidden-state token.
 
 The previous hidden state enters as an extra token; after the blocks, the transformed hidden token

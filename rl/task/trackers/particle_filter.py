@@ -1,17 +1,17 @@
 """Bootstrap particle filter for range-only tracking of one target by one agent, batched over
 (agent, target) with vmap.
 
-Per step (SPEC §2): the particles hold the belief at the ping time (the step's start); weight them
+Per step (docs/task.md): the particles hold the belief at the ping time (the step's start); weight them
 with a Gaussian range likelihood (the task's range noise, 10 m) of every range the agent has; if the effective sample
 size falls under 1% (or there is no track yet) replace them by a ring around an observer at its
 measured range (speed prior N(0.6, 0.4) m/s, uniform heading), weighted by the other ranges;
 systematic resampling; then predict to the step's end. The estimate is the particles' spatial
 median (`estimate="median"`, the default: the eval's error is a distance, and with a split belief
-the median takes the heavier mode where the mean sits between them) or their mean (SPEC's). The
+the median takes the heavier mode where the mean sits between them) or their mean (the paper's). The
 target's depth is known. A ping known to be lost can be weighed too (`silence`): it is always lost
 beyond the sensor's range and with p_loss within it, so it moves the belief out of range.
 
-The motion model is a `MotionModel` (static). `PAPER` is SPEC's (heading random walk U(+-0.5) rad,
+The motion model is a `MotionModel` (static). `PAPER` is the paper's (heading random walk U(+-0.5) rad,
 speed random walk U(+-0.05) m/s per step). `TUNED` is near-constant velocity (heading U(+-0.03)
 rad, speed U(+-0.005) m/s) with a manoeuvre mixture (each step 5% of the particles turn instantly
 by U(+-1) rad, as in `GENERIC`, and 10% turn as the task's targets do: a constant-rate turn of a
@@ -75,7 +75,7 @@ class MotionModel:
     roughen_v: float = 0.0  # velocity jitter after resampling: c * posterior velocity std * N^(-1/4)
 
 
-# SPEC §2's filter exactly (heading random walk U(+-0.5) rad, speed U(+-0.05) m/s, no roughening).
+# The paper's filter exactly (heading random walk U(+-0.5) rad, speed U(+-0.05) m/s, no roughening).
 PAPER = MotionModel()
 # Near-constant velocity with a manoeuvre mixture and roughening (docs/tracker.md has the
 # measurements): the targets go straight and turn for one step every 5-15 steps. `GENERIC` assumes
@@ -324,7 +324,7 @@ class ParticleFilterTracker:
 
     def update(self, key, state: PFState, observer_pos, ranges, mask, target_z, step_s, silence=None,
                sigma=SIGMA):
-        """`silence`: None (SPEC's filter: a lost ping says nothing), or (missed [A,T,A] like mask:
+        """`silence`: None (the paper's filter: a lost ping says nothing), or (missed [A,T,A] like mask:
         the receiver knows the sender's ping was lost, p_loss, max_range) to weigh by those too.
         `sigma`: the ranges' noise (m); the task passes its own (TaskParams.range_sigma), so a task
         of other noise gets a filter that knows it."""

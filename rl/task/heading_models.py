@@ -14,14 +14,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from typing import Any
 
 import jax.numpy as jnp
 from flax import struct
 
-DEFAULT_PATH = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                            "models", "heading_models.json")
+from sim.scene import MODELS_DIR
+
+DEFAULT_PATH = str(MODELS_DIR / "heading_models.json")
 
 _MODEL_FIELDS = {"coef": "number", "intercept": "number", "mae": "number", "r2": "number",
                  "n": "integer"}

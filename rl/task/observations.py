@@ -1,4 +1,4 @@
-"""Builds the actor tokens, action mask and critic (world) tokens of `rl.spaces` from task arrays.
+"""Builds the actor tokens, action mask and critic (world) tokens of `rl.task.spaces` from task arrays.
 
 Pure functions of arrays (no task state), so the layout is written once and can be tested alone.
 """
@@ -7,7 +7,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from rl import spaces
+from rl.task import spaces
 
 KM = 1e-3
 # m: the clearance features stop here (well above every keep-clear margin, so nothing is lost)
@@ -48,7 +48,7 @@ def actor_tokens(own_pos, heading, last_action, comm_pos, comm_heading, comm_ok,
                  clear):
     """own_pos [A,3], heading [A], last_action [A], comm_pos [A,A,3] and comm_heading [A,A] (position
     and heading of k as received by i), comm_ok [A,A], est [A,T,3], est_ok [A,T], target_z [T],
-    clear [A,2,N_ACTIONS] (m: worst-case and likeliest clearance of each action, rl.clearance) ->
+    clear [A,2,N_ACTIONS] (m: worst-case and likeliest clearance of each action, rl.task.clearance) ->
     tokens [A,E,D], mask [A,E]."""
     n_agents, n_targets = est_ok.shape
     d = spaces.TOKEN_DIM

@@ -32,7 +32,7 @@ N_TYPES = 3
 #   15    this agent's rank among the agents assigned its target (i // n_targets: 0 for the first,
 #         1 for the next, ...; self token only): the role that tells agents sharing one target apart
 #   16:21 worst-case forecast clearance (km, capped at 0.2) to the nearest mate of each of the five
-#         actions now, with the best continuation after it (rl.clearance, from this agent's memory
+#         actions now, with the best continuation after it (rl.task.clearance, from this agent's memory
 #         of its mates' broadcasts; self token only)
 #   21:26 the same for the mates' likeliest motion
 TOKEN_DIM = 26

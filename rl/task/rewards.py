@@ -1,4 +1,4 @@
-"""UTracking rewards (SPEC §2), per agent, from per-target quantities.
+"""UTracking rewards (docs/task.md), per agent, from per-target quantities.
 
 tracking: per target 1 if e < 10 m, exp(-2t/(1-t)) with t = (e-10)/40 for 10 <= e <= 50, 0 above.
 follow:   per target 1 if its nearest agent is within the follow radius.
@@ -7,7 +7,7 @@ proximity (a training term, off by default): + weight per target, ramping from 1
           floor grows with the distance (bench/tracking_floor.py: 1v1fast 16 m at 60 m, 21 m at
           121 m, 31 m at 200 m), which the tracking score alone, ~0 above 40 m of error, hardly says.
 All are averaged over targets and shared by the team; an agent that came closer than
-`keep_clear` to any other agent at any time during the step gets -`penalty` instead (SPEC: -1 below
+`keep_clear` to any other agent at any time during the step gets -`penalty` instead (the paper: -1 below
 d_safe = 10 m; training may ask for a margin and a harder penalty, since at -1 a collision is worth
 giving up two steps of following, and the n-vs-n policies took that trade in 40 % of episodes).
 """

@@ -3,8 +3,8 @@
 The task (spawn, target motion, acoustics, trackers, observations, rewards, metrics) is written once
 in `rl.task` and asks a `Dynamics` to advance every vehicle by one task step. Two implementations:
 
-- `rl.surrogate.SurrogateDynamics`: the fitted linear heading models (JaxLrauv), fast.
-- `sim.task_world.MjxDynamics`: the full MJX physics world (fin servos, thruster, hydrodynamics).
+- `rl.task.worlds.surrogate.SurrogateDynamics`: the fitted linear heading models (JaxLrauv), fast.
+- `rl.task.worlds.mjx.MjxDynamics`: the full MJX physics world (fin servos, thruster, hydrodynamics).
 
 Vehicles are on a leading axis: agents first (indices 0..n_agents-1), then targets.
 Headings are yaw angles in the world ENU frame (radians, counter-clockwise from +x, seen from

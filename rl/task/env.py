@@ -1,9 +1,9 @@
-"""UTracking: decentralised range-only tracking of targets by a team of LRAUVs (SPEC §2).
+"""UTracking: decentralised range-only tracking of targets by a team of LRAUVs (docs/task.md).
 
 Written once for every world: spawn, target motion, acoustics, trackers, observations, rewards
-and metrics live in `rl/`; the only world-specific call is `dynamics.init/kinematics/step`
-(`rl.surrogate.SurrogateDynamics`, or the MJX world). Pure JAX; one environment per call, agents on
-the leading axis; vmap over environments.
+and metrics live in `rl/task/`; the only world-specific call is `dynamics.init/kinematics/step`
+(`rl.task.worlds.surrogate.SurrogateDynamics`, or the MJX world `rl.task.worlds.mjx`). Pure JAX;
+one environment per call, agents on the leading axis; vmap over environments.
 
 Timing of a step: agents ping the targets at the step's start (ranges from the start positions),
 every vehicle moves for `step_s`, and at the end the agents broadcast their position, heading and
@@ -32,10 +32,10 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from rl import acoustics, clearance, heading_models, observations, rewards, spaces, targets
-from rl.dynamics import Dynamics
-from rl.spawn import spawn
-from rl.trackers import make_tracker
+from rl.task import acoustics, clearance, heading_models, observations, rewards, spaces, targets
+from rl.task.dynamics import Dynamics
+from rl.task.spawn import spawn
+from rl.task.trackers import make_tracker
 
 REWARD_KINDS = {"tracking": rewards.TRACKING, "follow": rewards.FOLLOW}
 TARGET_VIEWS = ("all", "assigned")
@@ -48,21 +48,21 @@ class TaskConfig:
 
     n_agents: int = 1
     n_targets: int = 1
-    # SPEC's 5000. Training runs 2000 (rl.presets.TRAIN_PARTICLES): as accurate on average
+    # The paper's 5000. Training runs 2000 (rl.presets.TRAIN_PARTICLES): as accurate on average
     # (tests/test_trackers.py::test_particle_count), but the eval's lost targets are in the tails,
     # where 5000 lose fewer (3v3, 50 episodes: P(lose) 7.3 -> 2.7 % in MJX; BENCHMARKS.md session 8).
     n_particles: int = 5000
     tracker: str = "pf"  # 'pf' | 'ls'
-    pf_motion: str = "clocked"  # particle filter motion model: 'clocked' | 'tuned' | 'generic' | 'paper' (SPEC's)
+    pf_motion: str = "clocked"  # particle filter motion model: 'clocked' | 'tuned' | 'generic' | 'paper' (the paper's)
     # A lost ping is evidence too: always lost beyond range_max, with p range_loss within it.
-    # 'weigh' (the particle filter weighs the particles by it) or 'ignore' (SPEC's filter). Weighing
+    # 'weigh' (the particle filter weighs the particles by it) or 'ignore' (the paper's filter). Weighing
     # changes nothing while the whole belief is within range; it pulls a track back that has lost
     # its target (docs/tracker.md, "Lost pings and the point estimate").
     pf_lost_pings: str = "weigh"
-    # The particle filter's point estimate: 'median' (spatial) or 'mean' (SPEC's); the median is
+    # The particle filter's point estimate: 'median' (spatial) or 'mean' (the paper's); the median is
     # 0.87 +- 0.21 m closer on 1v1fast's MJX episodes (docs/tracker.md).
     pf_estimate: str = "median"
-    # Which targets an agent's observation shows: 'all' (SPEC) or 'assigned' (only its own, target
+    # Which targets an agent's observation shows: 'all' (the paper) or 'assigned' (only its own, target
     # i mod T for agent i; observations.visible_targets), so that n-vs-n teams need not learn to split
     # the targets among themselves. Trackers, critic and rewards are the same in both.
     target_view: str = "all"
@@ -85,12 +85,12 @@ class TaskParams:
     target_rudder_min: jax.Array  # rad
     target_rudder_max: jax.Array
     reward_kind: jax.Array  # int32: rewards.TRACKING | rewards.FOLLOW
-    follow_radius: jax.Array  # m (SPEC: 50, or 100 for fast targets)
+    follow_radius: jax.Array  # m (the paper: 50, or 100 for fast targets)
     d_safe: jax.Array  # m: a pair closer than this at any instant is a collision (the metric)
-    keep_clear: jax.Array  # m: closer than this, the reward is -collision_penalty (SPEC: = d_safe)
-    collision_penalty: jax.Array  # SPEC: 1
+    keep_clear: jax.Array  # m: closer than this, the reward is -collision_penalty (the paper: = d_safe)
+    collision_penalty: jax.Array  # the paper: 1
     lost_distance: jax.Array  # m: a target is lost when its tracking error is above this
-    proximity_weight: jax.Array  # training term (rewards.proximity_score); SPEC's rewards: 0
+    proximity_weight: jax.Array  # training term (rewards.proximity_score); the paper's rewards: 0
     proximity_near: jax.Array  # m: the term is its whole weight with the nearest agent this close...
     proximity_far: jax.Array  # m: ...and 0 from this far on
     range_sigma: jax.Array
@@ -104,19 +104,19 @@ class TaskParams:
     depth_max: jax.Array
 
 
-_DEFAULTS = dict(horizon=(256, jnp.int32), target_speed=(0.6, jnp.float32),
-                 dirchange_min=(5, jnp.int32), dirchange_max=(15, jnp.int32),
-                 target_rudder_min=(0.10, jnp.float32), target_rudder_max=(0.25, jnp.float32),
-                 reward_kind=(rewards.TRACKING, jnp.int32), follow_radius=(50.0, jnp.float32),
-                 d_safe=(10.0, jnp.float32), keep_clear=(10.0, jnp.float32),
-                 collision_penalty=(1.0, jnp.float32), lost_distance=(50.0, jnp.float32),
-                 proximity_weight=(0.0, jnp.float32), proximity_near=(50.0, jnp.float32),
-                 proximity_far=(150.0, jnp.float32),
-                 range_sigma=(10.0, jnp.float32), range_loss=(0.1, jnp.float32),
-                 range_max=(450.0, jnp.float32), comm_loss=(0.1, jnp.float32),
-                 comm_max=(1500.0, jnp.float32), spawn_min=(50.0, jnp.float32),
-                 spawn_max=(200.0, jnp.float32), depth_min=(5.0, jnp.float32),
-                 depth_max=(20.0, jnp.float32))
+PARAM_DEFAULTS = dict(horizon=(256, jnp.int32), target_speed=(0.6, jnp.float32),
+                      dirchange_min=(5, jnp.int32), dirchange_max=(15, jnp.int32),
+                      target_rudder_min=(0.10, jnp.float32), target_rudder_max=(0.25, jnp.float32),
+                      reward_kind=(rewards.TRACKING, jnp.int32), follow_radius=(50.0, jnp.float32),
+                      d_safe=(10.0, jnp.float32), keep_clear=(10.0, jnp.float32),
+                      collision_penalty=(1.0, jnp.float32), lost_distance=(50.0, jnp.float32),
+                      proximity_weight=(0.0, jnp.float32), proximity_near=(50.0, jnp.float32),
+                      proximity_far=(150.0, jnp.float32),
+                      range_sigma=(10.0, jnp.float32), range_loss=(0.1, jnp.float32),
+                      range_max=(450.0, jnp.float32), comm_loss=(0.1, jnp.float32),
+                      comm_max=(1500.0, jnp.float32), spawn_min=(50.0, jnp.float32),
+                      spawn_max=(200.0, jnp.float32), depth_min=(5.0, jnp.float32),
+                      depth_max=(20.0, jnp.float32))
 
 
 @struct.dataclass
@@ -162,13 +162,13 @@ class UTracking:
             overrides["target_speed"] = targets.SPEED_PRESETS[overrides["target_speed"]]
         if isinstance(overrides.get("reward_kind"), str):
             overrides["reward_kind"] = REWARD_KINDS[overrides["reward_kind"]]
-        unknown = set(overrides) - set(_DEFAULTS)
+        unknown = set(overrides) - set(PARAM_DEFAULTS)
         if unknown:
             raise ValueError(f"unknown TaskParams fields {sorted(unknown)}")
         models = heading_models.load(models_path)
         if dyn_params is None:
             dyn_params = self.dynamics.default_params()
-        values = {k: jnp.asarray(overrides.get(k, v), dt) for k, (v, dt) in _DEFAULTS.items()}
+        values = {k: jnp.asarray(overrides.get(k, v), dt) for k, (v, dt) in PARAM_DEFAULTS.items()}
         gain, _ = heading_models.lookup(heading_models.to_params(models),
                                         jnp.float32(self.config.agent_prop), self.config.step_s)
         return TaskParams(dyn=dyn_params, speed_coef=jnp.float32(models["speed"]["coef"]),

@@ -14,16 +14,16 @@ step (the ranges are from its start), `ok` whether a track exists. `silence`, wh
 that said so over a link that held), which the particle filter weighs as evidence that the target
 is beyond max_range (TaskConfig.pf_lost_pings).
 """
-from rl.trackers.least_squares import LeastSquaresTracker
-from rl.trackers.particle_filter import ESTIMATES, MOTION_PRESETS, MotionModel, ParticleFilterTracker
+from rl.task.trackers.least_squares import LeastSquaresTracker
+from rl.task.trackers.particle_filter import ESTIMATES, MOTION_PRESETS, MotionModel, ParticleFilterTracker
 
 
 def make_tracker(name: str, n_particles: int, motion: str | MotionModel = "clocked", estimate: str = "median"):
     """`motion`: the particle filter's motion model, a preset name ('clocked', the default: the
     task's target turns on the targets' schedule; 'tuned', the same turns at a constant rate;
-    'generic', turns of any size under 1 rad; 'paper', SPEC's parameters exactly) or a
+    'generic', turns of any size under 1 rad; 'paper', the paper's parameters exactly) or a
     `MotionModel`; `estimate`: the particle filter's point estimate, 'median' (spatial, the
-    default) or 'mean' (SPEC's)."""
+    default) or 'mean' (the paper's)."""
     if name == "pf":
         if isinstance(motion, str):
             if motion not in MOTION_PRESETS:

@@ -1,4 +1,4 @@
-"""The MJX world as the UTracking task's `rl.dynamics.Dynamics`: the task (spawn, targets, acoustics,
+"""The MJX world as the UTracking task's `rl.task.dynamics.Dynamics`: the task (spawn, targets, acoustics,
 trackers, observations, rewards, metrics) is `rl.task.UTracking` unchanged; only the vehicles'
 motion comes from full physics here instead of the fitted surrogate.
 
@@ -13,7 +13,7 @@ import os
 import jax.numpy as jnp
 from flax import struct
 
-from rl.dynamics import Kinematics, StepTrace
+from rl.task.dynamics import Kinematics, StepTrace
 from sim import scene
 from sim.current import CurrentField
 from sim.vehicle import VehicleParams

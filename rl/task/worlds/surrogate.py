@@ -1,7 +1,7 @@
-"""JaxLrauv: the fitted linear heading models as a `rl.dynamics.Dynamics` (fast, no physics).
+"""JaxLrauv: the fitted linear heading models as a `rl.task.dynamics.Dynamics` (fast, no physics).
 
 Each task step a vehicle turns by dpsi = a*rudder + b (a, b from its propeller speed and the step
-length, `rl.heading_models`) and travels v*dt at the speed law's v, at constant depth.
+length, `rl.task.heading_models`) and travels v*dt at the speed law's v, at constant depth.
 
 Motion within the step (`mode`):
 - 'arc' (default): the vehicle ends where a constant-yaw-rate turn would put it: along the chord at
@@ -27,8 +27,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from rl import heading_models as hm
-from rl.dynamics import Kinematics, StepTrace
+from rl.task import heading_models as hm
+from rl.task.dynamics import Kinematics, StepTrace
 
 N_PIECES = 8
 
@@ -76,7 +76,7 @@ def segment_closest_approach(p0: jax.Array, p1: jax.Array) -> jax.Array:
 
 @dataclass(frozen=True)
 class SurrogateDynamics:
-    """`Dynamics` over the linear heading models. `params` is a `rl.heading_models.HeadingParams`."""
+    """`Dynamics` over the linear heading models. `params` is a `rl.task.heading_models.HeadingParams`."""
 
     mode: str = "arc"  # 'arc' | 'turn_then_move'
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from rl import spaces
+from rl.task import spaces
 
 HORIZON = 3  # task steps of look-ahead
 SAMPLES = 6  # points per step at which the clearance is checked
