@@ -20,12 +20,12 @@ import time
 import jax
 import jax.numpy as jnp
 
-from rl.task import acoustics
 from rl import atomic
 from rl.presets import TRAIN_PARTICLES
+from rl.task import TaskConfig, UTracking, acoustics
+from rl.task.scenarios import make_dynamics
+from rl.task.trackers.particle_filter import FILTERS
 from rl.task.worlds.surrogate import SurrogateDynamics
-from rl.task import LOST_PINGS, TaskConfig, UTracking
-from rl.task.trackers.particle_filter import ESTIMATES, MOTION_PRESETS
 
 # Paper Table I (env steps/s, one H100): config -> {n_envs: value}.
 PAPER = {1: {1: 1289, 128: 68508, 1024: 81686}, 2: {1: 1068, 128: 19712, 1024: 21534},
@@ -33,13 +33,6 @@ PAPER = {1: {1: 1289, 128: 68508, 1024: 81686}, 2: {1: 1068, 128: 19712, 1024: 2
          5: {1: 936, 128: 3469, 1024: 3574}}
 # Gazebo's column of Table I (one env; the paper ran Gazebo one environment at a time).
 GAZEBO = {1: 2.7, 2: 1.0, 3: 0.4, 4: 0.3, 5: 0.2}
-
-
-def make_dynamics(world: str):
-    if world == "mjx":
-        from rl.task.worlds.mjx import MjxDynamics
-        return MjxDynamics()
-    return SurrogateDynamics()
 
 
 def make_rollout(env: UTracking, params, n_envs: int, n_steps: int):
@@ -73,7 +66,7 @@ def make_filter_rollout(env: UTracking, n_envs: int, n_steps: int):
         ranges, ok = acoustics.ranges(k_r, agents, tgts, 10.0, 0.1, 450.0)
         received = acoustics.links(k_c, agents, 0.1, 1500.0)
         mask, missed = acoustics.heard(received, ok)
-        silence = (missed, 0.1, 450.0) if cfg.pf_lost_pings == "weigh" else None  # as the env does
+        silence = (missed, 0.1, 450.0) if env.filter.weigh_lost_pings else None  # as the env does
         tracker_state, est, _ = env.tracker.update(k_t, tracker_state, agents, ranges, mask,
                                                    target_z, cfg.step_s, silence)
         return tracker_state, est.mean()
@@ -106,8 +99,8 @@ def timed(fn, first_args, next_args, repeats):
 
 
 def filter_settings(args) -> dict:
-    """The particle filter's settings of the command line (default: the task's)."""
-    return dict(pf_estimate=args.estimate, pf_lost_pings=args.lost_pings, pf_motion=args.motion)
+    """The particle filter of the command line (default: the task's)."""
+    return dict(pf_filter=args.filter)
 
 
 def bench_filter(n: int, n_envs: int, particles: int, args) -> dict:
@@ -184,12 +177,8 @@ def main(argv=None):
     ap.add_argument("--particles", default=f"{TRAIN_PARTICLES},{TaskConfig.n_particles}",
                     help="particle counts (default: training's 2000 and the task's 5000, the paper's)")
     ap.add_argument("--tracker", default="pf", choices=("pf", "ls"))
-    ap.add_argument("--estimate", default=TaskConfig.pf_estimate, choices=ESTIMATES,
-                    help="the particle filter's point estimate (rl.task.TaskConfig.pf_estimate)")
-    ap.add_argument("--lost-pings", default=TaskConfig.pf_lost_pings, choices=LOST_PINGS,
-                    help="rl.task.TaskConfig.pf_lost_pings")
-    ap.add_argument("--motion", default=TaskConfig.pf_motion, choices=sorted(MOTION_PRESETS),
-                    help="the particle filter's motion model (rl.task.TaskConfig.pf_motion)")
+    ap.add_argument("--filter", default=TaskConfig.pf_filter, choices=tuple(FILTERS),
+                    help="the particle filter (rl.task.TaskConfig.pf_filter)")
     ap.add_argument("--world", default="surrogate", choices=("surrogate", "mjx"),
                     help="vehicle dynamics: the fitted surrogate (paper: JaxLrauv columns) or the MJX "
                          "world (paper: Gazebo, one env)")
@@ -203,7 +192,7 @@ def main(argv=None):
     particle_counts = [int(p) for p in args.particles.split(",")] if args.tracker == "pf" else [0]
     meta = dict(device=str(jax.devices()[0]), backend=jax.default_backend(), jax=jax.__version__,
                 python=platform.python_version(), tracker=args.tracker, steps=args.steps,
-                estimate=args.estimate, lost_pings=args.lost_pings, motion=args.motion,
+                filter=args.filter,
                 repeats=args.repeats)
     rows = []
     bench, meta = (bench_filter, dict(meta, filter_only=True)) if args.filter_only else (bench_one, meta)

@@ -25,13 +25,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from eval.configs import CONFIGS, get_team_config
-from eval.gazebo_like import agent_speed, heading_gain
+from eval.configs import get_config, get_team_config
+from rl.baselines import agent_speed, heading_gain
 from eval.runner import make_env, seed_keys
 from rl import atomic
-from rl.task import spaces
+from rl.task import TaskConfig, spaces
 from rl.task.clearance import arc  # the keep-clear planner's own motion model
-from rl.task import TaskConfig
 from rl.task.worlds.surrogate import SurrogateDynamics
 
 HORIZON = 3  # steps: by the third, full rudder is reachable (a collision within it under every plan
@@ -77,7 +76,7 @@ def best_clearance(pos_a, head_a, pos_b, head_b, plans, gain, speed, plans_b=Non
 def episode_floor(config: str, n_episodes: int, seed: int):
     """(bool [n_episodes]: some pair of agents cannot keep d_safe apart, best clearance [E, pairs])
     on the eval's spawns for `seed` (eval.runner.rollout's reset keys)."""
-    cfg = CONFIGS[config]
+    cfg = get_config(config)
     env, params = make_env(cfg, SurrogateDynamics(), n_particles=16)
     k_reset, _ = seed_keys(seed)
     _, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_reset, n_episodes), params)

@@ -17,9 +17,10 @@ import dataclasses
 import numpy as np
 
 from bench.tracking_floor import SCORED_FROM  # the filter's convergence is left out, as there
-from eval import gazebo_like, runner
+from eval import policies, runner
 from eval.configs import add_filter_args, filter_settings, get_config, with_filter_args
 from rl import atomic
+from rl.task.scenarios import make_dynamics
 
 DISTANCE_BINS = (0, 80, 120, 160, 200, 500)  # m
 BEARING_BINS = (0, 60, 120, 180)  # degrees either side of the target's course
@@ -52,13 +53,13 @@ def main(argv=None) -> dict:
     add_filter_args(ap)
     args = ap.parse_args(argv)
 
-    cfg = gazebo_like.with_policy_view(get_config(args.config), args.policy, args.config)
-    cfg = with_filter_args(cfg, args)
+    actor = policies.load(args.policy, args.config)
+    cfg = with_filter_args(actor.on(get_config(args.config)), args)
     if (cfg.n_agents, cfg.n_targets) != (1, 1):
         raise ValueError(f"{args.config} has {cfg.n_agents} agents and {cfg.n_targets} targets; "
                          "this benchmark reads one agent's geometry to one target (1v1slow, 1v1fast)")
-    act_fn, hidden_dim, name = gazebo_like.load_policy(args.policy, args.config)
-    env, params = runner.make_env(cfg, gazebo_like.make_dynamics(args.world))
+    act_fn, hidden_dim, name = actor.act, actor.hidden_dim, actor.name
+    env, params = runner.make_env(cfg, make_dynamics(args.world))
     infos, pos, _ = runner.rollout(env, params, act_fn, hidden_dim, args.episodes, cfg.steps, args.seed)
     err = np.asarray(infos["tracking_error"])[:, :, 0]  # [S, N]
     lost = np.asarray(infos["lost"])[:, :, 0]  # the task's own lost-target metric

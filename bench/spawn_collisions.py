@@ -25,18 +25,19 @@ import time
 
 import numpy as np
 
-from eval.baselines import CIRCLE, HIDDEN_DIM, circle_act
-from eval.configs import CONFIGS, get_team_config
-from eval.gazebo_like import WORLDS, agent_speed, heading_gain, make_dynamics
+from rl.baselines import CIRCLE, HIDDEN_DIM, circle_act
+from eval.configs import get_config, get_team_config
+from rl.baselines import agent_speed, heading_gain
 from eval.runner import make_env, rollout, summarise
 from rl import atomic
+from rl.task.scenarios import WORLDS, make_dynamics
 
 
 def spawn_collisions(config: str, world: str, episodes: int, steps: int, seed: int, particles: int,
                      margin: float = CIRCLE.margin) -> dict:
     """P(collision) (%) over the first `steps` steps of `episodes` fresh spawns, the first
     contacts, and the tracking metrics of those steps, with the circle keeping `margin` m clear."""
-    cfg = CONFIGS[config]
+    cfg = get_config(config)
     env, params = make_env(cfg, make_dynamics(world), n_particles=particles)
     rule = dataclasses.replace(CIRCLE, margin=margin)
     act = circle_act(heading_gain(), agent_speed(), rule)

@@ -28,9 +28,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from rl import atomic
-from rl.task import heading_models
+from rl.task import PARAM_DEFAULTS, TaskConfig, heading_models  # the task's own defaults, as eval.sweep reads them
+from rl.task.scenarios import SCENARIOS as TABLE
 from rl.task.targets import SPEED_PRESETS
-from rl.task import PARAM_DEFAULTS, TaskConfig  # the task's own defaults, as eval.sweep reads them
 
 
 def _task(name: str) -> float:
@@ -49,7 +49,7 @@ SCORED_FROM = 20  # steps: the first ones are the filter's convergence, as in do
 
 
 @dataclass(frozen=True)
-class Scenario:
+class Case:
     name: str
     n_agents: int
     target_speed: float  # fraction of the agents' speed
@@ -60,27 +60,23 @@ class Scenario:
     radii: tuple[float, ...] | None = None
 
 
-SCENARIOS = (
-    # the five Table II rows at the paper's mean distance (Gazebo column)
-    Scenario("1v1slow", 1, SPEED_PRESETS["slow"], 59.1),
-    Scenario("1v1fast", 1, SPEED_PRESETS["fast"], 121.0),
-    Scenario("3v1", 3, SPEED_PRESETS["very_fast"], 217.6),
-    Scenario("3v3", 3, SPEED_PRESETS["moderate"], 45.3),
-    Scenario("5v5", 5, SPEED_PRESETS["moderate"], 49.2),
+CASES = (
+    # the Table II rows at the paper's mean distance (Gazebo column)
+    *(Case(name, s.n_agents, s.target_speed, s.paper["distance"][1]) for name, s in TABLE.items() if s.paper),
     # docs/tracker.md's scripted cases (our particle filter's numbers there)
-    Scenario("1a 0.3 straight, 50 m", 1, 0.3, 50.0, turns=False),
-    Scenario("1a 0.3 turns, 50 m", 1, 0.3, 50.0),
-    Scenario("3a 0.5 turns, 80 m", 3, 0.5, 80.0),
-    Scenario("5a 0.5 turns, 80 m", 5, 0.5, 80.0),
+    Case("1a 0.3 straight, 50 m", 1, 0.3, 50.0, turns=False),
+    Case("1a 0.3 turns, 50 m", 1, 0.3, 50.0),
+    Case("3a 0.5 turns, 80 m", 3, 0.5, 80.0),
+    Case("5a 0.5 turns, 80 m", 5, 0.5, 80.0),
     # how much a policy's geometry alone could gain over the circle baseline's (issue: the fleet
     # policies' tracking goal, 0.9x the circle's): the circle's own geometry beside the best
     # 3v1: three observers on its concentric orbits (80 / 120 / 160 m) against spread evenly at one radius
-    Scenario("3v1 circle's orbits 80/120/160 m", 3, SPEED_PRESETS["very_fast"], 80.0, radii=(80.0, 120.0, 160.0)),
-    Scenario("3v1 spread evenly, 80 m", 3, SPEED_PRESETS["very_fast"], 80.0),
-    Scenario("3v1 spread evenly, 115 m", 3, SPEED_PRESETS["very_fast"], 115.0),
+    Case("3v1 circle's orbits 80/120/160 m", 3, SPEED_PRESETS["very_fast"], 80.0, radii=(80.0, 120.0, 160.0)),
+    Case("3v1 spread evenly, 80 m", 3, SPEED_PRESETS["very_fast"], 80.0),
+    Case("3v1 spread evenly, 115 m", 3, SPEED_PRESETS["very_fast"], 115.0),
     # 3v3 / 5v5: one observer per target (the others' ranges rarely reach: mean pair distance > 1 km),
     # at the circle's mean distance (~100 m) and closer
-    *(Scenario(f"1 on 0.5x, {r:.0f} m", 1, SPEED_PRESETS["moderate"], r) for r in (40.0, 60.0, 80.0, 100.0)),
+    *(Case(f"1 on 0.5x, {r:.0f} m", 1, SPEED_PRESETS["moderate"], r) for r in (40.0, 60.0, 80.0, 100.0)),
 )
 
 # Tracking error m, (paper Jax, paper Gazebo, ours in MJX) for the Table II rows (BENCHMARKS.md,
@@ -217,7 +213,7 @@ VARIANTS = (("sign unknown", False, False), ("sign known", True, False), ("sign 
 
 def run(seeds: int, steps: int):
     rows = []
-    for scenario in SCENARIOS:
+    for scenario in CASES:
         row = {"scenario": asdict(scenario)}
         for column, know_sign, at_ping in VARIANTS:
             per_seed = [floor_errors(scenario, steps, seed, know_sign, at_ping)[SCORED_FROM:].mean()

@@ -33,7 +33,7 @@ class UTrackingParallelEnv(ParallelEnv):
 
     def __init__(self, config: str = "3v3", world: str = "mjx", n_particles: int | None = None,
                  max_steps: int | None = None, target_view: str = "all"):
-        from eval.gazebo_like import make_dynamics
+        from rl.task.scenarios import make_dynamics
 
         self.cfg = dataclasses.replace(get_config(config), target_view=target_view)
         self.max_steps = max_steps or self.cfg.steps

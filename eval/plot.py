@@ -1,7 +1,6 @@
 """A PNG of one episode's trajectories (agents and targets, seen from above) in each world."""
 from __future__ import annotations
 
-
 import matplotlib
 
 matplotlib.use("Agg")

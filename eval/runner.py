@@ -19,57 +19,39 @@ import jax.numpy as jnp
 import numpy as np
 
 from eval.configs import EvalConfig
-from rl import sharding
-from rl.task import TaskConfig, UTracking
+from rl import cli, sharding
+from rl.episodes import scan_episodes, start_episodes, step_episodes
+from rl.task import heading_models
+from rl.task.scenarios import build, make_dynamics
+from sim.scene import ModelError
+
+# Per-episode probabilities from fewer episodes are flagged in the tables: with 19 episodes one
+# event is already 5 points, the size of the paper's gaps between the worlds.
+FEW_EPISODES = 20
+# What a coefficients file or vehicle model that cannot be used raises (a non-finite or impossible
+# number, a malformed file): the commands make it one line naming the file, exit status 2.
+WORLD_ERRORS = (heading_models.HeadingModelsError, ModelError)
 
 
 def make_env(cfg: EvalConfig, dynamics, n_particles: int | None = None):
-    task = TaskConfig(n_agents=cfg.n_agents, n_targets=cfg.n_targets, target_view=cfg.target_view,
-                      pf_lost_pings=cfg.lost_pings, pf_estimate=cfg.estimate, pf_motion=cfg.motion,
-                      **({} if n_particles is None else {"n_particles": n_particles}))
-    env = UTracking(task, dynamics=dynamics)
-    params = env.default_params(dyn_params=dynamics.default_params(), target_speed=cfg.target_speed,
-                                horizon=cfg.steps, reward_kind=cfg.reward, follow_radius=cfg.follow_radius)
-    return env, params
+    """(env, params) of an eval config in the world of `dynamics` (rl.task.scenarios.build)."""
+    return build(cfg, dynamics, **cfg.task_fields(), **({} if n_particles is None else {"n_particles": n_particles}))
 
 
-def start_episodes(env, params, hidden_dim: int, reset_keys, params_axis=None, mesh=None):
-    """The episode loop's carry (call it inside jit): len(reset_keys) envs reset, zero hidden states.
-    `params_axis=0` gives every env its own TaskParams (a batched pytree), None shares one. With a
-    `mesh` (`rl.sharding.env_mesh`), the envs are kept split over its devices."""
-    obs, state = jax.vmap(env.reset, in_axes=(0, params_axis))(
-        sharding.constrain_batch(reset_keys, mesh), params)
-    hidden = jnp.zeros(obs.tokens.shape[:2] + (hidden_dim,))
-    return sharding.constrain_batch((obs, state, hidden), mesh)
+def load_worlds(worlds) -> dict:
+    """The dynamics of each of `worlds`, built before anything runs, with the coefficients file
+    read, so that a file that cannot be used fails now (WORLD_ERRORS), not minutes into a run."""
+    heading_models.load()
+    return {world: make_dynamics(world) for world in worlds}
 
 
-def step_episodes(env, params, act_fn, carry, xs, keys_of, params_axis=None, mesh=None):
-    """One step of every env per entry of `xs`, from `carry` (`start_episodes`), with
-    `keys_of(x) -> (act key, env keys [N])`. Returns (carry, (infos, start positions, rewards)
-    [S, N, ...])."""
-    def shard(tree, axis=0):
-        return sharding.constrain_batch(tree, mesh, axis)
-
-    step_env = jax.vmap(env.step, in_axes=(0, 0, 0, params_axis))
-
-    def step(carry, x):
-        obs, state, hidden = shard(carry)
-        k_act, k_env = keys_of(x)
-        pos = jax.vmap(env.dynamics.kinematics)(state.dyn).pos
-        action, hidden = act_fn(obs, hidden, k_act)
-        obs, state, reward, done, info = step_env(shard(k_env), state, action, params)
-        return shard((obs, state, hidden)), (info, pos, reward)
-
-    carry, out = jax.lax.scan(step, shard(carry), xs)
-    return carry, shard(out, axis=1)
-
-
-def scan_episodes(env, params, act_fn, hidden_dim: int, reset_keys, xs, keys_of, params_axis=None,
-                  mesh=None):
-    """The whole episode loop in one program (call it inside jit): `start_episodes`, then
-    `step_episodes` over `xs`. Returns (infos, start positions, rewards), [S, N, ...]."""
-    carry = start_episodes(env, params, hidden_dim, reset_keys, params_axis, mesh)
-    return step_episodes(env, params, act_fn, carry, xs, keys_of, params_axis, mesh)[1]
+def probability_mark(episodes: int) -> tuple[str, str | None]:
+    """The mark of a table's per-episode probabilities and its footnote: '*' and why, below
+    FEW_EPISODES episodes; else a blank and None."""
+    if episodes >= FEW_EPISODES:
+        return " ", None
+    return "*", (f"* from {cli.count(episodes, 'episode')}, fewer than {FEW_EPISODES}: one episode can move it by "
+                 f"{100 / episodes:.0f} points;\n  --episodes {FEW_EPISODES} or more for a probability to compare")
 
 
 def seed_keys(seed: int):

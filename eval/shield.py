@@ -1,5 +1,5 @@
 """A keep-clear shield around a learned policy: the policy ranks the actions, the circle baseline's
-collision planner (eval.baselines.keep_clear_action) picks the best-ranked one that keeps clear.
+collision planner (rl.baselines.keep_clear_action) picks the best-ranked one that keeps clear.
 
 Why: the n-vs-n policies follow their targets at ~50 m and meet each other there; trained with the
 the paper's -1 per collision step they took that trade in ~40 % of 3v3 episodes (BENCHMARKS.md,
@@ -18,7 +18,7 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from eval import baselines
+from rl import baselines
 from rl.policy import Policy
 
 

@@ -33,12 +33,12 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
-from eval.baselines import BASELINES
-from eval.configs import CONFIGS, add_filter_args, filter_settings, get_config, with_filter_args
-from eval.gazebo_like import (ROOT, WORLDS, check_layout, load_policy, load_worlds, probability_mark,
-                              with_policy_view)
-from eval.runner import make_env, scan_episodes, summarise
+from eval.configs import add_filter_args, filter_settings, get_config, with_filter_args
+from eval import policies
+from eval.runner import WORLD_ERRORS, load_worlds, make_env, probability_mark, summarise
+from rl.episodes import scan_episodes
 from rl import atomic, cli
+from rl.task.scenarios import SCENARIOS, WORLDS
 
 VARIES = {
     "target_speed": dict(grid=[0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0],
@@ -150,18 +150,21 @@ def training_range(vary: str, policy_spec: str | None, policy_name: str, cfg) ->
     from rl.task import PARAM_DEFAULTS
 
     dir_lo, dir_hi = PARAM_DEFAULTS["dirchange_min"][0], PARAM_DEFAULTS["dirchange_max"][0]
-    if policy_name in BASELINES:
+    if policy_name in policies.BASELINES:
         values = {"target_speed": [cfg.target_speed], "dirchange_interval": [dir_lo, dir_hi],
                   "current": [0.0], "n_agents": [cfg.n_agents]}[vary]
         return float(min(values)), float(max(values)), "eval config"
     from rl import checkpoint, presets
 
-    path = policy_spec or str(ROOT / cfg.policy)
+    path = policy_spec or str(policies.ROOT / cfg.policy)
     config = checkpoint.load(path).config
-    chain, name = [config], presets.PARENT.get(config.preset)
-    while name:  # the curriculum stages this policy was trained through
+    def parent(name):
+        return presets.STAGES[name].parent if name in presets.STAGES else None
+
+    chain, name = [config], parent(config.preset)
+    while name and name != presets.IMITATION:  # the curriculum stages this policy was trained through
         chain.append(presets.get_preset(name))
-        name = presets.PARENT.get(name)
+        name = parent(name)
     values = {
         "target_speed": [float(c.task_params.get("target_speed", PARAM_DEFAULTS["target_speed"][0])) for c in chain],
         "dirchange_interval": [v for c in chain for v in (c.task_params.get("dirchange_min", dir_lo),
@@ -230,7 +233,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--vary", required=True, choices=tuple(VARIES))
     ap.add_argument("--policy", help="checkpoint path or 'circle' (default: the config's shipped policy, "
                                      "else circle)")
-    ap.add_argument("--config", default="1v1fast", help=f"base scenario: one of {', '.join(CONFIGS)}")
+    ap.add_argument("--config", default="1v1fast", help=f"base scenario: one of {', '.join(SCENARIOS)}")
     ap.add_argument("--world", default="both", choices=("mjx", "surrogate", "both"))
     ap.add_argument("--preset", choices=tuple(PRESETS), help="sizes (default: gpu on a GPU, else cpu)")
     ap.add_argument("--episodes", type=cli.positive_int, help="episodes per grid value and world")
@@ -275,16 +278,23 @@ def main(argv=None) -> dict:
     batch = args.batch or (GPU_BATCH if on_gpu else CPU_BATCH)
     worlds = WORLDS if args.world == "both" else (args.world,)
     os.makedirs(args.out, exist_ok=True)
-    dynamics = load_worlds(ap, worlds)
+    try:
+        dynamics = load_worlds(worlds)
+    except WORLD_ERRORS as e:
+        ap.error(str(e))
 
-    act_fn, hidden_dim, policy_name = load_policy(args.policy, args.config)
-    policy_cfg = with_policy_view(cfg, args.policy, args.config)
-    if policy_name not in BASELINES:  # a baseline reads any layout
-        check_layout(act_fn, hidden_dim, policy_cfg, policy_name)
+    try:
+        actor = policies.load(args.policy, args.config)
+        policy_cfg = actor.on(cfg)
+        if actor.name not in policies.BASELINES:  # a baseline reads any layout
+            policies.check_layout(actor, policy_cfg)
+    except policies.PolicyError as e:
+        ap.error(str(e))
+    act_fn, hidden_dim, policy_name = actor.act, actor.hidden_dim, actor.name
     runs = [("worlds", act_fn, hidden_dim, policy_name, policy_cfg)]
     if policy_name != "circle" and not args.no_baseline:
-        circle, circle_dim, _ = load_policy("circle", args.config)
-        runs.append(("baseline", circle, circle_dim, "circle", cfg))
+        circle = policies.scripted("circle")
+        runs.append(("baseline", circle.act, circle.hidden_dim, "circle", cfg))
     lo, hi, source = training_range(args.vary, args.policy, policy_name, cfg)
     if args.train_range:
         lo, hi, source = *args.train_range, "given"

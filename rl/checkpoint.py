@@ -19,9 +19,9 @@ import numpy as np
 from flax import serialization, traverse_util
 
 from rl import atomic
-from rl.task import spaces
 from rl.config import TrainConfig
 from rl.networks.layers import CLEARANCE_HEAD, CLEARANCE_KNOTS
+from rl.task import spaces
 
 FORMAT = "lrauv-mappo-checkpoint"
 VERSION = 1

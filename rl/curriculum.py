@@ -4,9 +4,8 @@
     python -m rl.curriculum --out runs/curriculum --export policies   # ship the finished stages
     python -m rl.curriculum --out runs/c --cpu --only 1v1 1v1_h256 --steps 1v1=2048 1v1_h256=2048
 
-Every stage of `STAGES` trains in DIR/<stage>/ (an `rl.train` run folder) from its parent's final
-checkpoint (`rl.presets.PARENT`; the critic reset where `RESET_CRITIC` says) for `STEPS[stage]`
-env steps. A finished stage is skipped and an unfinished one resumes, so a sequence of
+Every stage of `ORDER` trains in DIR/<stage>/ (an `rl.train` run folder) from its parent's final
+checkpoint (the stage table `rl.presets.STAGES`: parent, critic reset, env steps, export name). A finished stage is skipped and an unfinished one resumes, so a sequence of
 time-limited jobs (--minutes bounds each one over all its stages) runs the curriculum once.
 Each stage appends its record to DIR/results.jsonl (see rl.train); DIR/curriculum.json keeps the
 latest record of every stage. `--export DEST` copies the checkpoint of the stage behind each eval
@@ -21,30 +20,18 @@ import os
 import time
 
 from rl import atomic, checkpoint, cli
-from rl.task import heading_models
 from rl.export import export as export_actor
-from rl.presets import CPU_EVAL_ENVS, PARENT, RESET_CRITIC, get_preset
-from rl.task import TaskConfig
+from rl.presets import CPU_EVAL_ENVS, STAGES, get_preset
+from rl.task import TaskConfig, heading_models
 from rl.train import CHECKPOINT, device_name, run_size, set_item, train
 
-# Both branches of the paper's curriculum in an order where every stage comes after its parent.
-STAGES = ("1v1", "1v1_h256", "1v1_h512", "1v1_h1024", "1v1_near", "2v2", "3v3", "4v4", "5v5", "2v1", "3v1")
+# Both branches of the paper's curriculum in an order where every stage comes after its parent,
+# each for its env steps (rl.presets.STAGES, the one table of stages).
+ORDER = tuple(name for name, stage in STAGES.items() if stage.curriculum_steps)
+STEPS = {name: STAGES[name].curriculum_steps for name in ORDER}
 
-# Env steps per stage (whole updates of each preset), first sized for three 10-minute device calls
-# from two measured rates. Measured on one H200 (2026-12-13, BENCHMARKS.md): the stages to 1v1_h1024
-# took 161 / 95 / 148 / 128 s (25-34 s of each compiling), 2v2 ~38k env steps/s, 3v3 ~19k, 4v4
-# ~17k: the whole list is ~24 minutes of device time (1v1_near included), more than one session's
-# budget beside an eval.
-# The team stages now take 8 minibatches (rl.presets._team_stage): on an H100, 3v3 at 640 envs
-# measured 5.4 s per update against 4.2 s with 4, so they cost ~30 % more wall time than these rates.
-# 1v1_near: the shipped 1v1fast fine-tune (126 updates in 254 s on one H200, 2026-12-16).
-STEPS = {"1v1": 12_058_624, "1v1_h256": 3_932_160, "1v1_h512": 3_932_160, "1v1_h1024": 3_670_016,
-         "1v1_near": 8_257_536,
-         "2v2": 3_014_656, "3v3": 2_457_600, "4v4": 1_310_720, "5v5": 1_572_864,
-         "2v1": 3_014_656, "3v1": 3_014_656}
-
-# The stage whose policy each eval config (eval.configs) ships.
-EXPORT = {"1v1fast": "1v1_near", "3v1": "3v1", "3v3": "3v3", "5v5": "5v5"}
+# The stage whose policy each eval scenario ships.
+EXPORT = {stage.ships: name for name, stage in STAGES.items() if stage.ships}
 
 
 class CurriculumError(RuntimeError):
@@ -93,7 +80,7 @@ def latest_records(out: str) -> dict:
     return records
 
 
-def run(out: str, stages=STAGES, steps: dict | None = None, minutes: float | None = None,
+def run(out: str, stages=ORDER, steps: dict | None = None, minutes: float | None = None,
         cpu: bool = False, overrides: dict | None = None, eval_envs: int = 256,
         quiet: bool = False) -> dict:
     """Train `stages` in order (each after its parent); returns {stage: status} where status is
@@ -101,7 +88,7 @@ def run(out: str, stages=STAGES, steps: dict | None = None, minutes: float | Non
     steps = {**STEPS, **(steps or {})}
     unknown = [s for s in stages if s not in STEPS]
     if unknown:
-        raise ValueError(f"unknown curriculum stages {unknown}; stages: {list(STAGES)}")
+        raise ValueError(f"unknown curriculum stages {unknown}; stages: {list(ORDER)}")
     say = (lambda s: None) if quiet else (lambda s: print(s, flush=True))
     deadline = None if minutes is None else time.time() + 60.0 * minutes
     status = {}
@@ -110,7 +97,7 @@ def run(out: str, stages=STAGES, steps: dict | None = None, minutes: float | Non
         if stage_done(out, stage, config):
             status[stage] = "done"
             continue
-        parent = PARENT[stage]
+        parent, reset_critic = STAGES[stage].parent, STAGES[stage].reset_critic
         init = None
         if parent is not None:
             parent_config = stage_config(parent, steps, cpu, overrides or {})
@@ -124,8 +111,8 @@ def run(out: str, stages=STAGES, steps: dict | None = None, minutes: float | Non
             say(f"curriculum: {left:.1f} min left, stopping before {stage}")
             break
         say(f"curriculum: {stage} <- {parent or 'scratch'}"
-            f"{' (critic reset)' if stage in RESET_CRITIC else ''}, {config.total_steps:,} env steps")
-        train(config, os.path.join(out, stage), left, init, stage in RESET_CRITIC,
+            f"{' (critic reset)' if reset_critic else ''}, {config.total_steps:,} env steps")
+        train(config, os.path.join(out, stage), left, init, reset_critic,
               os.path.join(out, "results.jsonl"), eval_envs=eval_envs, quiet=quiet)
         status[stage] = "trained" if stage_done(out, stage, config) else "partial"
         if status[stage] == "partial":
@@ -150,7 +137,7 @@ def export(out: str, dest: str, mapping: dict = EXPORT) -> list[str]:
         greedy = record.get("greedy_eval") or {}
         evaluation = (f"greedy tracking error {greedy['tracking_error']:.2f} m, collisions "
                       f"{100 * greedy['collision_rate']:.2f} %" if greedy else "not evaluated in training")
-        rows.append(f"| {config_name}.msgpack | {stage} | {PARENT[stage] or 'none'} | "
+        rows.append(f"| {config_name}.msgpack | {stage} | {STAGES[stage].parent or 'none'} | "
                     f"{ckpt.update * ckpt.config.steps_per_update:,} | "
                     f"{ckpt.meta.get('wall_s', float('nan')):.0f} s | {record.get('device', '?')} | "
                     f"{evaluation} |")
@@ -160,8 +147,8 @@ def export(out: str, dest: str, mapping: dict = EXPORT) -> list[str]:
 def main(argv=None):
     p = cli.ArgumentParser(prog="python -m rl.curriculum", description=__doc__.split("\n")[0])
     p.add_argument("--out", type=cli.folder, required=True, help="curriculum folder (one rl.train run per stage)")
-    p.add_argument("--only", nargs="+", choices=STAGES, metavar="STAGE",
-                   help=f"train only these stages, in curriculum order (default all: {' '.join(STAGES)})")
+    p.add_argument("--only", nargs="+", choices=ORDER, metavar="STAGE",
+                   help=f"train only these stages, in curriculum order (default all: {' '.join(ORDER)})")
     p.add_argument("--steps", nargs="+", default=[], metavar="STAGE=N",
                    help="env steps of a stage instead of rl.curriculum.STEPS")
     p.add_argument("--minutes", type=cli.positive_float, help="wall-time budget of this job over all its stages")
@@ -191,9 +178,9 @@ def main(argv=None):
     for item in args.steps:
         stage, _, n = item.partition("=")
         if stage not in STEPS or not n.isdigit() or int(n) < 1:
-            p.error(f"--steps takes STAGE=N with STAGE one of {list(STAGES)} and N >= 1, got {item!r}")
+            p.error(f"--steps takes STAGE=N with STAGE one of {list(ORDER)} and N >= 1, got {item!r}")
         steps[stage] = int(n)
-    stages = [s for s in STAGES if args.only is None or s in args.only]
+    stages = [s for s in ORDER if args.only is None or s in args.only]
     try:
         status = run(args.out, stages, steps, args.minutes, cpu, dict(args.set), eval_envs)
     except (CurriculumError, checkpoint.CheckpointError) as e:  # an unfinished parent, a bad file

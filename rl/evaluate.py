@@ -9,6 +9,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from rl.episodes import scan_episodes
 from rl.policy import Policy
 
 
@@ -24,23 +25,15 @@ def policy_act(policy: Policy, greedy: bool = True):
 
 
 def evaluate(env, env_params, act_fn, n_envs: int, n_steps: int, key, hidden_dim: int = 1) -> dict:
-    """Run `n_steps` steps (one episode: pass the horizon) of `n_envs` fresh envs."""
+    """Run `n_steps` steps (one episode: pass the horizon) of `n_envs` fresh envs, on the one
+    episode loop (rl.episodes)."""
     k_reset, k_run = jax.random.split(key)
-    obs, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_reset, n_envs), env_params)
-    hidden = jnp.zeros(obs.tokens.shape[:2] + (hidden_dim,))
-    step_env = jax.vmap(env.step, in_axes=(0, 0, 0, None))
 
-    def step(carry, key):
-        obs, state, hidden = carry
+    def keys_of(key):
         k_act, k_env = jax.random.split(key)
-        action, hidden = act_fn(obs, hidden, k_act)
-        obs, state, reward, done, info = step_env(jax.random.split(k_env, n_envs), state, action,
-                                                  env_params)
-        out = (reward.mean(1), info["tracking_error"].mean(), info["collision"].mean(),
-               info["lost"].mean())
-        return (obs, state, hidden), out
+        return k_act, jax.random.split(k_env, n_envs)
 
-    _, (reward, error, collision, lost) = jax.lax.scan(step, (obs, state, hidden),
-                                                       jax.random.split(k_run, n_steps))
-    return {"return": float(reward.sum(0).mean()), "tracking_error": float(error.mean()),
-            "collision_rate": float(collision.mean()), "lost_rate": float(lost.mean())}
+    info, _, reward = scan_episodes(env, env_params, act_fn, hidden_dim, jax.random.split(k_reset, n_envs),
+                                    jax.random.split(k_run, n_steps), keys_of)
+    return {"return": float(reward.mean(-1).sum(0).mean()), "tracking_error": float(info["tracking_error"].mean()),
+            "collision_rate": float(info["collision"].mean()), "lost_rate": float(info["lost"].mean())}

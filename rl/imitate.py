@@ -5,7 +5,7 @@
 
 One TransfMAPPO actor (one weight set for every team size) imitates a teacher, the keep-clear
 circle planner, on the fitted surrogate over a mix of scenarios (1v1 to 5v5 and 3v1: the curriculum
-presets' tasks and rewards, `rl.presets.PRESETS`), on the states the learner itself visits: each
+presets' tasks and rewards, `rl.presets.STAGES`), on the states the learner itself visits: each
 iteration every scenario's envs run `num_steps` steps under the mixture that takes the teacher's
 action with probability beta and the student's sampled action otherwise (beta falls linearly from 1
 to 0 over `dagger_iterations`, DAgger's schedule, then the student drives alone); the teacher labels
@@ -39,13 +39,13 @@ from flax import struct
 from flax.training.train_state import TrainState
 
 from rl import atomic, checkpoint, cli, ppo_loss
-from rl.task import heading_models, observations, spaces
 from rl.config import TrainConfig
 from rl.curves import plot_curves
 from rl.gae import gae
 from rl.networks import hidden_dim, make_networks
-from rl.presets import BASE, PRESETS, get_preset, make_env
+from rl.presets import BASE, STAGES, get_preset, make_env
 from rl.rollout import flat_obs, flatten_agents, per_agent, replay, unflatten_agents
+from rl.task import heading_models, observations, spaces
 from rl.train import NETWORK_FIELDS, parse_set
 
 CHECKPOINT = "checkpoint.msgpack"
@@ -59,7 +59,7 @@ class ImitateConfig:
     """Everything that defines an imitation run (sized for the 2-core CPU)."""
 
     scenarios: tuple = ("1v1slow", "1v1_h1024", "2v2", "3v3", "4v4", "5v5", "2v1", "3v1")
-    """Curriculum presets (rl.presets.PRESETS) whose task and reward each scenario takes."""
+    """Curriculum presets (rl.presets.STAGES) whose task and reward each scenario takes."""
     num_envs: int = 16
     """Environments per scenario, stepped in parallel."""
     num_steps: int = 32
@@ -88,9 +88,9 @@ class ImitateConfig:
 
     def __post_init__(self):
         object.__setattr__(self, "scenarios", tuple(self.scenarios))
-        unknown = [s for s in self.scenarios if s not in PRESETS]
+        unknown = [s for s in self.scenarios if s not in STAGES]
         if unknown:
-            raise ValueError(f"unknown scenarios {unknown}; valid: {sorted(PRESETS)}")
+            raise ValueError(f"unknown scenarios {unknown}; valid: {sorted(STAGES)}")
         for name in ("num_envs", "num_steps", "iterations", "epochs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
@@ -361,10 +361,9 @@ def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: 
 
 
 def circle_teacher():
-    """The keep-clear circle planner of eval.baselines, with the fitted heading model's gain and the
+    """The keep-clear circle planner of rl.baselines, with the fitted heading model's gain and the
     agents' speed (the teacher lives with the other baselines; imported here only to build it)."""
-    from eval.baselines import HIDDEN_DIM, circle_act
-    from eval.gazebo_like import agent_speed, heading_gain
+    from rl.baselines import HIDDEN_DIM, agent_speed, circle_act, heading_gain
     return circle_act(heading_gain(), agent_speed()), HIDDEN_DIM
 
 

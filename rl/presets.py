@@ -6,9 +6,10 @@ horizon extensions '1v1_h256', '1v1_h512', '1v1_h1024'; '1v1_near' (1v1_h1024 wi
 training-only proximity term: the 1v1fast policy); n-vs-n follow '2v2'..'5v5' (0.5x
 targets, as the 3v3 and 5v5 eval configs); n-vs-1 very fast (0.8x) tracking '2v1', '3v1'; the fleet rows fine-tuned from the imitation start
 (rl.imitate) '3v1_ft', '3v3_ft', '5v5_ft'.
-`PARENT[name]` is the stage whose checkpoint a stage is meant to start from (`python -m rl.train
---preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack --reset-critic`); `RESET_CRITIC` lists the
-stages where the paper resets the critic.
+`STAGES[name]` is one row of the stage table: its TrainConfig over `BASE`, the stage whose checkpoint it
+starts from (`python -m rl.train --preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack
+--reset-critic`), whether the critic is reset there (where the paper resets it), its env steps in
+`python -m rl.curriculum` and the scenario its policy ships as.
 Defaults are sized for one H100: TransfMAPPO 1v1 at 2048 envs trains at ~100k env steps/s there
 (BENCHMARKS.md), so '1v1slow' (30M env steps, 114 updates of 2048 envs x 128 steps) takes ~5 min
 and `--minutes 2` stops it after ~12M. One progress line (and a chance to stop) every 2 updates.
@@ -17,16 +18,16 @@ line after every update.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from rl.config import TrainConfig
+from rl.task.scenarios import SCENARIOS
+from rl.task.targets import SPEED_PRESETS as SPEED
 
 # Everything the stages share (GPU-sized).
 BASE = dict(network="transformer", num_envs=2048, num_steps=128, update_epochs=4,
             num_minibatches=4, actor_lr=5e-4, critic_lr=5e-4, ent_coef=0.01, total_steps=100_000_000,
             log_every=2)
-
-# Target speed as a fraction of the agents' speed (docs/task.md).
-SLOW, MODERATE, FAST, VERY_FAST = 0.3, 0.5, 0.6, 0.8
-
 
 # Particles per filter in training: the filter's cost is linear in them and 2000 track as well on
 # average as the task's (the paper's) 5000, which the evaluation keeps for its tails (rl.task.TaskConfig).
@@ -57,7 +58,7 @@ def _near_stage():
     term (rl/task/rewards.py: + 0.3 within 50 m of the target, none beyond 150 m). Its parent trailed the
     target at ~132 m, where one observer's range-only floor is ~21 m against ~16 m at 60 m
     (BENCHMARKS.md "Session 13")."""
-    stage = _stage(1, 1, "tracking", FAST, 1024, num_envs=512, anneal_lr=False, actor_lr=2.5e-4,
+    stage = _stage(1, 1, "tracking", SPEED["fast"], 1024, num_envs=512, anneal_lr=False, actor_lr=2.5e-4,
                    critic_lr=2.5e-4)
     stage["task_params"].update(proximity_weight=0.3, proximity_near=50.0, proximity_far=150.0)
     return stage
@@ -75,31 +76,67 @@ def _fine_tune_stage(n_agents, n_targets, speed, view):
     return stage
 
 
-PRESETS: dict[str, dict] = {
-    "1v1": _stage(1, 1, "tracking", FAST),
-    "1v1slow": _stage(1, 1, "tracking", SLOW, total_steps=30_000_000),
-    **{f"1v1_h{h}": _stage(1, 1, "tracking", FAST, h, num_envs=max(512, 2048 * 128 // h))
-       for h in (256, 512, 1024)},
-    "1v1_near": _near_stage(),
-    # at the speed of the 3v3 / 5v5 eval configs (eval.configs, the paper's Table II); each agent is
-    # shown only its assigned target (rl.task.TaskConfig.target_view; BENCHMARKS.md "Curriculum":
-    # with every target shown, 2v2-4v4 learned to flee, while the 1v1 policy tracks one assigned target)
-    **{f"{n}v{n}": _team_stage(n, n, "follow", MODERATE, 1024, "assigned", num_envs=envs)
-       for n, envs in ((2, 1024), (3, 640), (4, 512), (5, 384))},
-    **{f"{n}v1": _team_stage(n, 1, "tracking", VERY_FAST, 1024, "all", num_envs=1024) for n in (2, 3)},
-    # the shipped fleet rows: PPO from `python -m rl.imitate` (PARENT "imitate")
-    "3v1_ft": _fine_tune_stage(3, 1, VERY_FAST, "assigned"),
-    "3v3_ft": _fine_tune_stage(3, 3, MODERATE, "assigned"),
-    "5v5_ft": _fine_tune_stage(5, 5, MODERATE, "assigned"),
-}
+def _fleet_row(name: str) -> dict:
+    """The fine-tune stage of an eval scenario's team (its agents, targets and speed)."""
+    row = SCENARIOS[name]
+    return _fine_tune_stage(row.n_agents, row.n_targets, row.target_speed, "assigned")
 
-PARENT = {"1v1": None, "1v1slow": None, "1v1_h256": "1v1", "1v1_h512": "1v1_h256",
-          "1v1_h1024": "1v1_h512", "1v1_near": "1v1_h1024", "2v2": "1v1_h1024", "3v3": "2v2",
-          "4v4": "3v3", "5v5": "4v4", "2v1": "1v1_h1024", "3v1": "2v1",
-          "3v1_ft": "imitate", "3v3_ft": "imitate", "5v5_ft": "imitate"}
+
+@dataclass(frozen=True)
+class Stage:
+    config: dict  # TrainConfig fields over BASE
+    parent: str | None = None  # the stage it starts from; IMITATION: an rl.imitate checkpoint
+    reset_critic: bool = False  # the critic starts afresh (where the paper resets it)
+    curriculum_steps: int | None = None  # env steps in `python -m rl.curriculum`; None: not a stage of it
+    ships: str | None = None  # the eval scenario whose policy `rl.curriculum --export` makes of it
+
+
 # The pseudo-parent of the fine-tune stages: the checkpoint of an rl.imitate run (rl/imitate.py).
 IMITATION = "imitate"
-RESET_CRITIC = ("2v2", "2v1")
+
+# The curriculum's env steps (whole updates of each preset), first sized for three 10-minute device
+# calls from two measured rates. Measured on one H200 (2026-12-13, BENCHMARKS.md): the stages to
+# 1v1_h1024 took 161 / 95 / 148 / 128 s (25-34 s of each compiling), 2v2 ~38k env steps/s, 3v3 ~19k,
+# 4v4 ~17k: the whole list is ~24 minutes of device time (1v1_near included), more than one
+# session's budget beside an eval. The team stages now take 8 minibatches (`_team_stage`): on an
+# H100, 3v3 at 640 envs measured 5.4 s per update against 4.2 s with 4, so they cost ~30 % more wall
+# time than these rates. 1v1_near: the shipped 1v1fast fine-tune (126 updates in 254 s on one H200,
+# 2026-12-16). The table's order is the curriculum's: every stage after its parent.
+STAGES: dict[str, Stage] = {
+    "1v1": Stage(_stage(1, 1, "tracking", SPEED["fast"]), curriculum_steps=12_058_624),
+    "1v1slow": Stage(_stage(1, 1, "tracking", SPEED["slow"], total_steps=30_000_000)),
+    "1v1_h256": Stage(_stage(1, 1, "tracking", SPEED["fast"], 256, num_envs=1024), "1v1",
+                      curriculum_steps=3_932_160),
+    "1v1_h512": Stage(_stage(1, 1, "tracking", SPEED["fast"], 512, num_envs=512), "1v1_h256",
+                      curriculum_steps=3_932_160),
+    "1v1_h1024": Stage(_stage(1, 1, "tracking", SPEED["fast"], 1024, num_envs=512), "1v1_h512",
+                       curriculum_steps=3_670_016),
+    "1v1_near": Stage(_near_stage(), "1v1_h1024", curriculum_steps=8_257_536, ships="1v1fast"),
+    # at the speed of the 3v3 / 5v5 eval scenarios; each agent is shown only its assigned target
+    # (rl.task.TaskConfig.target_view; BENCHMARKS.md "Curriculum": with every target shown, 2v2-4v4
+    # learned to flee, while the 1v1 policy tracks one assigned target)
+    "2v2": Stage(_team_stage(2, 2, "follow", SPEED["moderate"], 1024, "assigned", num_envs=1024), "1v1_h1024",
+                 reset_critic=True, curriculum_steps=3_014_656),
+    "3v3": Stage(_team_stage(3, 3, "follow", SPEED["moderate"], 1024, "assigned", num_envs=640), "2v2",
+                 curriculum_steps=2_457_600, ships="3v3"),
+    "4v4": Stage(_team_stage(4, 4, "follow", SPEED["moderate"], 1024, "assigned", num_envs=512), "3v3",
+                 curriculum_steps=1_310_720),
+    "5v5": Stage(_team_stage(5, 5, "follow", SPEED["moderate"], 1024, "assigned", num_envs=384), "4v4",
+                 curriculum_steps=1_572_864, ships="5v5"),
+    "2v1": Stage(_team_stage(2, 1, "tracking", SPEED["very_fast"], 1024, "all", num_envs=1024), "1v1_h1024",
+                 reset_critic=True, curriculum_steps=3_014_656),
+    "3v1": Stage(_team_stage(3, 1, "tracking", SPEED["very_fast"], 1024, "all", num_envs=1024), "2v1",
+                 curriculum_steps=3_014_656, ships="3v1"),
+    # the shipped fleet rows: PPO from `python -m rl.imitate`
+    **{f"{name}_ft": Stage(_fleet_row(name), IMITATION) for name in ("3v1", "3v3", "5v5")},
+}
+
+
+def get_stage(name: str) -> Stage:
+    if name not in STAGES:
+        raise ValueError(f"unknown preset {name!r}; known: {sorted(STAGES)}")
+    return STAGES[name]
+
 
 CPU_OVERRIDES = dict(num_envs=16, num_steps=64, num_minibatches=2, log_every=1)
 CPU_EVAL_ENVS = 16  # the greedy evaluation at the end of a CPU-sized run (256 on a GPU)
@@ -107,9 +144,7 @@ CPU_EVAL_ENVS = 16  # the greedy evaluation at the end of a CPU-sized run (256 o
 
 def get_preset(name: str, cpu: bool = False, **overrides) -> TrainConfig:
     """The TrainConfig of stage `name`, optionally CPU-sized, with `overrides` on top."""
-    if name not in PRESETS:
-        raise ValueError(f"unknown preset {name!r}; known: {sorted(PRESETS)}")
-    values = {**BASE, **PRESETS[name], "preset": name, **(CPU_OVERRIDES if cpu else {}), **overrides}
+    values = {**BASE, **get_stage(name).config, "preset": name, **(CPU_OVERRIDES if cpu else {}), **overrides}
     return TrainConfig.from_dict(values)
 
 
@@ -119,8 +154,8 @@ def _tuples(value):
 
 def make_env(config: TrainConfig):
     """(env, env_params) of `config`: the UTracking task on the fitted surrogate."""
-    from rl.task.worlds.surrogate import SurrogateDynamics
     from rl.task import TaskConfig, UTracking
+    from rl.task.worlds.surrogate import SurrogateDynamics
 
     env = UTracking(TaskConfig(**{k: _tuples(v) for k, v in config.task.items()}),
                     dynamics=SurrogateDynamics())

@@ -27,14 +27,14 @@ import jax
 import numpy as np
 
 from rl import atomic, checkpoint, cli, sharding
-from rl.task import heading_models
 from rl.config import TrainConfig
 from rl.curves import plot_curves
 from rl.evaluate import evaluate, policy_act
 from rl.mappo import MAPPO
 from rl.networks import NETWORKS
 from rl.policy import Policy
-from rl.presets import CPU_EVAL_ENVS, PARENT, PRESETS, RESET_CRITIC, get_preset, make_env
+from rl.presets import CPU_EVAL_ENVS, STAGES, get_preset, make_env
+from rl.task import heading_models
 
 CHECKPOINT = "checkpoint.msgpack"
 HISTORY = "history.jsonl"  # one line per chunk of updates: the learning curves' data
@@ -230,12 +230,12 @@ def set_item(text: str) -> tuple[str, object]:
 
 def main(argv=None):
     curriculum = "; ".join(
-        f"{name} <- {parent}{' (--reset-critic)' if name in RESET_CRITIC else ''}"
-        for name, parent in PARENT.items() if parent)
+        f"{name} <- {stage.parent}{' (--reset-critic)' if stage.reset_critic else ''}"
+        for name, stage in STAGES.items() if stage.parent)
     p = cli.ArgumentParser(prog="python -m rl.train", description=__doc__.split("\n")[0],
                            epilog=f"curriculum (stage <- --init from): {curriculum}")
-    p.add_argument("--preset", required=True, choices=tuple(PRESETS), metavar="NAME",
-                   help=f"curriculum stage (rl/presets.py): {', '.join(PRESETS)}")
+    p.add_argument("--preset", required=True, choices=tuple(STAGES), metavar="NAME",
+                   help=f"curriculum stage (rl/presets.py): {', '.join(STAGES)}")
     p.add_argument("--steps", type=cli.positive_int, help="total env steps (TrainConfig.total_steps)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=cli.folder, help="run folder (default runs/<preset>_s<seed>)")

@@ -5,7 +5,7 @@
 #     OUT=... bash scripts/device_rows.sh [EPISODES] [EVAL_ARGS...]
 #
 # EPISODES (default 50) per world and config, 1v1fast twice that (its rare diverged episode moves
-# the mean by metres); EVAL_ARGS go to every `python -m eval.gazebo_like` (e.g. --lost-pings weigh).
+# the mean by metres); EVAL_ARGS go to every `python -m eval.gazebo_like` (e.g. --filter paper).
 # Each config leaves $OUT/<config>/results.json and its log $OUT/<config>.log; BASELINE_ARGS, when
 # set, also evaluates 1v1fast's MJX world with those arguments instead, as $OUT/1v1fast_baseline.
 set -uo pipefail

@@ -92,10 +92,10 @@ def main(argv=None) -> dict:
     import jax
     from tqdm import tqdm
 
+    from rl.task import heading_models
     from sim import scene
     from sim.world import World
     from surrogate_fit import collect, fit, write
-    from rl.task import heading_models
 
     cfg = dict(presets.PRESETS[args.preset])
     props = tuple(args.props or cfg["props"])

@@ -12,8 +12,8 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
-from flax import struct
 import pytest
+from flax import struct
 
 from fake_env import FakeEnv
 from rl.config import TrainConfig

@@ -5,9 +5,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from eval import baselines
+from rl import baselines
 from eval.configs import get_config
-from eval.gazebo_like import agent_speed, heading_gain, load_policy
+from eval.policies import load as load_policy
+from rl.baselines import agent_speed, heading_gain
 from eval.runner import make_env, rollout
 from rl.task import clearance, observations, spaces
 from rl.task.worlds.surrogate import SurrogateDynamics
@@ -160,8 +161,9 @@ def test_short_surrogate_run_keeps_agents_apart():
     """3v3 in the surrogate: the agents never come within 10 m of each other (the collision
     distance), spawn encounters included."""
     cfg = get_config("3v3")
-    act, hidden_dim, name = load_policy("circle", "3v3")
-    assert name == "circle" and hidden_dim == baselines.HIDDEN_DIM
+    actor = load_policy("circle", "3v3")
+    act, hidden_dim = actor.act, actor.hidden_dim
+    assert actor.name == "circle" and hidden_dim == baselines.HIDDEN_DIM and actor.target_view == "all"
     env, params = make_env(cfg, SurrogateDynamics(), n_particles=32)
     infos, _, _ = rollout(env, params, act, hidden_dim, n_episodes=4, n_steps=40, seed=1)
     assert float(np.min(infos["min_agent_distance"])) > 10.0

@@ -169,6 +169,7 @@ def test_an_actor_of_the_older_token_layout_acts_as_before():
     np.testing.assert_array_equal(policy.logits(obs, h)[0], policy.logits(other, h)[0])
     # a team actor of that layout (the shipped fleet actor cut back to 15 features)
     from flax import traverse_util
+
     from rl import checkpoint as ckpt_lib
     fleet = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "fleet.msgpack"))
     flat = traverse_util.flatten_dict(jax.tree.map(np.asarray, fleet.params), sep="/")
@@ -196,9 +197,10 @@ def test_an_actor_before_the_clearance_features_acts_as_before():
     actor cut back to it) loads with zero rows and a zero term: its logits are those of its 16
     features, whatever the clearances say."""
     from flax import traverse_util
-    from rl.task import spaces
+
     from rl.checkpoint import EMBEDDING, token_layout, upgrade_actor_params
     from rl.networks.layers import CLEARANCE_HEAD
+    from rl.task import spaces
     fleet = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "fleet.msgpack"))
     flat = traverse_util.flatten_dict(jax.tree.map(np.asarray, fleet.params), sep="/")
     old = {k: (v[:16] if k.endswith(EMBEDDING) else v) for k, v in flat.items() if CLEARANCE_HEAD not in k}

@@ -12,9 +12,8 @@ import numpy as np
 import pytest
 
 from cli_checks import refused
-from eval import gazebo_like, sweep
-from rl import cli
-from rl import train as rl_train
+from eval import gazebo_like, runner, sweep
+from rl import cli, train as rl_train
 from surrogate_fit import __main__ as surrogate_fit
 
 
@@ -110,9 +109,9 @@ def test_train_refuses_bad_settings(argv, expected, tmp_path, capsys):
 
 
 def test_train_refuses_an_unknown_preset_listing_every_one(capsys):
-    from rl.presets import PRESETS
+    from rl.presets import STAGES
     line = refused(rl_train.main, ["--preset", "9v9"], capsys)
-    assert "9v9" in line and all(repr(name) in line for name in PRESETS)
+    assert "9v9" in line and all(repr(name) in line for name in STAGES)
 
 
 def test_train_refuses_a_corrupt_init(tmp_path, capsys):
@@ -136,12 +135,12 @@ def test_train_refuses_to_resume_a_run_of_other_settings(tmp_path, capsys):
 
 
 def test_train_help_lists_every_preset(capsys):
-    from rl.presets import PRESETS
+    from rl.presets import STAGES
     with pytest.raises(SystemExit) as e:
         rl_train.main(["--help"])
     out = capsys.readouterr().out
     assert e.value.code == 0 and out.startswith("usage: python -m rl.train")
-    assert all(name in out for name in PRESETS)
+    assert all(name in out for name in STAGES)
 
 
 @pytest.mark.parametrize("main, prog", [(gazebo_like.main, "python -m eval.gazebo_like"),
@@ -171,7 +170,7 @@ def test_table_flags_probabilities_from_few_episodes(capsys):
     assert "1v1slow: 1 episode of 1 step\n" in out
     row = next(line for line in out.splitlines() if line.startswith("surrogate"))
     assert "0.0* " in row and "100.0* " in row
-    assert f"* from 1 episode, fewer than {gazebo_like.FEW_EPISODES}" in out
+    assert f"* from 1 episode, fewer than {runner.FEW_EPISODES}" in out
     gazebo_like.print_table("1v1slow", _results(20), 20)
     out = capsys.readouterr().out
     assert "20 episodes of 1 step" in out and "*" not in out

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from bench import collision_floor as cf
-from eval.gazebo_like import agent_speed, heading_gain
+from rl.baselines import agent_speed, heading_gain
 from rl.task import spaces
 
 GAIN, SPEED, STEP_S = heading_gain(), agent_speed(), 30.0

@@ -9,7 +9,7 @@ import pytest
 from rl import curriculum
 from rl.checkpoint import CheckpointError
 from rl.policy import Policy
-from rl.presets import IMITATION, PARENT, PRESETS, get_preset
+from rl.presets import IMITATION, STAGES, get_preset
 from rl.train import CHECKPOINT
 
 pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
@@ -99,14 +99,16 @@ def test_export_ships_a_loadable_policy(trained, tmp_path):
 
 
 def test_stage_budgets_are_whole_updates_of_each_preset():
-    assert set(curriculum.STAGES) == set(curriculum.STEPS) == {
-        s for s in PRESETS if s != "1v1slow" and PARENT[s] != IMITATION}
-    for stage in curriculum.STAGES:
+    assert set(curriculum.ORDER) == set(curriculum.STEPS) == {
+        s for s in STAGES if s != "1v1slow" and STAGES[s].parent != IMITATION}
+    for stage in curriculum.ORDER:
         config = get_preset(stage, total_steps=curriculum.STEPS[stage])
         assert curriculum.STEPS[stage] % config.steps_per_update == 0, stage
-        parent = PARENT[stage]
-        assert parent is None or curriculum.STAGES.index(parent) < curriculum.STAGES.index(stage)
-    assert set(curriculum.EXPORT.values()) <= set(curriculum.STAGES)
+        parent = STAGES[stage].parent
+        assert parent is None or curriculum.ORDER.index(parent) < curriculum.ORDER.index(stage)
+    assert set(curriculum.EXPORT.values()) <= set(curriculum.ORDER)
+    assert curriculum.EXPORT == {"1v1fast": "1v1_near", "3v1": "3v1", "3v3": "3v3", "5v5": "5v5"}
+    assert [s for s in STAGES if STAGES[s].reset_critic] == ["2v2", "2v1"]
 
 
 def test_cli_with_a_compile_cache(tmp_path):

@@ -4,24 +4,42 @@ from __future__ import annotations
 
 import json
 import math
+import pathlib
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from eval import gazebo_like
-from eval.configs import CONFIGS
-from rl.task.worlds.surrogate import SurrogateDynamics
+from cli_checks import refused
+from eval import gazebo_like, policies
+from eval.configs import get_config
+from rl.task.scenarios import SCENARIOS
 from rl.task.worlds.mjx import MjxDynamics
+from rl.task.worlds.surrogate import SurrogateDynamics
 
 RESULT_KEYS = {"tracking_error_mean", "tracking_error_std", "distance_nearest_mean", "distance_all_pairs_mean",
                "p_collision", "p_lose_target", "p_lose_step", "follow_rate", "wall_s"}
 QUICK = ["--episodes", "1", "--steps", "3", "--particles", "64", "--policy", "circle"]
+# The eval's numbers with these settings, written by the code before the task moved to rl/task/ and
+# the scenarios to one table (commit 734d292): the redesign changed no number.
+GOLDEN = json.loads((pathlib.Path(__file__).parent / "data" / "eval_golden.json").read_text())
+
+
+def assert_golden(name: str, worlds: dict) -> None:
+    """`worlds`' metrics as GOLDEN[name]'s (bit for bit here; a relative 1e-5 for another CPU's XLA)."""
+    expected = GOLDEN[name]
+    assert set(worlds) == set(expected), (set(worlds), set(expected))
+    for world, metrics in expected.items():
+        for key, value in metrics.items():
+            got = worlds[world][key]
+            assert (got is None and value is None) or got == pytest.approx(value, rel=1e-5, abs=1e-6), \
+                (name, world, key, got, value)
 
 
 def test_summarise_counts_lost_targets_at_the_last_step_and_at_every_step():
     from eval.runner import summarise
+
     # 4 steps x 2 episodes x 1 target; episode 0 is lost at steps 1-2 only, episode 1 at the end
     err = np.array([[5.0, 5.0], [60.0, 5.0], [70.0, 5.0], [5.0, 55.0]])[..., None]
     infos = {"tracking_error": err, "lost": err > 50.0, "nearest_distance": np.full_like(err, 100.0),
@@ -48,7 +66,7 @@ WORLDS = {"1v1slow": "surrogate", "1v1fast": "surrogate", "3v1": "surrogate", "3
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("config", list(CONFIGS))
+@pytest.mark.parametrize("config", list(SCENARIOS))
 def test_every_config_runs_headless(config, tmp_path):
     results = gazebo_like.main(["--config", config, "--out", str(tmp_path), "--world", WORLDS[config], *QUICK])
     on_disk = json.loads((tmp_path / "results.json").read_text())
@@ -60,6 +78,14 @@ def test_every_config_runs_headless(config, tmp_path):
         assert all(math.isfinite(metrics[k]) for k in RESULT_KEYS)
     assert (tmp_path / "trajectories.png").stat().st_size > 1000
     assert results["worlds"].keys() == on_disk["worlds"].keys()
+    assert_golden(f"{config} circle", on_disk["worlds"])
+
+
+@pytest.mark.parametrize("config", [pytest.param("3v3", marks=pytest.mark.slow), "1v1slow"])
+def test_the_shipped_policies_give_the_numbers_they_gave_before_the_redesign(config, tmp_path):
+    quick = [a for a in QUICK if a not in ("--policy", "circle")]
+    results = gazebo_like.main(["--config", config, "--out", str(tmp_path), "--world", "surrogate", *quick])
+    assert_golden(f"{config} shipped", results["worlds"])
 
 
 @pytest.mark.slow
@@ -131,13 +157,27 @@ def test_unknown_config_lists_the_valid_ones(capsys):
     with pytest.raises(SystemExit):
         gazebo_like.main(["--config", "7v7"])
     err = capsys.readouterr().err
-    assert "7v7" in err and all(name in err for name in CONFIGS)
+    assert "7v7" in err and all(name in err for name in SCENARIOS)
 
 
-def test_missing_policy_file_is_named(tmp_path):
+@pytest.mark.slow
+def test_a_new_scenario_is_one_table_entry(monkeypatch, capsys, tmp_path):
+    """A 6v6 with no row in the paper's table: one entry of rl.task.scenarios.SCENARIOS, and the
+    eval runs it and prints its table without the paper's rows (results.json: "paper": null)."""
+    from rl.task.scenarios import SPEED, Scenario
+    monkeypatch.setitem(SCENARIOS, "6v6", Scenario(6, 6, SPEED["moderate"], 300, "follow", 50.0, "policies/none.msgpack"))
+    results = gazebo_like.main(["--config", "6v6", "--out", str(tmp_path), "--world", "surrogate", *QUICK])
+    out = capsys.readouterr().out
+    assert "6v6: 1 episode of 3 steps" in out and "paper Jax" not in out
+    on_disk = json.loads((tmp_path / "results.json").read_text())
+    assert on_disk["paper"] is None and on_disk["config"] == "6v6"
+    assert math.isfinite(results["worlds"]["surrogate"]["tracking_error_mean"])
+
+
+def test_missing_policy_file_is_named(tmp_path, capsys):
     missing = str(tmp_path / "nope.msgpack")
-    with pytest.raises(SystemExit, match="policy file not found: .*nope.msgpack"):
-        gazebo_like.main(["--config", "1v1slow", "--policy", missing, "--out", str(tmp_path)])
+    line = refused(gazebo_like.main, ["--config", "1v1slow", "--policy", missing, "--out", str(tmp_path)], capsys)
+    assert f"policy file not found: {missing}" in line
 
 
 @pytest.mark.slow
@@ -147,8 +187,8 @@ def test_policy_for_another_observation_layout_is_named():
         weights = jnp.zeros((2 * 15, 5))
         return jnp.argmax(flat @ weights, axis=-1)[:, None].astype(jnp.int32), hidden
 
-    with pytest.raises(SystemExit, match="another observation layout"):
-        gazebo_like.check_layout(one_by_one_only, 1, CONFIGS["3v3"], "toy")
+    with pytest.raises(policies.PolicyError, match="policy toy was built for another observation layout"):
+        policies.check_layout(policies.Actor(one_by_one_only, 1, "toy", "all"), get_config("3v3"))
 
 
 @pytest.mark.slow
@@ -172,21 +212,20 @@ def test_the_eval_world_takes_the_policys_target_view(tmp_path):
     path = str(tmp_path / "assigned.msgpack")
     state = SimpleNamespace(actor={}, critic={}, key=np.zeros(2, np.uint32), update=0)
     checkpoint.save(path, state, get_preset("3v3", cpu=True, checkpoint_env_state=False))
-    cfg = gazebo_like.with_policy_view(CONFIGS["3v3"], path, "3v3")
-    assert cfg.target_view == "assigned"
-    assert gazebo_like.with_policy_view(CONFIGS["3v3"], "circle", "3v3").target_view == "all"
+    cfg = policies.load(path, "3v3").on(get_config("3v3"))
+    assert cfg.target_view == "assigned" and cfg.n_agents == 3
+    assert policies.load("circle", "3v3").on(get_config("3v3")).target_view == "all"
 
 
 def test_the_shield_wraps_checkpoints_only(capsys):
-    with pytest.raises(SystemExit) as e:
-        gazebo_like.main(["--config", "3v3", "--policy", "circle", "--shield", "--episodes", "1"])
-    assert "shield wraps a checkpoint" in str(e.value)
+    line = refused(gazebo_like.main, ["--config", "3v3", "--policy", "circle", "--shield", "--episodes", "1"], capsys)
+    assert "shield wraps a checkpoint" in line
 
 
 def test_the_fleet_rows_ship_one_actor_that_runs_without_the_shield_unless_asked():
-    from eval.baselines import HIDDEN_DIM
+    from rl.baselines import HIDDEN_DIM
     for row in ("3v1", "3v3", "5v5"):
-        _, plain_dim, plain = gazebo_like.load_policy(None, row)
-        assert plain == "policies/fleet.msgpack"
-    _, hidden_dim, name = gazebo_like.load_policy(None, "3v3", shield=True)
-    assert name == "policies/fleet.msgpack + shield" and hidden_dim == plain_dim + HIDDEN_DIM
+        plain = policies.load(None, row)
+        assert plain.name == "policies/fleet.msgpack" and plain.target_view == "assigned"
+    shielded = policies.load(None, "3v3", shield=True)
+    assert shielded.name == "policies/fleet.msgpack + shield" and shielded.hidden_dim == plain.hidden_dim + HIDDEN_DIM

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from eval import gazebo_like
-from eval.baselines import BASELINES, HIDDEN_DIMS
+from rl.baselines import BASELINES, HIDDEN_DIMS
 from eval.configs import get_config
 from eval.runner import Diverged, check_finite, chunk_length, make_env, rollout
 from rl import atomic

@@ -4,8 +4,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from fake_env import FakeEnv
 
+from fake_env import FakeEnv
 from rl.config import TrainConfig
 from rl.networks import hidden_dim, make_networks
 from rl.policy import Policy
@@ -99,8 +99,8 @@ def test_clearance_term_adds_its_hinges_to_each_actions_logit():
     """The actor's clearance term, hand-derived: with weight w on the worst-case 30 m hinge, an
     action forecast to pass a mate at 12 m gets w * (1 - 12/30) added to its logit, one at 45 m
     nothing; with every clearance at its cap (no mates) the term is zero."""
-    from rl.task import observations, spaces
     from rl.networks.layers import CLEARANCE_HEAD, CLEARANCE_KNOTS, HINGE_SCALE
+    from rl.task import observations, spaces
     config = TrainConfig(**SMALL)
     actor, params, _, _ = init_actor(config, 3)
     tokens, mask, _, _ = random_obs(jax.random.PRNGKey(2), 1, 3)

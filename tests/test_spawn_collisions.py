@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from bench import spawn_collisions as sc
-from eval.baselines import HIDDEN_DIM, circle_act
-from eval.configs import CONFIGS
-from eval.gazebo_like import agent_speed, heading_gain
+from rl.baselines import HIDDEN_DIM, circle_act
+from eval.configs import get_config
+from rl.baselines import agent_speed, heading_gain
 from eval.runner import make_env, rollout
 from rl.task.worlds.surrogate import SurrogateDynamics
 
@@ -18,7 +18,7 @@ def test_counts_match_the_rollouts_closest_approaches():
     """60 fresh 5v5 spawns, 3 steps: an episode counts as colliding exactly when some pair came
     within d_safe (10 m) along a step, and each is counted once, at its first contact."""
     row = sc.spawn_collisions("5v5", "surrogate", episodes=60, steps=3, seed=5, particles=32)
-    env, params = make_env(CONFIGS["5v5"], SurrogateDynamics(), n_particles=32)
+    env, params = make_env(get_config("5v5"), SurrogateDynamics(), n_particles=32)
     infos, _, _ = rollout(env, params, circle_act(heading_gain(), agent_speed()), HIDDEN_DIM, 60, 3, 5)
     close = np.flatnonzero((np.asarray(infos["min_agent_distance"]) < 10.0).any(axis=0))
     assert row["colliding_episodes"] == close.tolist()

@@ -9,8 +9,8 @@ import pytest
 from rl.config import TrainConfig
 from rl.mappo import MAPPO
 from rl.rollout import rollout
-from rl.task.worlds.surrogate import SurrogateDynamics
 from rl.task import TaskConfig, UTracking
+from rl.task.worlds.surrogate import SurrogateDynamics
 
 pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
 

@@ -5,10 +5,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rl.task import observations
 from rl.presets import get_preset
+from rl.task import TaskConfig, UTracking, observations
 from rl.task.worlds.surrogate import SurrogateDynamics
-from rl.task import TaskConfig, UTracking
 
 pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
 

@@ -5,9 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rl.task import observations, spaces
+from rl.task import TaskConfig, UTracking, observations, spaces
 from rl.task.worlds.surrogate import SurrogateDynamics
-from rl.task import TaskConfig, UTracking
 
 
 def make(n_agents=2, n_targets=2, tracker="pf", n_particles=64, **params):
@@ -198,7 +197,7 @@ def test_clearance_features_match_the_circle_planners_forecast():
     """The task's clearance features (each agent's memory of its mates, in the world frame) give the
     forecast the circle planner makes from its own memory (fixes moved by its dead-reckoned arc)
     along a 5-agent circle episode; and an agent without mates reads the cap."""
-    from eval import baselines
+    from rl import baselines
     from rl.task import clearance
     env, params = make(5, 5, n_particles=32)
     gain, speed = float(params.heading_gain), float(params.speed_coef * 30.0 + params.speed_intercept)

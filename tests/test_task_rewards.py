@@ -4,9 +4,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rl.task import rewards
+from rl.task import TaskConfig, UTracking, rewards
 from rl.task.worlds.surrogate import SurrogateDynamics
-from rl.task import TaskConfig, UTracking
 
 
 def test_tracking_score_values():

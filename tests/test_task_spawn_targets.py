@@ -4,10 +4,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rl.task import targets
+from rl.task import TaskConfig, UTracking, targets
 from rl.task.spawn import spawn
 from rl.task.worlds.surrogate import SurrogateDynamics
-from rl.task import TaskConfig, UTracking
 
 
 @pytest.mark.parametrize("n", [1, 3, 5])

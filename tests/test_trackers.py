@@ -8,14 +8,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rl.task import acoustics
-from rl.task import heading_models
+from rl.task import acoustics, heading_models
 from rl.task.trackers import make_tracker
-from rl.task.trackers.particle_filter import CLOCKED, TARGET_TURN_GAIN, TUNED, PFState, filter_step
+from rl.task.trackers.particle_filter import CLOCKED, MOTION_PRESETS, TARGET_TURN_GAIN, PFState, filter_step
 
 TARGET_Z = -10.0
 STEP_S = 30.0
-LIMIT_MOVING = 10.0  # tuned ~7.3 m here, the paper's parameters ~9.7 m
 
 
 def circling_errors(tracker_name, n_particles, target_speed, n_seeds, n_steps, n_agents=3,
@@ -24,7 +22,7 @@ def circling_errors(tracker_name, n_particles, target_speed, n_seeds, n_steps, n
     (possibly moving) target at `radius`, 1 m/s, phases spread; ranges and links as in the task.
     `turns`: the target turns as the task's do (every 5-15 steps a constant-rate turn over one step
     by +-TARGET_TURN_GAIN * speed * U(0.10, 0.25) rad)."""
-    tracker = make_tracker(tracker_name, n_particles, motion)
+    tracker = make_tracker(tracker_name, n_particles, MOTION_PRESETS[motion])
     gain = TARGET_TURN_GAIN * target_speed
 
     def episode(key):
@@ -73,9 +71,8 @@ def test_pf_static_target_converges():
 
 
 @pytest.mark.parametrize("motion, turns, limit", [
-    ("clocked", True, 13.0),  # the default on the task's targets: 10.8 m (tuned 10.3)
+    ("clocked", True, 13.0),  # ours on the task's targets: 10.8 m
     ("clocked", False, 13.0),  # ... on a target that never turns, off its schedule: 11.3 m
-    ("tuned", False, LIMIT_MOVING),  # a constant turn rate keeps straight hypotheses: 7.6 m
 ])
 def test_pf_moving_target(motion, turns, limit):
     err = circling_errors("pf", 1000, 0.5, n_seeds=8, n_steps=40, motion=motion, turns=turns)
@@ -85,24 +82,14 @@ def test_pf_moving_target(motion, turns, limit):
 
 
 @pytest.mark.slow
-def test_tuned_beats_paper_parameters_one_agent_slow_target():
-    """One agent circling a 0.3x target at 50 m (a single range per step): the tuned motion model
-    (near-constant velocity, manoeuvre mixture, roughening) against the paper's parameters."""
-    kw = dict(target_speed=0.3, n_seeds=16, n_steps=80, n_agents=1, radius=50.0)
+def test_ours_beats_the_papers_motion_model_one_agent_slow_target():
+    """One agent circling a 0.3x target that turns as the task's do, at 50 m (a single range per
+    step): our motion model (near-constant velocity, the targets' turns on their schedule,
+    roughening) against the paper's parameters."""
+    kw = dict(target_speed=0.3, n_seeds=16, n_steps=80, n_agents=1, radius=50.0, turns=True)
     e_paper = circling_errors("pf", 2000, motion="paper", **kw)[:, 30:].mean()
-    e_tuned = circling_errors("pf", 2000, motion="tuned", **kw)[:, 30:].mean()
-    assert e_tuned < 0.8 * e_paper, (e_tuned, e_paper)
-
-
-@pytest.mark.slow
-def test_tuned_beats_generic_on_turning_targets():
-    """Three agents at 100 m on a 0.8x target turning as the task's do (turns up to 1.4 rad): the
-    manoeuvres matched to the targets' turns against turns of any size under 1 rad (docs/tracker.md:
-    13.1 vs 15.0 m over 32 seeds x 120 steps)."""
-    kw = dict(target_speed=0.8 * 0.99, n_seeds=16, n_steps=100, radius=100.0, turns=True)
-    e_generic = circling_errors("pf", 2000, motion="generic", **kw)[:, 20:].mean()
-    e_tuned = circling_errors("pf", 2000, motion="tuned", **kw)[:, 20:].mean()
-    assert e_tuned < 0.95 * e_generic, (e_tuned, e_generic)
+    e_ours = circling_errors("pf", 2000, motion="clocked", **kw)[:, 30:].mean()
+    assert e_ours < 0.8 * e_paper, (e_ours, e_paper)
 
 
 def test_target_turn_gain_is_the_fitted_models():
@@ -119,8 +106,9 @@ def test_manoeuvre_ends_on_the_arc():
     """With every particle taking the vehicle's manoeuvre and no other noise, each ends on the arc
     of a constant-rate turn whose size is within the targets' rudder range times gain times speed."""
     n, speed = 512, 0.5
-    motion = dataclasses.replace(TUNED, heading_noise=0.0, speed_noise=0.0, turn_prob=0.0, match_prob=1.0,
-                                 roughen=0.0, roughen_v=0.0)
+    # every particle takes the vehicle's manoeuvre this step (at a rate of 1, not on the clock)
+    motion = dataclasses.replace(CLOCKED, heading_noise=0.0, speed_noise=0.0, turn_prob=0.0, match_prob=1.0,
+                                 turn_interval=(), roughen=0.0, roughen_v=0.0)
     same = jnp.ones(n)
     p = PFState(x=100.0 * same, y=0.0 * same, heading=0.3 * same, speed=speed * same,
                 clock=jnp.full(n, 9, jnp.int32), ready=jnp.bool_(True))
@@ -128,7 +116,7 @@ def test_manoeuvre_ends_on_the_arc():
     new, _ = filter_step(p, jnp.uint32(7), jnp.float32(0.5), obs, jnp.array([100.5]), jnp.array([True]), 0,
                          jnp.float32(0.0), STEP_S, motion)
     dpsi = np.asarray(new.heading) - 0.3
-    lo, hi = (TARGET_TURN_GAIN * speed * r for r in TUNED.turn_rudder)
+    lo, hi = (TARGET_TURN_GAIN * speed * r for r in CLOCKED.turn_rudder)
     assert np.all((np.abs(dpsi) >= lo - 1e-5) & (np.abs(dpsi) <= hi + 1e-5))
     assert 0.3 < np.mean(dpsi > 0) < 0.7  # both ways
     chord = speed * STEP_S * np.sinc(dpsi / (2 * np.pi))
@@ -200,7 +188,7 @@ def test_systematic_resampling_counts():
             assert counts[w == 0].sum() == 0
 
 
-def _still(motion=TUNED):
+def _still(motion=CLOCKED):
     """The motion model with no noise, manoeuvre or roughening: a particle moves only by its speed."""
     return dataclasses.replace(motion, heading_noise=0.0, speed_noise=0.0, turn_prob=0.0, match_prob=0.0,
                                roughen=0.0, roughen_v=0.0)
@@ -233,17 +221,17 @@ def test_lost_ping_moves_the_belief_out_of_range():
 
 @pytest.mark.slow
 def test_task_weighs_lost_pings_only_when_asked():
-    """TaskConfig.pf_lost_pings: 'weigh' reaches the filter (an out-of-range target moves the
-    belief), 'ignore' is the paper's filter, anything else is refused by name."""
-    from rl.task.worlds.surrogate import SurrogateDynamics
+    """TaskConfig.pf_filter: ours weighs lost pings (an out-of-range target moves the belief), the
+    paper's ignores them, anything else is refused by name."""
     from rl.task import TaskConfig, UTracking
-    with pytest.raises(ValueError, match="pf_lost_pings.*ignore, weigh"):
-        UTracking(TaskConfig(pf_lost_pings="always"), SurrogateDynamics())
+    from rl.task.worlds.surrogate import SurrogateDynamics
+    with pytest.raises(ValueError, match="pf_filter.*ours, paper"):
+        UTracking(TaskConfig(pf_filter="always"), SurrogateDynamics())
     n = 1000
     far = jnp.asarray(np.random.default_rng(1).permutation(n) < n // 2)
     shares = {}
-    for mode in ("ignore", "weigh"):
-        env = UTracking(TaskConfig(n_particles=n, pf_lost_pings=mode), SurrogateDynamics())
+    for mode in ("paper", "ours"):
+        env = UTracking(TaskConfig(n_particles=n, pf_filter=mode), SurrogateDynamics())
         params = env.default_params()
         _, state = env.reset(jax.random.PRNGKey(0), params)
         agent = state.dyn.pos[0]
@@ -254,7 +242,7 @@ def test_task_weighs_lost_pings_only_when_asked():
         state = state.replace(dyn=dyn, tracker=trk, t=jnp.int32(0))
         _, state, *_ = env.step(jax.random.PRNGKey(1), state, jnp.array([2]), params)
         shares[mode] = float(jnp.mean(state.tracker.x[0, 0] > agent[0] + 550.0))
-    assert abs(shares["ignore"] - 0.5) < 0.01 and abs(shares["weigh"] - 1 / 1.1) < 0.03, shares
+    assert abs(shares["paper"] - 0.5) < 0.01 and abs(shares["ours"] - 1 / 1.1) < 0.03, shares
 
 
 def test_spatial_median_takes_the_heavier_mode():
@@ -285,8 +273,8 @@ def test_the_likelihood_takes_the_noise_it_is_given():
 def test_the_task_gives_its_filter_its_own_range_noise():
     """A task of noisier ranges (TaskParams.range_sigma, say in a sweep) must not run a filter that
     believes them 10 m good: the task hands the tracker its own sigma every step."""
-    from rl.task.worlds.surrogate import SurrogateDynamics
     from rl.task import TaskConfig, UTracking
+    from rl.task.worlds.surrogate import SurrogateDynamics
 
     env = UTracking(TaskConfig(n_agents=1, n_targets=1, n_particles=32), dynamics=SurrogateDynamics())
     params = env.default_params(dyn_params=env.dynamics.default_params()).replace(range_sigma=jnp.float32(37.0))

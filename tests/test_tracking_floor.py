@@ -30,7 +30,7 @@ def test_turn_gain_is_the_fitted_models():
 
 def test_floor_falls_with_observers_and_knowledge():
     def floor(n, know_sign=False, turns=True):
-        scenario = tf.Scenario("t", n, 0.5, 60.0, turns)
+        scenario = tf.Case("t", n, 0.5, 60.0, turns)
         return np.mean([tf.floor_errors(scenario, 80, seed, know_sign)[20:].mean() for seed in range(4)])
 
     one, three, five = floor(1), floor(3), floor(5)
@@ -42,8 +42,8 @@ def test_floor_falls_with_observers_and_knowledge():
 def test_concentric_orbits_start_together_and_drift_apart():
     """The circle baseline's geometry: every observer starts at one bearing, and the inner one
     circles faster, so one observer's range then three's give the same information at step 0."""
-    together = tf.Scenario("c", 3, 0.5, 80.0, radii=(80.0, 120.0, 160.0))
-    spread = tf.Scenario("s", 3, 0.5, 80.0)
+    together = tf.Case("c", 3, 0.5, 80.0, radii=(80.0, 120.0, 160.0))
+    spread = tf.Case("s", 3, 0.5, 80.0)
     a, b = tf.floor_errors(together, 60, 0), tf.floor_errors(spread, 60, 0)
     assert a[0] > b[0]  # three ranges along one bearing say little across it
     assert a[20:].mean() > b[20:].mean() * 0.9  # drifted apart, close to spread (within the headroom)

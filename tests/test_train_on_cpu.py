@@ -8,8 +8,7 @@ import json
 
 import pytest
 
-from rl import checkpoint, cli
-from rl import train as rl_train
+from rl import checkpoint, cli, train as rl_train
 from rl.presets import CPU_OVERRIDES
 
 

@@ -2,7 +2,8 @@
 (spawn, targets, acoustics, trackers, observations, rewards, the clearance forecast) and the worlds
 behind its `Dynamics` seam (`worlds.surrogate`, the fitted fast world; `worlds.mjx`, full physics).
 Nothing here knows of the learner."""
-from rl.task.env import LOST_PINGS, PARAM_DEFAULTS, REWARD_KINDS, TARGET_VIEWS, TaskConfig, TaskParams, TaskState, UTracking
+from rl.task.env import (PARAM_DEFAULTS, REWARD_KINDS, TARGET_VIEWS, TaskConfig, TaskParams, TaskState,
+                         UTracking)
 
-__all__ = ["LOST_PINGS", "PARAM_DEFAULTS", "REWARD_KINDS", "TARGET_VIEWS", "TaskConfig", "TaskParams", "TaskState",
+__all__ = ["PARAM_DEFAULTS", "REWARD_KINDS", "TARGET_VIEWS", "TaskConfig", "TaskParams", "TaskState",
            "UTracking"]

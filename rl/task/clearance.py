@@ -8,7 +8,7 @@ and gives the closest approach, worst over the mates' hypotheses and for their l
 `action_clearance` reduces that to one pair of numbers per action (the best continuation).
 
 Both the task (rl.task: the clearance features of each agent's observation, what it knows of its
-mates) and the scripted planners (eval.baselines' circle, eval.shield) use these; the motion model is
+mates) and the scripted planners (rl.baselines' circle, eval.shield) use these; the motion model is
 the fitted surrogate's (constant-rate arcs at the speed law's speed, `heading_gain` rad of turn per
 rad of rudder per step).
 """

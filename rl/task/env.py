@@ -36,10 +36,10 @@ from rl.task import acoustics, clearance, heading_models, observations, rewards,
 from rl.task.dynamics import Dynamics
 from rl.task.spawn import spawn
 from rl.task.trackers import make_tracker
+from rl.task.trackers.particle_filter import FILTERS
 
 REWARD_KINDS = {"tracking": rewards.TRACKING, "follow": rewards.FOLLOW}
 TARGET_VIEWS = ("all", "assigned")
-LOST_PINGS = ("ignore", "weigh")
 
 
 @dataclass(frozen=True)
@@ -53,15 +53,11 @@ class TaskConfig:
     # where 5000 lose fewer (3v3, 50 episodes: P(lose) 7.3 -> 2.7 % in MJX; BENCHMARKS.md session 8).
     n_particles: int = 5000
     tracker: str = "pf"  # 'pf' | 'ls'
-    pf_motion: str = "clocked"  # particle filter motion model: 'clocked' | 'tuned' | 'generic' | 'paper' (the paper's)
-    # A lost ping is evidence too: always lost beyond range_max, with p range_loss within it.
-    # 'weigh' (the particle filter weighs the particles by it) or 'ignore' (the paper's filter). Weighing
-    # changes nothing while the whole belief is within range; it pulls a track back that has lost
-    # its target (docs/tracker.md, "Lost pings and the point estimate").
-    pf_lost_pings: str = "weigh"
-    # The particle filter's point estimate: 'median' (spatial) or 'mean' (the paper's); the median is
-    # 0.87 +- 0.21 m closer on 1v1fast's MJX episodes (docs/tracker.md).
-    pf_estimate: str = "median"
+    # The particle filter (rl.task.trackers.particle_filter.FILTERS): 'ours' (the targets' turns on
+    # their schedule, the particles' spatial median, lost pings weighed: a ping known to be lost is
+    # evidence that the target is out of range, which pulls back a track that has lost its target;
+    # docs/tracker.md) or 'paper' (its motion model, the mean, lost pings ignored), for reference.
+    pf_filter: str = "ours"
     # Which targets an agent's observation shows: 'all' (the paper) or 'assigned' (only its own, target
     # i mod T for agent i; observations.visible_targets), so that n-vs-n teams need not learn to split
     # the targets among themselves. Trackers, critic and rewards are the same in both.
@@ -105,8 +101,10 @@ class TaskParams:
 
 
 PARAM_DEFAULTS = dict(horizon=(256, jnp.int32), target_speed=(0.6, jnp.float32),
-                      dirchange_min=(5, jnp.int32), dirchange_max=(15, jnp.int32),
-                      target_rudder_min=(0.10, jnp.float32), target_rudder_max=(0.25, jnp.float32),
+                      dirchange_min=(targets.TURNS.interval[0], jnp.int32),
+                      dirchange_max=(targets.TURNS.interval[1], jnp.int32),
+                      target_rudder_min=(targets.TURNS.rudder[0], jnp.float32),
+                      target_rudder_max=(targets.TURNS.rudder[1], jnp.float32),
                       reward_kind=(rewards.TRACKING, jnp.int32), follow_radius=(50.0, jnp.float32),
                       d_safe=(10.0, jnp.float32), keep_clear=(10.0, jnp.float32),
                       collision_penalty=(1.0, jnp.float32), lost_distance=(50.0, jnp.float32),
@@ -139,16 +137,18 @@ class TaskState:
 
 
 class UTracking:
-    def __init__(self, config: TaskConfig, dynamics: Dynamics):
+    def __init__(self, config: TaskConfig, dynamics: Dynamics, target_motion: targets.TurnSchedule = targets.TURNS):
         if config.n_agents < 1 or config.n_targets < 1:
             raise ValueError("UTracking needs at least one agent and one target")
         if config.target_view not in TARGET_VIEWS:
             raise ValueError(f"unknown target_view {config.target_view!r}; valid: {', '.join(TARGET_VIEWS)}")
-        if config.pf_lost_pings not in LOST_PINGS:
-            raise ValueError(f"unknown pf_lost_pings {config.pf_lost_pings!r}; valid: {', '.join(LOST_PINGS)}")
+        if config.pf_filter not in FILTERS:
+            raise ValueError(f"unknown pf_filter {config.pf_filter!r}; valid: {', '.join(FILTERS)}")
         self.config = config
         self.dynamics = dynamics
-        self.tracker = make_tracker(config.tracker, config.n_particles, config.pf_motion, config.pf_estimate)
+        self.target_motion = target_motion
+        self.filter = FILTERS[config.pf_filter]
+        self.tracker = make_tracker(config.tracker, config.n_particles, self.filter.motion, self.filter.estimate)
 
     @property
     def n_entities(self) -> int:
@@ -231,8 +231,7 @@ class UTracking:
         v = params.speed_coef * self._props(params) + params.speed_intercept
         dyn = self.dynamics.init(k_dyn, pos, heading, v, params.dyn)
         kin = self.dynamics.kinematics(dyn)
-        countdown = targets.draw_interval(k_count, (cfg.n_targets,), params.dirchange_min,
-                                          params.dirchange_max)
+        countdown = self.target_motion.start(k_count, cfg.n_targets, params)
         # The start positions are broadcast once before the first step (with link losses).
         received = acoustics.links(k_comm, kin.pos[:cfg.n_agents], params.comm_loss, params.comm_max)
         est = jnp.zeros((cfg.n_agents, cfg.n_targets, 3))
@@ -288,9 +287,7 @@ class UTracking:
         actions = jnp.clip(jnp.asarray(actions, jnp.int32), state.last_action - 1,
                            state.last_action + 1)
         actions = jnp.clip(actions, 0, spaces.N_ACTIONS - 1)
-        target_rudder, countdown = targets.rudder_step(
-            k_tgt, state.countdown, params.dirchange_min, params.dirchange_max,
-            params.target_rudder_min, params.target_rudder_max)
+        target_rudder, countdown = self.target_motion.step(k_tgt, state.countdown, params)
         rudder = jnp.concatenate([jnp.asarray(spaces.RUDDER_ACTIONS, jnp.float32)[actions],
                                   target_rudder])
 
@@ -302,7 +299,7 @@ class UTracking:
         end = trace.end
         received = acoustics.links(k_comm, end.pos[:n_agents], params.comm_loss, params.comm_max)
         mask, missed = acoustics.heard(received, range_ok)
-        silence = (missed, params.range_loss, params.range_max) if cfg.pf_lost_pings == "weigh" else None
+        silence = (missed, params.range_loss, params.range_max) if self.filter.weigh_lost_pings else None
         tracker_state, est, est_ok = self.tracker.update(
             k_trk, state.tracker, start.pos[:n_agents], ranges, mask, state.target_z, cfg.step_s,
             silence, params.range_sigma)

@@ -4,8 +4,16 @@ Presets (paper): slow 0.3x, moderate 0.5x, fast 0.6x, very fast 0.8x of the agen
 rudder is 0 except on a direction-change step, where a random angle of magnitude in
 [rudder_min, rudder_max] and random sign is held for that one step; the gap k to the next change is
 drawn uniformly from [k_min, k_max] steps. Targets are moved by the same `Dynamics` as the agents.
+
+`TurnSchedule` is the task's target-motion seam (as `Dynamics` is the world's): the task asks it
+for each step's target rudders, and the particle filter's manoeuvre model is built from the same
+object (rl.task.trackers.particle_filter.CLOCKED), so the schedule is written once. Its
+`interval` and `rudder` are the defaults of TaskParams' dirchange_min/max and
+target_rudder_min/max, which a sweep may vary per episode.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
@@ -30,3 +38,24 @@ def rudder_step(key: jax.Array, countdown: jax.Array, k_min, k_max, rudder_min, 
     rudder = jnp.where(change, sign * magnitude, 0.0)
     countdown = jnp.where(change, draw_interval(k_int, shape, k_min, k_max), countdown - 1)
     return rudder, countdown
+
+
+@dataclass(frozen=True)
+class TurnSchedule:
+    """Straight, and every k ~ U{interval} steps one step at a rudder of random sign and magnitude
+    U(rudder) rad; the bounds of an episode are its TaskParams' (these are their defaults)."""
+
+    interval: tuple = (5, 15)  # (k_min, k_max) steps between direction changes
+    rudder: tuple = (0.10, 0.25)  # rad, magnitude of the rudder on a direction-change step
+
+    def start(self, key: jax.Array, n_targets: int, params) -> jax.Array:
+        """Every target's countdown to its first direction change."""
+        return draw_interval(key, (n_targets,), params.dirchange_min, params.dirchange_max)
+
+    def step(self, key: jax.Array, countdown: jax.Array, params):
+        """(rudder [T] rad for this step, countdown for the next step)."""
+        return rudder_step(key, countdown, params.dirchange_min, params.dirchange_max,
+                           params.target_rudder_min, params.target_rudder_max)
+
+
+TURNS = TurnSchedule()  # the task's targets

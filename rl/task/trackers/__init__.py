@@ -12,27 +12,20 @@ target_z [T] the targets' known heights (-depth). `est` is the position estimate
 step (the ranges are from its start), `ok` whether a track exists. `silence`, when given, is
 (missed [A,T,A], p_loss, max_range): the pings a receiver knows were lost (its own, and a mate's
 that said so over a link that held), which the particle filter weighs as evidence that the target
-is beyond max_range (TaskConfig.pf_lost_pings).
+is beyond max_range (TaskConfig.pf_filter: ours does, the paper's does not).
 """
 from rl.task.trackers.least_squares import LeastSquaresTracker
-from rl.task.trackers.particle_filter import ESTIMATES, MOTION_PRESETS, MotionModel, ParticleFilterTracker
+from rl.task.trackers.particle_filter import ESTIMATES, FILTERS, MotionModel, ParticleFilterTracker
 
 
-def make_tracker(name: str, n_particles: int, motion: str | MotionModel = "clocked", estimate: str = "median"):
-    """`motion`: the particle filter's motion model, a preset name ('clocked', the default: the
-    task's target turns on the targets' schedule; 'tuned', the same turns at a constant rate;
-    'generic', turns of any size under 1 rad; 'paper', the paper's parameters exactly) or a
-    `MotionModel`; `estimate`: the particle filter's point estimate, 'median' (spatial, the
-    default) or 'mean' (the paper's)."""
+def make_tracker(name: str, n_particles: int, motion: MotionModel | None = None, estimate: str = "median"):
+    """'pf' (the particle filter: `motion` its `MotionModel`, default ours, `CLOCKED`; `estimate` its
+    point estimate, the particles' spatial 'median' or their 'mean') or 'ls' (least squares)."""
     if name == "pf":
-        if isinstance(motion, str):
-            if motion not in MOTION_PRESETS:
-                raise ValueError(f"pf motion must be one of {sorted(MOTION_PRESETS)} or a MotionModel, "
-                                 f"got {motion!r}")
-            motion = MOTION_PRESETS[motion]
         if estimate not in ESTIMATES:
             raise ValueError(f"pf estimate must be one of {', '.join(ESTIMATES)}, got {estimate!r}")
-        return ParticleFilterTracker(n_particles=n_particles, motion=motion, estimate=estimate)
+        return ParticleFilterTracker(n_particles=n_particles, motion=motion or FILTERS["ours"].motion,
+                                     estimate=estimate)
     if name == "ls":
         return LeastSquaresTracker()
     raise ValueError(f"tracker must be 'pf' or 'ls', got {name!r}")

@@ -12,17 +12,17 @@ target's depth is known. A ping known to be lost can be weighed too (`silence`):
 beyond the sensor's range and with p_loss within it, so it moves the belief out of range.
 
 The motion model is a `MotionModel` (static). `PAPER` is the paper's (heading random walk U(+-0.5) rad,
-speed random walk U(+-0.05) m/s per step). `TUNED` is near-constant velocity (heading U(+-0.03)
-rad, speed U(+-0.005) m/s) with a manoeuvre mixture (each step 5% of the particles turn instantly
-by U(+-1) rad, as in `GENERIC`, and 10% turn as the task's targets do: a constant-rate turn of a
-held rudder, scaled by the particle's speed) and roughening after resampling (position and
-velocity jitter proportional to the weighted posterior spread, Gordon et al. 1993), which keeps
-the particle cloud from collapsing onto a few ancestors with one 10 m range per step. `CLOCKED`,
-the default, takes TUNED's vehicle manoeuvre on the targets' schedule instead of at a rate: each
-particle carries a clock (steps to its next turn, renewed on U{5..15} after each), so a particle
-that has just turned goes straight for at least four steps and one that has not turned for 15
-must turn.
-Measurements: docs/tracker.md.
+speed random walk U(+-0.05) m/s per step). `CLOCKED`, ours, is near-constant velocity (heading
+U(+-0.03) rad, speed U(+-0.005) m/s) with the targets' own manoeuvre on their schedule: each particle
+carries a clock (steps to its next turn, renewed on U{5..15} after each) and, when it runs out,
+turns as the task's targets do (a constant-rate turn of a held rudder, scaled by the particle's
+speed), so a particle that has just turned goes straight for at least four steps and one that has
+not turned for 15 must turn; 5 % of the particles turn instantly by U(+-1) rad each step, for what
+the schedule does not cover; roughening after resampling (position and velocity jitter
+proportional to the weighted posterior spread, Gordon et al. 1993) keeps the cloud from collapsing
+onto a few ancestors with one 10 m range per step. `FILTERS` names the two whole filters the task
+can run: ours and the paper's. Measurements: docs/tracker.md (the constant-rate variants measured
+on the way are in git history before this module's FILTERS).
 
 Written for throughput (the filter is most of an environment step):
 - per-particle randomness is a counter-based integer hash of (particle index, one 32-bit seed per
@@ -38,12 +38,13 @@ Written for throughput (the filter is most of an environment step):
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
 from flax import struct
+
+from rl.task.targets import TURNS
 
 SIGMA = 10.0
 MEDIAN_ITERATIONS = 8
@@ -77,25 +78,31 @@ class MotionModel:
 
 # The paper's filter exactly (heading random walk U(+-0.5) rad, speed U(+-0.05) m/s, no roughening).
 PAPER = MotionModel()
-# Near-constant velocity with a manoeuvre mixture and roughening (docs/tracker.md has the
-# measurements): the targets go straight and turn for one step every 5-15 steps. `GENERIC` assumes
-# nothing of a turn but that it is under 1 rad; `TUNED` is matched to the task's
-# targets (LRAUVs too): a manoeuvre is a rudder of 0.10-0.25 rad held over one step, turning the
-# vehicle at a constant rate by ~TARGET_TURN_GAIN * speed * rudder, so it is larger for a faster
-# particle (up to 1.4 rad at 0.8x, beyond GENERIC's 1 rad) and ends on the arc, not on a straight
-# line after an instant turn.
+# Ours (docs/tracker.md has the measurements): near-constant velocity, the targets' manoeuvre on
+# their schedule (a rudder of 0.10-0.25 rad held over one step every 5-15 steps, turning the vehicle
+# at a constant rate by ~TARGET_TURN_GAIN * speed * rudder, so more for a faster particle and ending
+# on the arc), 5 % instant turns of under 1 rad for what the schedule does not cover (a still target,
+# another schedule), roughening (half as much on the velocities: the scheduled turns renew them, and
+# more jitter costs the one-observer task, 1v1fast surrogate: 20.81 m at 0.5, 19.53 m at 0.25).
 TARGET_TURN_GAIN = 7.06  # rad of heading per rad of rudder per m/s over 30 s: the fitted heading
 #                          models at the targets' speeds (7.03-7.18 for 0.3-0.8x; tests check it)
-GENERIC = MotionModel(heading_noise=0.03, speed_noise=0.005, turn_prob=0.05, turn_noise=1.0,
-                      roughen=1.0, roughen_v=0.5)
-TUNED = dataclasses.replace(GENERIC, match_prob=0.10, turn_gain=TARGET_TURN_GAIN, turn_rudder=(0.10, 0.25))
-# The default: TUNED's manoeuvres on the targets' schedule (a turn every 5-15 steps, the task's
-# dirchange_min/max defaults) instead of at a constant rate; GENERIC's 5% stays for what the
-# schedule does not cover (a still target, another schedule). Half TUNED's velocity roughening:
-# the scheduled turns renew the velocities, and more jitter costs the one-observer task (1v1fast
-# surrogate: 20.81 m at 0.5, 19.53 m at 0.25; docs/tracker.md).
-CLOCKED = dataclasses.replace(TUNED, match_prob=0.0, turn_interval=(5, 15), roughen_v=0.25)
-MOTION_PRESETS = {"paper": PAPER, "generic": GENERIC, "tuned": TUNED, "clocked": CLOCKED}
+CLOCKED = MotionModel(heading_noise=0.03, speed_noise=0.005, turn_prob=0.05, turn_noise=1.0,
+                      turn_gain=TARGET_TURN_GAIN, turn_rudder=TURNS.rudder, turn_interval=TURNS.interval,
+                      roughen=1.0, roughen_v=0.25)
+MOTION_PRESETS = {"paper": PAPER, "clocked": CLOCKED}
+
+
+@dataclass(frozen=True)
+class FilterSettings:
+    """A whole particle filter as the task runs it."""
+    motion: MotionModel
+    estimate: str  # one of ESTIMATES
+    weigh_lost_pings: bool  # a ping known to be lost is evidence that the target is out of range
+
+
+# The task's choice of filter (TaskConfig.pf_filter): ours, and the paper's for reference (its motion
+# model, the particles' mean, lost pings ignored).
+FILTERS = {"ours": FilterSettings(CLOCKED, "median", True), "paper": FilterSettings(PAPER, "mean", False)}
 
 
 @struct.dataclass

@@ -33,8 +33,9 @@ unchanged in both worlds. Every step:
    meeting head-on turn to the same side of their own courses and pass apart.
 
 The other baseline, `random`, takes a uniformly random allowed action. `BASELINES[name]` builds the
-act function from the heading gain and the agents' speed; `HIDDEN_DIMS[name]` is the hidden size it needs (zeros at the
-start of an episode).
+act function from the heading gain and the agents' speed (`heading_gain()`, `agent_speed()`: the
+fitted coefficients file's); `HIDDEN_DIMS[name]` is the hidden size it needs (zeros at the start of
+an episode). The circle is also the teacher that rl.imitate clones and the planner of eval's shield.
 """
 from __future__ import annotations
 
@@ -44,10 +45,9 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from rl.task import clearance, observations, spaces
-from rl.task.clearance import MATE_FIELDS, arc, wrap as _wrap
-from rl.task import TaskConfig
 from rl.evaluate import random_act
+from rl.task import TaskConfig, clearance, heading_models, observations, spaces
+from rl.task.clearance import MATE_FIELDS, arc, wrap as _wrap
 
 # m. The tightest turn is ~18 m (0.24 rad held at 1 m/s, surrogate), but the rudder moves one notch
 # (0.12 rad) per 30 s step, so a tight orbit only oscillates: set to 30 m the baseline holds ~60 m
@@ -180,6 +180,17 @@ def circle_act(heading_gain: float, speed: float, rule: KeepClear = CIRCLE):
         return jax.vmap(fn)(obs.tokens, obs.token_mask, obs.action_mask, hidden)
 
     return act
+
+
+def heading_gain() -> float:
+    """The agents' turn per rad of rudder per 30 s step (prop 30), from the coefficients file."""
+    return float(heading_models.load()["heading"]["dt_30"]["prop_30"]["coef"])
+
+
+def agent_speed() -> float:
+    """The agents' speed (m/s) at their propeller speed, from the coefficients file's speed law."""
+    law = heading_models.load()["speed"]
+    return float(law["coef"] * TaskConfig.agent_prop + law["intercept"])
 
 
 BASELINES = {"circle": circle_act, "random": lambda heading_gain, speed: random_act}

@@ -1,0 +1,104 @@
+"""What `--policy` names, as one small record for every kind of policy: a checkpoint (the
+scenario's shipped one by default), a checkpoint behind the keep-clear shield, or a scripted
+baseline. Every evaluating command (the eval, the sweeps, the benches) loads its policy here.
+
+    actor = policies.load(spec, scenario, shield=False)   # Actor(act, hidden_dim, name, target_view)
+    policies.check_layout(actor, cfg)                       # fails clearly on another token layout
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import pathlib
+import sys
+from dataclasses import dataclass
+from typing import Callable
+
+import jax
+import numpy as np
+
+from rl.baselines import BASELINES, HIDDEN_DIMS, agent_speed, heading_gain
+from rl.task.scenarios import get as get_scenario
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+
+@dataclass(frozen=True)
+class Actor:
+    act: Callable  # act_fn(obs, hidden, key) -> (action, hidden), agents on the axis after the envs'
+    hidden_dim: int  # width of the hidden state it carries (zeros at an episode's start)
+    name: str  # as printed and written to results.json
+    target_view: str  # rl.task.TaskConfig.target_view it was trained with ('all' for the scripted ones)
+
+    def on(self, cfg):
+        """An eval config with this actor's target view."""
+        return dataclasses.replace(cfg, target_view=self.target_view)
+
+
+class PolicyError(ValueError):
+    """A --policy value that names no usable policy (a missing or corrupt file, a shield on a script)."""
+
+
+def checkpoint_path(spec: str | None, scenario: str) -> str | None:
+    """The checkpoint a --policy value names: None for a baseline name, and for no value where the
+    scenario has no shipped policy (the circle baseline runs then); else the given or shipped path."""
+    if spec in BASELINES:
+        return None
+    path = spec or str(ROOT / get_scenario(scenario).policy)
+    return None if spec is None and not os.path.exists(path) else path
+
+
+def scripted(name: str) -> Actor:
+    """A baseline of rl.baselines by name."""
+    return Actor(BASELINES[name](heading_gain(), agent_speed()), HIDDEN_DIMS[name], name, "all")
+
+
+def load(spec: str | None, scenario: str, shield: bool = False) -> Actor:
+    """The policy a --policy value names for `scenario`: a checkpoint path, a baseline name, or None
+    for the scenario's shipped policy (the circle where none is shipped, with a note on stderr);
+    with `shield`, a checkpoint runs behind the keep-clear shield (eval/shield.py)."""
+    if spec in BASELINES:
+        if shield:
+            raise PolicyError(f"the shield wraps a checkpoint; the {spec} baseline runs as it is "
+                              "(the circle keeps clear by itself)")
+        return scripted(spec)
+    from rl.checkpoint import CheckpointError, load as load_checkpoint
+    from rl.evaluate import policy_act
+    from rl.policy import Policy
+
+    path = checkpoint_path(spec, scenario)
+    if path is None:
+        shipped = get_scenario(scenario).policy
+        print(f"note: no shipped policy for {scenario} at {shipped}; using the circle baseline", file=sys.stderr)
+        return scripted("circle")
+    if not os.path.exists(path):
+        raise PolicyError(f"policy file not found: {path} (give a checkpoint path or one of {', '.join(BASELINES)})")
+    try:
+        policy = Policy.load(path)
+        view = load_checkpoint(path).config.task.get("target_view", "all")
+    except CheckpointError as e:
+        raise PolicyError(str(e)) from None
+    name = os.path.relpath(path, ROOT) if path.startswith(str(ROOT)) else path
+    if shield:
+        from eval.shield import shielded
+        act_fn, hidden_dim = shielded(policy, heading_gain(), agent_speed())
+        return Actor(act_fn, hidden_dim, f"{name} + shield", view)
+    return Actor(policy_act(policy), policy.hidden_dim, name, view)
+
+
+def check_layout(actor: Actor, cfg) -> None:
+    """Fail clearly (PolicyError) if the actor cannot read this task's observations (another token
+    layout, another action shape): one reset of the surrogate with a few particles, one action."""
+    from eval.runner import make_env
+    from rl.task.worlds.surrogate import SurrogateDynamics
+    env, params = make_env(cfg, SurrogateDynamics(), n_particles=16)
+    obs, _ = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(jax.random.PRNGKey(0), 1), params)
+    hidden = np.zeros(obs.tokens.shape[:2] + (actor.hidden_dim,), np.float32)
+    try:
+        action, _ = actor.act(obs, hidden, jax.random.PRNGKey(0))
+    except Exception as e:  # noqa: BLE001 - any failure to act on these observations is a layout mismatch
+        raise PolicyError(f"policy {actor.name} was built for another observation layout than this task's "
+                          f"(tokens of {obs.tokens.shape[-1]} features, {obs.tokens.shape[-2]} entities): {e}") from None
+    if action.shape != obs.action_mask.shape[:-1]:
+        raise PolicyError(f"policy {actor.name} returned actions of shape {action.shape}, "
+                          f"expected {obs.action_mask.shape[:-1]}")
