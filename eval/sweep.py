@@ -80,10 +80,7 @@ def with_value(vary: str, params, value, key, world: str, current: CurrentSettin
         from sim.current import CurrentField
         field = CurrentField.random(key, value, current.variation, current.swing, current.wavelength,
                                     current.period)
-        if world == "mjx":
-            return params.replace(dyn=params.dyn.replace(current=field))
-        from rl.task.worlds.surrogate import SurrogateParams
-        return params.replace(dyn=SurrogateParams(heading=params.dyn, current=field))
+        return params.replace(dyn=params.dyn.replace(current=field))  # either world's params carry one
     return params  # n_agents: a static shape, one env per value
 
 

@@ -16,7 +16,6 @@ from typing import Sequence
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from sim import hydro, scene
 from sim.mjx_import import mjx
@@ -115,12 +114,13 @@ class World:
         return substep_scene(self.model, params, data, rudder, elevator, prop, current)
 
     def advance(self, data: mjx.Data, rudder: jnp.ndarray, prop: jnp.ndarray, duration: float,
-                n_agents: int = 0, current: jnp.ndarray | None = None, params: VehicleParams | None = None):
+                n_agents: int = 0, current=None, params: VehicleParams | None = None):
         """Hold rudder [n] (rad) and prop [n] (rad/s) for `duration` seconds.
 
-        `current` is the water velocity (world frame, m/s): None (still water), an array [3] or [n,3]
-        (uniform and steady), or a field with `at(pos [n,3], t) -> [n,3]` (`sim.current.CurrentField`),
-        evaluated at every vehicle's position and the simulated time (`data.time`) each substep.
+        `current` is the water's velocity field (world frame, m/s), anything with `at(pos [n,3], t)
+        -> [n,3]` (`sim.current.CurrentField`; a steady uniform current is `CurrentField.uniform`),
+        evaluated at every vehicle's position and the simulated time (`data.time`) each substep;
+        None is still water.
 
         Returns the new state and, for the first `n_agents` vehicles, each one's smallest distance to
         another agent over every physics substep of the interval [n_agents] (inf when n_agents < 2).
@@ -129,16 +129,11 @@ class World:
         if n_sub < 1 or abs(n_sub * self.dt - duration) > 1e-6 * max(duration, 1.0):
             raise ValueError(f"duration {duration} s is not a whole number of physics steps of {self.dt} s")
         n = rudder.shape[0]
-        # A field is anything but an array (arrays have an `.at` too: the indexed-update helper).
-        arrays = (jax.Array, np.ndarray, list, tuple, float, int)
-        field = None if current is None or isinstance(current, arrays) else current
-        if field is None:
-            current = jnp.zeros((n, 3)) if current is None else jnp.broadcast_to(current, (n, 3))
 
         def water(d):
-            if field is None:
-                return current
-            return field.at(self.vehicle_qpos_qvel(d)[0][:, :3], d.time)
+            if current is None:
+                return jnp.zeros((n, 3))
+            return current.at(self.vehicle_qpos_qvel(d)[0][:, :3], d.time)
 
         def min_agent_gap(d):
             if n_agents < 2:

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rl.task import heading_models as hm
-from rl.task.worlds.surrogate import SurrogateDynamics
+from rl.task.worlds.surrogate import SurrogateDynamics, SurrogateParams
 from sim.world import World
 from surrogate_fit.collect import DEPTH_RANGE, DISCRETE_RUDDER, steady_speed
 
@@ -51,7 +51,7 @@ def drift(world: World, models: dict, props: Sequence[float], dt: float = 30.0, 
         truth_pos.append(np.asarray(s["pos"]))
         truth_heading.append(np.asarray(s["heading"]))
 
-    params = hm.to_params(models)
+    params = SurrogateParams.still(hm.to_params(models))
     out = {"prop": prop, "pos_err": {}, "heading_err": {}}
     for mode in modes:
         dyn = SurrogateDynamics(mode=mode)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rl.task import heading_models as hm
-from rl.task.worlds.surrogate import SurrogateDynamics, segment_closest_approach
+from rl.task.worlds.surrogate import SurrogateDynamics, SurrogateParams, segment_closest_approach
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +58,7 @@ def test_lookup_interpolates_across_prop():
 
 @pytest.mark.parametrize("mode", ["arc", "turn_then_move"])
 def test_step_heading_and_position(mode):
-    p = _params()
+    p = SurrogateParams.still(_params())
     dyn = SurrogateDynamics(mode=mode)
     state = dyn.init(None, jnp.array([[0.0, 0.0, 0.0], [500.0, 0.0, -10.0]]), jnp.array([0.0, 1.0]),
                      jnp.array([0.99, 0.5]), p)
@@ -89,7 +89,7 @@ def test_closest_approach_catches_crossing_agents():
 
 
 def test_step_reports_min_distance_along_the_step():
-    p = _params(intercept=0.0)
+    p = SurrogateParams.still(_params(intercept=0.0))
     dyn = SurrogateDynamics()
     state = dyn.init(None, jnp.array([[-15.0, 0, 0], [15.0, 0, 0], [0, 300.0, -5]]),
                      jnp.array([0.0, jnp.pi, 0.0]), jnp.ones(3), p)
@@ -101,7 +101,7 @@ def test_step_reports_min_distance_along_the_step():
 def test_closest_approach_follows_the_arc():
     """A hard turn (1.63 rad, ~18 m radius) passes through a still agent placed on the arc's apex:
     caught along the arc, though the straight start->end chord misses it by ~5.6 m."""
-    p = _params(coef30=6.77, coef20=6.77, intercept=0.0)
+    p = SurrogateParams.still(_params(coef30=6.77, coef20=6.77, intercept=0.0))
     dyn = SurrogateDynamics()
     dpsi, length = 6.77 * 0.24, 0.99 * 30.0
     apex = 0.5 * length * np.sinc(dpsi / (4 * np.pi)) * np.array([np.cos(dpsi / 4), np.sin(dpsi / 4), 0])

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from eval import sweep
-from rl.task.worlds.surrogate import DriftState, SurrogateDynamics, SurrogateParams, SurrogateState
+from rl.task.worlds.surrogate import SurrogateDynamics
 from sim.current import CurrentField
 from sim.world import World
 
@@ -91,15 +91,14 @@ def test_uniform_field_matches_a_uniform_array_current():
 
 def test_surrogate_drifts_with_the_same_field():
     dyn = SurrogateDynamics()
-    heading_params = dyn.default_params()
+    still_water = dyn.default_params()  # the zero field
     pos, heading, speed = jnp.array([[0.0, 0, -5], [100, 0, -5]]), jnp.zeros(2), jnp.ones(2)
     args = (jnp.zeros(2), jnp.full(2, 30.0), 30.0, 1)
-    still = dyn.init(None, pos, heading, speed, heading_params)
-    assert type(still) is SurrogateState  # still water: the state is what it always was
-    still, _ = dyn.step(None, still, *args, heading_params)
-    params = SurrogateParams(heading=heading_params, current=CurrentField.uniform([0.0, 0.2, 0.0]))
+    still = dyn.init(None, pos, heading, speed, still_water)
+    still, _ = dyn.step(None, still, *args, still_water)
+    assert not np.asarray(still.drift).any()
+    params = still_water.replace(current=CurrentField.uniform([0.0, 0.2, 0.0]))
     moved = dyn.init(None, pos, heading, speed, params)
-    assert isinstance(moved, DriftState)
     moved, _ = dyn.step(None, moved, *args, params)
     np.testing.assert_allclose(np.asarray(moved.pos - still.pos), [[0, 6.0, 0]] * 2, atol=1e-4)
     np.testing.assert_allclose(np.asarray(moved.heading), np.asarray(still.heading), atol=1e-6)  # no shear

@@ -25,9 +25,9 @@ class MjxParams:
     """Traced parameters of the MJX world (vmappable: e.g. randomised hydrodynamics, currents)."""
 
     vehicle: VehicleParams
-    # Water velocity, world frame, m/s: an array [3] (uniform, steady), or a `sim.current.CurrentField`
-    # (evaluated per vehicle from its position and the simulated time at every physics substep).
-    current: jnp.ndarray | CurrentField
+    # The water's velocity, a `sim.current.CurrentField` (evaluated per vehicle from its position and
+    # the simulated time at every physics substep); still water is the zero field, the default.
+    current: CurrentField
 
 
 class MjxDynamics:
@@ -37,18 +37,14 @@ class MjxDynamics:
         self.world = World(model_path=model_path, timestep=timestep)
 
     def default_params(self) -> MjxParams:
-        return MjxParams(vehicle=self.world.params, current=jnp.zeros(3, jnp.float32))
+        return MjxParams(vehicle=self.world.params, current=CurrentField.uniform(jnp.zeros(3, jnp.float32)))
 
     def init(self, key, pos, heading, speed, params):
         """Vehicles cruise relative to the water: a current adds its velocity at each start position."""
         del key
         pos = jnp.asarray(pos, jnp.float32)
-        water = None
-        if isinstance(params, MjxParams) and isinstance(params.current, CurrentField):
-            water = params.current.at(pos, 0.0)
-        elif isinstance(params, MjxParams):
-            water = jnp.broadcast_to(jnp.asarray(params.current, jnp.float32), pos.shape)
-        return self.world.init(pos, jnp.asarray(heading, jnp.float32), jnp.asarray(speed, jnp.float32), water)
+        return self.world.init(pos, jnp.asarray(heading, jnp.float32), jnp.asarray(speed, jnp.float32),
+                               params.current.at(pos, 0.0))
 
     def kinematics(self, state) -> Kinematics:
         return Kinematics(pos=state.qpos[:, :3], heading=heading_of(state.qpos[:, 3:7]), vel=state.qvel[:, :3])

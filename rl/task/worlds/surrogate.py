@@ -9,9 +9,10 @@ Motion within the step (`mode`):
   step, so this is the closer match; turning first overstates the sideways offset by about
   v*dt*dpsi/2 (6 m for a 0.4 rad turn over 30 m).
 - 'turn_then_move': the paper's JaxLrauv (turn by dpsi, then go straight v*dt).
-Ocean currents: with `SurrogateParams(heading, current)` as params, the current field displaces
+Ocean currents: the params are `SurrogateParams(heading, current)`; the current field displaces
 every vehicle by the water it sits in and turns it where the water is sheared (see
-`SurrogateDynamics._current`, and `sim.current` for the field the MJX world sees too).
+`SurrogateDynamics._current`, and `sim.current` for the field the MJX world sees too). Still water
+is the zero field (`SurrogateParams.still`, the default), whose drift and turn are exact zeros.
 
 Agent-agent closest approach is exact along straight pieces, all vehicles moving at constant speed
 in step: the path is cut into N_PIECES chords (one piece suffices for 'turn_then_move'). With the
@@ -29,6 +30,7 @@ from flax import struct
 
 from rl.task import heading_models as hm
 from rl.task.dynamics import Kinematics, StepTrace
+from sim.current import CurrentField
 
 N_PIECES = 8
 
@@ -38,25 +40,22 @@ class SurrogateState:
     pos: jax.Array  # [V, 3]
     heading: jax.Array  # [V]
     speed: jax.Array  # [V] m/s
-
-
-@struct.dataclass
-class DriftState(SurrogateState):
-    """The state when the water moves (params are `SurrogateParams`): the episode time, for
-    time-varying currents, and the water velocity the vehicles moved in last step (for `vel`)."""
-
-    t: jax.Array  # [] s since the episode start
-    drift: jax.Array  # [V, 3] m/s
+    t: jax.Array  # [] s since the episode start (for time-varying currents)
+    drift: jax.Array  # [V, 3] m/s: the water velocity the vehicles moved in last step (for `vel`)
 
 
 @struct.dataclass
 class SurrogateParams:
     """Heading models plus an ocean current: a pytree with `at(pos [V,3], t) -> [V,3]` m/s, e.g.
-    `sim.current.CurrentField`. Plain `HeadingParams` mean still water (the state is then the
-    plain `SurrogateState`, as before)."""
+    `sim.current.CurrentField`."""
 
     heading: hm.HeadingParams
     current: Any
+
+    @classmethod
+    def still(cls, heading: hm.HeadingParams) -> "SurrogateParams":
+        """The heading models in still water (the zero field)."""
+        return cls(heading=heading, current=CurrentField.uniform(jnp.zeros(3, jnp.float32)))
 
 
 def _wrap(angle: jax.Array) -> jax.Array:
@@ -76,7 +75,7 @@ def segment_closest_approach(p0: jax.Array, p1: jax.Array) -> jax.Array:
 
 @dataclass(frozen=True)
 class SurrogateDynamics:
-    """`Dynamics` over the linear heading models. `params` is a `rl.task.heading_models.HeadingParams`."""
+    """`Dynamics` over the linear heading models; `params` is a `SurrogateParams` (heading models and current)."""
 
     mode: str = "arc"  # 'arc' | 'turn_then_move'
 
@@ -85,26 +84,22 @@ class SurrogateDynamics:
             raise ValueError(f"SurrogateDynamics.mode must be 'arc' or 'turn_then_move', got {self.mode!r}")
 
     @staticmethod
-    def default_params(path: str | None = None) -> hm.HeadingParams:
-        return hm.to_params(hm.load(path))
+    def default_params(path: str | None = None) -> SurrogateParams:
+        """The coefficients file's heading models (default: the shipped one), in still water."""
+        return SurrogateParams.still(hm.to_params(hm.load(path)))
 
     def init(self, key, pos, heading, speed, params) -> SurrogateState:
         del key
-        state = SurrogateState(pos=jnp.asarray(pos, jnp.float32), heading=_wrap(heading),
-                               speed=jnp.asarray(speed, jnp.float32))
-        if isinstance(params, SurrogateParams):
-            return DriftState(pos=state.pos, heading=state.heading, speed=state.speed,
-                              t=jnp.zeros((), jnp.float32), drift=jnp.zeros_like(state.pos))
-        return state
+        pos = jnp.asarray(pos, jnp.float32)
+        return SurrogateState(pos=pos, heading=_wrap(heading), speed=jnp.asarray(speed, jnp.float32),
+                              t=jnp.zeros((), jnp.float32), drift=jnp.zeros_like(pos))
 
     def kinematics(self, state: SurrogateState) -> Kinematics:
         c, s = jnp.cos(state.heading), jnp.sin(state.heading)
-        vel = state.speed[:, None] * jnp.stack([c, s, jnp.zeros_like(c)], -1)
-        if isinstance(state, DriftState):
-            vel = vel + state.drift
+        vel = state.speed[:, None] * jnp.stack([c, s, jnp.zeros_like(c)], -1) + state.drift
         return Kinematics(pos=state.pos, heading=state.heading, vel=vel)
 
-    def _current(self, state: DriftState, field, dpsi, length, step_s):
+    def _current(self, state: SurrogateState, field, dpsi, length, step_s):
         """(drift velocity [V,3], heading perturbation [V]) of a step in the water `field`, taken at
         the mid-step point of the vehicle's own path and the mid-step time: the drift is the water's
         velocity there, and the heading turns at minus the field's vertical vorticity (an empirical
@@ -130,27 +125,21 @@ class SurrogateDynamics:
         return state.pos + dist[:, None] * jnp.stack([jnp.cos(course), jnp.sin(course),
                                                       jnp.zeros_like(course)], -1)
 
-    def step(self, key, state: SurrogateState, rudder, prop, step_s, n_agents, params):
+    def step(self, key, state: SurrogateState, rudder, prop, step_s, n_agents, params: SurrogateParams):
         del key
-        field = params.current if isinstance(params, SurrogateParams) else None
-        params = params.heading if isinstance(params, SurrogateParams) else params
-        a, b = hm.lookup(params, prop, step_s)
+        a, b = hm.lookup(params.heading, prop, step_s)
         dpsi = a * rudder + b
-        v = hm.speed(params, prop)
-        new = SurrogateState(pos=self._along(state, dpsi, v * step_s, 1.0),
-                             heading=_wrap(state.heading + dpsi), speed=v)
-        if field is not None:
-            # The water carries the vehicle (position) and, where it is sheared, turns it (heading).
-            drift, turn = self._current(state, field, dpsi, v * step_s, step_s)
-            new = DriftState(pos=new.pos + drift * step_s, heading=_wrap(new.heading + turn), speed=v,
-                             t=state.t + step_s, drift=drift)
+        v = hm.speed(params.heading, prop)
+        # The water carries the vehicle (position) and, where it is sheared, turns it (heading);
+        # in still water both are exact zeros, so the step is the heading models' alone.
+        drift, turn = self._current(state, params.current, dpsi, v * step_s, step_s)
+        new = SurrogateState(pos=self._along(state, dpsi, v * step_s, 1.0) + drift * step_s,
+                             heading=_wrap(state.heading + dpsi + turn), speed=v, t=state.t + step_s,
+                             drift=drift)
         pieces = N_PIECES if self.mode == "arc" else 1
-        agents = SurrogateState(pos=state.pos[:n_agents], heading=state.heading[:n_agents],
-                                speed=v[:n_agents])
+        agents = state.replace(pos=state.pos[:n_agents], heading=state.heading[:n_agents], speed=v[:n_agents])
         waypoints = [self._along(agents, dpsi[:n_agents], v[:n_agents] * step_s, k / pieces)
-                     for k in range(pieces + 1)]
-        if field is not None:
-            waypoints = [w + drift[:n_agents] * (step_s * k / pieces) for k, w in enumerate(waypoints)]
+                     + drift[:n_agents] * (step_s * k / pieces) for k in range(pieces + 1)]
         pair = jnp.min(jnp.stack([segment_closest_approach(p0, p1)
                                   for p0, p1 in zip(waypoints[:-1], waypoints[1:])]), axis=0)
         per_agent = jnp.min(pair, axis=1)
