@@ -53,6 +53,15 @@ def scripted(name: str) -> Actor:
     return Actor(BASELINES[name](heading_gain(), agent_speed()), HIDDEN_DIMS[name], name, "all")
 
 
+def target_view_of(path: str) -> str:
+    """The target view (rl.task.TaskConfig.target_view) a checkpoint was trained with."""
+    from rl.checkpoint import CheckpointError, load as load_checkpoint
+    try:
+        return load_checkpoint(path).config.task.get("target_view", "all")
+    except CheckpointError as e:
+        raise PolicyError(str(e)) from None
+
+
 def load(spec: str | None, scenario: str, shield: bool = False) -> Actor:
     """The policy a --policy value names for `scenario`: a checkpoint path, a baseline name, or None
     for the scenario's shipped policy (the circle where none is shipped, with a note on stderr);
@@ -62,7 +71,7 @@ def load(spec: str | None, scenario: str, shield: bool = False) -> Actor:
             raise PolicyError(f"the shield wraps a checkpoint; the {spec} baseline runs as it is "
                               "(the circle keeps clear by itself)")
         return scripted(spec)
-    from rl.checkpoint import CheckpointError, load as load_checkpoint
+    from rl.checkpoint import CheckpointError
     from rl.evaluate import policy_act
     from rl.policy import Policy
 
@@ -75,9 +84,9 @@ def load(spec: str | None, scenario: str, shield: bool = False) -> Actor:
         raise PolicyError(f"policy file not found: {path} (give a checkpoint path or one of {', '.join(BASELINES)})")
     try:
         policy = Policy.load(path)
-        view = load_checkpoint(path).config.task.get("target_view", "all")
     except CheckpointError as e:
         raise PolicyError(str(e)) from None
+    view = target_view_of(path)
     name = os.path.relpath(path, ROOT) if path.startswith(str(ROOT)) else path
     if shield:
         from eval.shield import shielded

@@ -212,8 +212,9 @@ def test_the_eval_world_takes_the_policys_target_view(tmp_path):
     path = str(tmp_path / "assigned.msgpack")
     state = SimpleNamespace(actor={}, critic={}, key=np.zeros(2, np.uint32), update=0)
     checkpoint.save(path, state, get_preset("3v3", cpu=True, checkpoint_env_state=False))
-    cfg = policies.load(path, "3v3").on(get_config("3v3"))
-    assert cfg.target_view == "assigned" and cfg.n_agents == 3
+    assert policies.target_view_of(path) == "assigned"
+    cfg = policies.Actor(None, 1, "x", policies.target_view_of(path)).on(get_config("3v3"))
+    assert cfg.target_view == "assigned" and cfg.n_agents == 3 and cfg.task_fields()["target_view"] == "assigned"
     assert policies.load("circle", "3v3").on(get_config("3v3")).target_view == "all"
 
 

@@ -33,7 +33,7 @@ def test_counts_match_the_rollouts_closest_approaches():
 def test_refuses_a_config_without_teammates_an_unknown_one_and_a_margin_of_zero():
     with pytest.raises(SystemExit, match="one agent"):
         sc.main(["--config", "1v1slow", "--episodes", "2", "--steps", "1"])
-    with pytest.raises(SystemExit, match="unknown config"):
+    with pytest.raises(SystemExit, match="unknown scenario .9v9.; valid scenarios: 1v1slow"):
         sc.main(["--config", "9v9"])
     with pytest.raises(SystemExit, match="margin must be positive"):
         sc.main(["--config", "5v5", "--margins", "35", "0"])
