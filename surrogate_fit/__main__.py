@@ -1,5 +1,11 @@
 """`python -m surrogate_fit`: collect one-step trajectories from the MJX world, fit the JaxLrauv
-heading models and speed law, print the table, write the coefficients file atomically.
+heading models and speed law, print the table (and, where it has their models, beside the Gazebo
+fit the paper's models came from: surrogate_fit.gazebo), write the coefficients file atomically.
+
+--protocol says how the samples are collected (pylrauv: PyLrauv's random LinearController episodes,
+how the paper's Gazebo data was made; mask: the task's action-mask pairs of steps) and --measure
+which heading change is fitted (course: the velocity's direction, what the surrogate moves along;
+yaw: the bow's); the file records both (surrogate_fit.collect has the protocols).
 
 The file goes to the run folder, runs/surrogate_fit_<preset>/heading_models.json under the current
 folder, unless --out names another: the shipped models/heading_models.json, which the task and the
@@ -18,6 +24,12 @@ import numpy as np
 from rl import cli
 from surrogate_fit import presets
 
+# rl.task.heading_models.PROTOCOLS / MEASURES and surrogate_fit.collect.EPISODE_STEPS (a test checks
+# they agree), written here so that --help and a bad flag answer without importing JAX and the task.
+PROTOCOLS = ("pylrauv", "mask")
+MEASURES = ("course", "yaw")
+EPISODE_STEPS = 20
+
 
 def default_out(preset: str) -> str:
     """Where a run of `preset` writes its coefficients file without --out: its run folder."""
@@ -31,13 +43,24 @@ def make_parser() -> cli.ArgumentParser:
                     "and step length) and the speed law v = c*prop + d from batched MJX trajectories.")
     p.add_argument("--preset", choices=sorted(presets.PRESETS), default="full",
                    help="props, step lengths and samples per model (full: GPU; reduced: complete file on "
-                        "CPU in minutes; small: CPU tests). Default: full")
+                        "CPU in minutes; gazebo: the props and step lengths of Gazebo's fit, minutes on one CPU "
+                        "core; small: CPU tests). Default: full")
     p.add_argument("--props", type=float, nargs="+", help="override the preset's propeller speeds, rad/s")
     p.add_argument("--dts", type=cli.positive_float, nargs="+", help="override the preset's step lengths, s")
     p.add_argument("--n", type=cli.int_at_least(2),
                    help="override the preset's samples per (prop, dt) model (at least 2: each model is a line fit)")
+    p.add_argument("--protocol", choices=PROTOCOLS, default="pylrauv",
+                   help="pylrauv: episodes of PyLrauv's LinearController (rudder 0, every 2-4 steps one step "
+                        "at +-U(0.10, 0.26) rad), every step a sample; mask: a previous step then the measured "
+                        "one, the pair allowed by the action mask. Default: pylrauv")
+    p.add_argument("--measure", choices=MEASURES, default="course",
+                   help="heading change to fit: course (direction of the horizontal velocity) or yaw. Default: course")
+    p.add_argument("--episode-steps", type=cli.int_at_least(5), default=None,
+                   help=f"steps per pylrauv episode, at least 5 so that every episode turns (the first "
+                        f"turn comes at its step 3, 4 or 5; default {EPISODE_STEPS})")
     p.add_argument("--batch", type=cli.positive_int,
-                   help="samples per vmapped batch (default 1024 on CPU, the most it allows; 8192 on GPU)")
+                   help="samples (mask) or episodes (pylrauv) per vmapped batch (default 1024 on CPU, the "
+                        "most it allows; 8192 on GPU)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--model", default=None, help="vehicle MJCF (default models/lrauv.xml)")
     p.add_argument("--timestep", type=cli.positive_float, default=None, help="physics step, s (default: the model's)")
@@ -55,6 +78,9 @@ def parse_args(argv, p: cli.ArgumentParser | None = None):
     args = p.parse_args(argv)
     if args.props and len(set(args.props)) < 2:
         p.error("argument --props: give at least two distinct speeds (the speed law is a line over them)")
+    if args.episode_steps is not None and args.protocol != "pylrauv":
+        p.error("argument --episode-steps: only with --protocol pylrauv")
+    args.episode_steps = args.episode_steps or EPISODE_STEPS
     args.out = args.out or default_out(args.preset)
     if os.path.isdir(args.out):
         p.error(f"argument --out: {args.out} is a folder; give the coefficients file's name")
@@ -95,7 +121,7 @@ def main(argv=None) -> dict:
     from rl.task import heading_models
     from sim import scene
     from sim.world import World
-    from surrogate_fit import collect, fit, write
+    from surrogate_fit import collect, fit, gazebo, write
 
     cfg = dict(presets.PRESETS[args.preset])
     props = tuple(args.props or cfg["props"])
@@ -110,20 +136,30 @@ def main(argv=None) -> dict:
     batch = collect.default_batch(args.batch)
     if args.batch and batch < args.batch:
         print(f"batch {args.batch} capped at {batch} on CPU (vmapped MJX hangs at >= 2048 here)", file=sys.stderr)
-    per_dt = n * len(props)  # one step length's samples, split into equal batches (little padding)
+    pylrauv = args.protocol == "pylrauv"
+    # One step length's samples (mask) or episodes (pylrauv), split into equal batches (little padding).
+    per_dt = (collect.episodes_per_model(n, args.episode_steps) if pylrauv else n) * len(props)
     batch = math.ceil(per_dt / math.ceil(per_dt / batch))
     total = n * len(props) * len(dts)
+    how = (f"{args.protocol} protocol: episodes of {args.episode_steps} steps, batch {batch} episodes"
+           if pylrauv else f"{args.protocol} protocol, batch {batch}")
     print(f"collecting {total} samples ({n} per model, {len(props)} props x {len(dts)} step lengths) "
-          f"from {model_path}, physics step {world.dt} s, batch {batch}", flush=True)
+          f"from {model_path}, physics step {world.dt} s, {how}", flush=True)
     t0 = time.time()
     with tqdm(total=total, unit="sample", disable=args.no_progress, file=sys.stderr) as bar:
-        samples = collect.collect(world, props, dts, n, batch, seed=args.seed, progress=bar.update)
+        samples = collect.collect(world, props, dts, n, batch, seed=args.seed, progress=bar.update,
+                                  protocol=args.protocol, episode_steps=args.episode_steps)
     elapsed = time.time() - t0
-    heading = fit.fit_heading(samples)
+    try:  # e.g. a pylrauv model cut to its first straight steps: no rudder to fit on
+        heading = fit.fit_heading(samples, args.measure)
+    except ValueError as e:
+        parser.error(f"cannot fit the heading models: {e}; collect more samples per model (--n)")
     speed = fit.fit_speed(samples)
-    g_r2 = fit.global_r2(heading, samples)
+    g_r2 = fit.global_r2(heading, samples, args.measure)
     source = {"model_sha256": write.sha256_of(model_path), "physics_dt": world.dt,
               "command": "python -m surrogate_fit " + shlex.join(argv), "preset": args.preset,
+              "protocol": args.protocol, "measure": args.measure,
+              **({"episode_steps": args.episode_steps} if pylrauv else {}),
               "n_per_model": n, "seed": args.seed, "global_r2": g_r2,
               "model": os.path.relpath(model_path, os.path.dirname(os.path.abspath(out))),
               "collected_on": jax.default_backend(), "collect_seconds": round(elapsed, 1)}
@@ -131,8 +167,13 @@ def main(argv=None) -> dict:
     write.write_atomic(obj, out)
     if args.samples:
         np.savez_compressed(args.samples, **samples)
+    print(f"heading change fitted: {args.measure}")
     print(format_table(heading, speed, g_r2))
     print(goal_lines(heading))
+    against = gazebo.markdown(samples, args.protocol)
+    if against:  # some of Gazebo's (dt, prop) models were collected
+        print("against Gazebo's fit (PyLrauv; its rudder sign flipped to ours), both heading measures:")
+        print("\n".join(against))
     shipped = os.path.relpath(heading_models.DEFAULT_PATH)
     print(f"wrote {out} ({elapsed:.0f} s collecting)" + (
         "" if os.path.abspath(out) == os.path.abspath(shipped)

@@ -6,11 +6,13 @@ Pure numpy over a sample record (surrogate_fit.collect.FIELDS) and a coefficient
 - speed transients: the speed a turn leaves the vehicle with at the step start, the speed law's error
   on the distance travelled, and the speed lost over turning steps;
 - depth: residual against the starting depth, and how far the vehicle leaves its depth in a step.
+The heading change is the one the file was fitted on (its source.measure: course or yaw).
 """
 from __future__ import annotations
 
 import numpy as np
 
+from rl.task.heading_models import measure_of
 from surrogate_fit import fit
 from surrogate_fit.collect import DISCRETE_RUDDER
 
@@ -35,6 +37,7 @@ def per_model(samples: dict, models: dict, steady: dict[float, float]) -> list[d
 
     steady: prop -> straight-line steady speed (m/s)."""
     pred = fit.predict_heading(models["heading"], samples)
+    change = fit.heading_change(samples, measure_of(models))
     rows = []
     for dt in np.unique(samples["dt"]):
         for prop in np.unique(samples["prop"]):
@@ -43,7 +46,8 @@ def per_model(samples: dict, models: dict, steady: dict[float, float]) -> list[d
                 continue
             s = _select(samples, m)
             s = {k: v.astype(np.float64) for k, v in s.items()}
-            res = s["dpsi"] - pred[m]
+            y = change[m].astype(np.float64)
+            res = y - pred[m]
             cmd, prev = s["cmd"], s["prev"]
             step = prev - cmd
             disc = np.min(np.abs(cmd[:, None] - np.asarray(DISCRETE_RUDDER)[None]), axis=1) < 1e-5
@@ -51,7 +55,7 @@ def per_model(samples: dict, models: dict, steady: dict[float, float]) -> list[d
             for label, k in (("-0.12", -1), ("0", 0), ("+0.12", 1)):
                 sel = disc & np.isclose(step, 0.12 * k, atol=1e-4)
                 by_step[label] = float(res[sel].mean()) if sel.any() else float("nan")
-            with_prev, with_prev_mae = _lstsq([cmd, prev], s["dpsi"])
+            with_prev, with_prev_mae = _lstsq([cmd, prev], y)
             v_law = models["speed"]["coef"] * prop + models["speed"]["intercept"]
             v_step = s["path"] / dt
             straight = np.isclose(cmd, 0, atol=1e-6) & np.isclose(prev, 0, atol=1e-6)
@@ -65,7 +69,7 @@ def per_model(samples: dict, models: dict, steady: dict[float, float]) -> list[d
                 "mae_held": _mean(np.abs(res[disc & np.isclose(step, 0.0, atol=1e-6)])),  # rudder held
                 "mae_with_prev": with_prev_mae,
                 "prev_gain": float(with_prev[1]),  # rad of dpsi per rad of previous rudder, command held
-                "mae_with_prev_cubic": _lstsq([cmd, prev, cmd**3, prev**3], s["dpsi"])[1],
+                "mae_with_prev_cubic": _lstsq([cmd, prev, cmd**3, prev**3], y)[1],
                 "res_by_prev_step": by_step,  # mean residual at prev - cmd = -0.12, 0, +0.12
                 "speed_start_min_ratio": float(s["speed_start"].min() / steady[float(prop)]),
                 "speed_law_mae": float(np.mean(np.abs(v_step - v_law))),

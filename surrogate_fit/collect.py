@@ -1,31 +1,38 @@
 """Batched MJX collection of one-step heading changes, from states as they occur in episodes.
 
-One sample is one task step of `dt` seconds for one vehicle:
-1. the vehicle starts cruising straight at its propeller speed's steady speed (thrust balancing the
-   hull's surge damping; fins at zero angle add no drag), with a random heading and a depth drawn
-   from [0, 20] m;
-2. it holds the *previous* rudder for one step of the same length (so yaw rate, fin angle and the
-   speed lost in a turn are those an episode would bring into the step);
-3. it holds the *commanded* rudder for one step, during which the heading change (per physics step,
-   wrapped, then summed: exact even for turns beyond pi) and the horizontal path length are tracked.
+One sample is one task step of `dt` seconds for one vehicle, which starts cruising straight at its
+propeller speed's steady speed (thrust balancing the hull's surge damping; fins at zero angle add no
+drag) with a random heading and a depth drawn from [0, 20] m. Two protocols say what comes before
+the step and which rudder it holds:
 
-The commanded rudder is one of the five discrete actions or uniform in [-0.24, 0.24]; the previous
-rudder is a discrete action within one action-mask move (0.12 rad) of the command, so every
-(previous, command) pair is one the action mask allows (in-between commands get the discrete
-values bracketing them).
+- "pylrauv" (how the paper's Gazebo data was made, PyLrauv's scripts/get_data.py with its random
+  `LinearController`): episodes of `episode_steps` steps, the rudder 0 but for one step every 2-4
+  steps at a random +-U(0.10, 0.26) rad; every step of every episode is a sample;
+- "mask" (the task's own actions): the vehicle holds a *previous* rudder for one step, then the
+  *commanded* one for the measured step. The command is one of the five discrete actions or
+  uniform in [-0.24, 0.24]; the previous rudder is a discrete action within one action-mask move
+  (0.12 rad) of it, so every (previous, command) pair is one the action mask allows.
 
-`Collector` is a jitted `jax.vmap` over samples of a fixed batch size, one compile per step length;
-props, headings, depths and rudders are inputs, so one program serves every propeller speed.
+Each step records two heading changes, summed over physics steps of wrapped differences (exact even
+for turns beyond pi): the yaw's (`dpsi`, where the bow points) and the course's (`dcourse`, the
+direction of the horizontal velocity, which is what PyLrauv fitted and what the surrogate moves its
+vehicle along). They differ by the change of the sideslip angle (`slip_end` at the step's end).
+
+`Collector` / `EpisodeCollector` are jitted `jax.vmap`s over samples / episodes of a fixed batch
+size, one compile per step length (and episode length); props, headings, depths and rudders are
+inputs, so one program serves every propeller speed.
 """
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Callable, Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from rl.task.heading_models import PROTOCOLS
 from sim.world import World, heading_of
 
 DISCRETE_RUDDER = (-0.24, -0.12, 0.0, 0.12, 0.24)  # the task's five actions, rad
@@ -33,10 +40,19 @@ RUDDER_RANGE = 0.24  # random commands are uniform in [-RUDDER_RANGE, RUDDER_RAN
 PREV_REACH = 0.12  # the action mask: from action i only i-1, i, i+1 (0.12 rad apart)
 DEPTH_RANGE = (0.0, 20.0)  # m
 CPU_MAX_BATCH = 1024  # vmapped MJX hangs on this 2-core CPU at batch >= 2048 (MJX-NOTES.md)
+# PyLrauv's LinearController (controllers/action.py): a turn of +-U(0.10, 0.26) rad for one step,
+# the next one numpy randint(2, 5) steps later, i.e. 2, 3 or 4 (the upper bound is excluded).
+TURN_RANGE = (0.10, 0.26)  # rad
+TURN_GAP = (2, 5)  # steps, [low, high) as numpy's integers()
+EPISODE_STEPS = 20  # default steps per pylrauv episode (the start, cruising straight, is steady)
 
-# Fields of a sample record (all float32 arrays of one length).
-FIELDS = ("prop", "dt", "cmd", "prev", "heading0", "depth", "dpsi", "path", "chord",
-          "speed_start", "speed_end", "yaw_rate_start", "fin_start", "dz")
+# Fields of a sample record (all float32 arrays of one length). `episode` and `step` say where a
+# sample sat (mask: every sample its own episode, at step 1 after the previous rudder's step 0);
+# `heading0` is the yaw at the measured step's start.
+FIELDS = ("prop", "dt", "cmd", "prev", "heading0", "depth", "dpsi", "dcourse", "slip_end", "path", "chord",
+          "speed_start", "speed_end", "yaw_rate_start", "fin_start", "dz", "episode", "step")
+STEP_FIELDS = ("heading0", "dpsi", "dcourse", "slip_end", "path", "chord", "speed_start", "speed_end",
+               "yaw_rate_start", "fin_start", "dz")  # what one measured step returns
 
 
 def steady_speed(world: World, prop: np.ndarray) -> np.ndarray:
@@ -54,42 +70,86 @@ def _wrap(a: jnp.ndarray) -> jnp.ndarray:
     return jnp.arctan2(jnp.sin(a), jnp.cos(a))
 
 
-def make_sample_fn(world: World, dt: float) -> Callable:
-    """Per-sample function (prop, heading, depth, prev, cmd, v0) -> dict of scalars (see FIELDS)."""
+def course_of(vel: jnp.ndarray) -> jnp.ndarray:
+    """Course (rad, CCW from +x): the direction of the horizontal velocity vel [..., >= 2]."""
+    return jnp.arctan2(vel[..., 1], vel[..., 0])
+
+
+def sideslip(heading: jnp.ndarray, vel: jnp.ndarray) -> jnp.ndarray:
+    """Course minus yaw (rad), from the horizontal velocity turned into the yaw frame."""
+    c, s = jnp.cos(heading), jnp.sin(heading)
+    return jnp.arctan2(-s * vel[..., 0] + c * vel[..., 1], c * vel[..., 0] + s * vel[..., 1])
+
+
+def _substeps(world: World, dt: float) -> int:
     n_sub = int(round(dt / world.dt))
     if n_sub < 1 or abs(n_sub * world.dt - dt) > 1e-6 * max(dt, 1.0):
         raise ValueError(f"step length {dt} s is not a whole number of physics steps of {world.dt} s")
+    return n_sub
+
+
+def _measured_step(world: World, data, cmd, prop, n_sub: int):
+    """Hold rudder `cmd` for n_sub physics steps from `data` (one vehicle): (data, STEP_FIELDS)."""
     no_current = jnp.zeros((1, 3))
+    start = world.state_summary(data)
+
+    def body(carry, _):
+        d, h, c, xy, dpsi, dcourse, path = carry
+        d = world.substep(d, cmd[None], prop[None], no_current)
+        q, v = d.qpos[0], d.qvel[0]
+        h_new, c_new = heading_of(q[3:7]), course_of(v)
+        return (d, h_new, c_new, q[:2], dpsi + _wrap(h_new - h), dcourse + _wrap(c_new - c),
+                path + jnp.linalg.norm(q[:2] - xy)), None
+
+    h0, xy0 = start["heading"][0], start["pos"][0, :2]
+    zero = jnp.float32(0.0)
+    (data, _, _, xy1, dpsi, dcourse, path), _ = jax.lax.scan(
+        body, (data, h0, course_of(start["vel"][0]), xy0, zero, zero, zero), None, length=n_sub)
+    end = world.state_summary(data)
+    return data, {"heading0": h0, "dpsi": dpsi, "dcourse": dcourse,
+                  "slip_end": sideslip(end["heading"][0], end["vel"][0]),
+                  "path": path, "chord": jnp.linalg.norm(xy1 - xy0),
+                  "speed_start": jnp.linalg.norm(start["vel"][0, :2]),
+                  "speed_end": jnp.linalg.norm(end["vel"][0, :2]),
+                  "yaw_rate_start": start["yaw_rate"][0], "fin_start": start["fins"][0, 0],
+                  "dz": end["pos"][0, 2] - start["pos"][0, 2]}
+
+
+def _start(world: World, heading, depth, v0):
+    pos = jnp.stack([jnp.zeros_like(depth), jnp.zeros_like(depth), -depth])[None]
+    return world.init(pos, heading[None], v0[None])
+
+
+def make_sample_fn(world: World, dt: float) -> Callable:
+    """Mask protocol, per sample: (prop, heading, depth, prev, cmd, v0) -> STEP_FIELDS scalars."""
+    n_sub = _substeps(world, dt)
 
     def one(prop, heading, depth, prev, cmd, v0):
-        pos = jnp.stack([jnp.zeros_like(depth), jnp.zeros_like(depth), -depth])[None]
-        data = world.init(pos, heading[None], v0[None])
-        data, _ = world.advance(data, prev[None], prop[None], dt)
-        start = world.state_summary(data)
-
-        def body(carry, _):
-            d, h, xy, dpsi, path = carry
-            d = world.substep(d, cmd[None], prop[None], no_current)
-            q = d.qpos[0]
-            h_new = heading_of(q[3:7])
-            return (d, h_new, q[:2], dpsi + _wrap(h_new - h), path + jnp.linalg.norm(q[:2] - xy)), None
-
-        h0, xy0 = start["heading"][0], start["pos"][0, :2]
-        (data, _, xy1, dpsi, path), _ = jax.lax.scan(
-            body, (data, h0, xy0, jnp.float32(0.0), jnp.float32(0.0)), None, length=n_sub)
-        end = world.state_summary(data)
-        return {"dpsi": dpsi, "path": path, "chord": jnp.linalg.norm(xy1 - xy0),
-                "speed_start": jnp.linalg.norm(start["vel"][0, :2]),
-                "speed_end": jnp.linalg.norm(end["vel"][0, :2]),
-                "yaw_rate_start": start["yaw_rate"][0], "fin_start": start["fins"][0, 0],
-                "dz": end["pos"][0, 2] - start["pos"][0, 2]}
+        data, _ = world.advance(_start(world, heading, depth, v0), prev[None], prop[None], dt)
+        return _measured_step(world, data, cmd, prop, n_sub)[1]
 
     return one
 
 
+def make_episode_fn(world: World, dt: float) -> Callable:
+    """PyLrauv protocol, per episode: (prop, heading, depth, rudders [K], v0) -> STEP_FIELDS [K]."""
+    n_sub = _substeps(world, dt)
+
+    def one(prop, heading, depth, rudders, v0):
+        step = lambda d, cmd: _measured_step(world, d, cmd, prop, n_sub)  # noqa: E731
+        return jax.lax.scan(step, _start(world, heading, depth, v0), rudders)[1]
+
+    return one
+
+
+def _padded(x, batch: int) -> jnp.ndarray:
+    x = np.asarray(x)
+    return jnp.asarray(np.concatenate([x, np.repeat(x[-1:], batch - len(x), axis=0)]).astype(np.float32))
+
+
 @dataclasses.dataclass
 class Collector:
-    """A jitted, vmapped collector for one step length and one batch size."""
+    """A jitted, vmapped mask-protocol collector for one step length and one batch size."""
 
     world: World
     dt: float
@@ -103,15 +163,36 @@ class Collector:
         m = len(prop)
         if m > self.batch:
             raise ValueError(f"{m} samples exceed the batch size {self.batch}")
-        pad = lambda x: np.concatenate([x, np.repeat(x[-1:], self.batch - m)]).astype(np.float32)  # noqa: E731
         v0 = steady_speed(self.world, prop)
-        out = self._fn(*(jnp.asarray(pad(np.asarray(x))) for x in (prop, heading, depth, prev, cmd, v0)))
+        out = self._fn(*(_padded(x, self.batch) for x in (prop, heading, depth, prev, cmd, v0)))
+        return {k: np.asarray(v)[:m] for k, v in out.items()}
+
+
+@dataclasses.dataclass
+class EpisodeCollector:
+    """A jitted, vmapped pylrauv-protocol collector for one step length and one batch of episodes;
+    the episode length is the rudders' second axis (one compile per length)."""
+
+    world: World
+    dt: float
+    batch: int
+
+    def __post_init__(self):
+        self._fn = jax.jit(jax.vmap(make_episode_fn(self.world, self.dt)))
+
+    def __call__(self, prop, heading, depth, rudders) -> dict[str, np.ndarray]:
+        """Run one batch of episodes (prop, heading, depth [m], rudders [m, K]): STEP_FIELDS [m, K]."""
+        m = len(prop)
+        if m > self.batch:
+            raise ValueError(f"{m} episodes exceed the batch size {self.batch}")
+        v0 = steady_speed(self.world, prop)
+        out = self._fn(*(_padded(x, self.batch) for x in (prop, heading, depth, rudders, v0)))
         return {k: np.asarray(v)[:m] for k, v in out.items()}
 
 
 def draw_inputs(rng: np.random.Generator, prop: float, n: int, discrete_fraction: float = 0.5):
-    """n sample inputs at one propeller speed: commands (discrete ones cycled evenly, the rest
-    uniform), previous rudders allowed by the action mask, random headings and depths."""
+    """n mask-protocol sample inputs at one propeller speed: commands (discrete ones cycled evenly,
+    the rest uniform), previous rudders allowed by the action mask, random headings and depths."""
     n_disc = int(round(discrete_fraction * n))
     cmd = np.concatenate([np.resize(np.asarray(DISCRETE_RUDDER), n_disc),
                           rng.uniform(-RUDDER_RANGE, RUDDER_RANGE, n - n_disc)])
@@ -120,6 +201,29 @@ def draw_inputs(rng: np.random.Generator, prop: float, n: int, discrete_fraction
     prev = choices[np.argmax(np.where(allowed, rng.random(allowed.shape), -1.0), axis=1)]
     return {"prop": np.full(n, float(prop)), "heading": rng.uniform(-np.pi, np.pi, n),
             "depth": rng.uniform(*DEPTH_RANGE, n), "prev": prev, "cmd": cmd}
+
+
+def linear_controller_rudders(rng: np.random.Generator, n: int, steps: int) -> np.ndarray:
+    """[n, steps] rudders of n PyLrauv LinearController episodes: 0, but a turn of +-U(TURN_RANGE)
+    at step TURN_GAP-drawn (2-4) and then every 2-4 steps, each for one step."""
+    out = np.zeros((n, steps))
+    next_turn = rng.integers(*TURN_GAP, n)
+    for k in range(steps):
+        turn = np.flatnonzero(next_turn == k)
+        out[turn, k] = rng.uniform(*TURN_RANGE, turn.size) * rng.choice([-1.0, 1.0], turn.size)
+        next_turn[turn] += rng.integers(*TURN_GAP, turn.size)
+    return out
+
+
+def draw_episodes(rng: np.random.Generator, prop: float, n: int, steps: int):
+    """n pylrauv-protocol episode inputs at one propeller speed: headings, depths, rudders [n, steps]."""
+    return {"prop": np.full(n, float(prop)), "heading": rng.uniform(-np.pi, np.pi, n),
+            "depth": rng.uniform(*DEPTH_RANGE, n), "rudders": linear_controller_rudders(rng, n, steps)}
+
+
+def episodes_per_model(n_per_model: int, episode_steps: int) -> int:
+    """Episodes that give at least n_per_model steps (the last one's tail is left out)."""
+    return math.ceil(n_per_model / episode_steps)
 
 
 def default_batch(requested: int | None) -> int:
@@ -132,28 +236,76 @@ def default_batch(requested: int | None) -> int:
 
 def collect(world: World, props: Sequence[float], dts: Sequence[float], n_per_model: int,
             batch: int, seed: int = 0, progress: Callable[[int], None] | None = None,
-            collectors: dict | None = None) -> dict[str, np.ndarray]:
-    """Samples for every (prop, dt): a dict of FIELDS -> float32 arrays. Within a step length,
-    batches mix propeller speeds, so every batch is full but the last. `progress(k)` is called with
-    the number of samples done after each batch; `collectors` caches Collector per dt for reuse."""
+            collectors: dict | None = None, protocol: str = "mask",
+            episode_steps: int = EPISODE_STEPS) -> dict[str, np.ndarray]:
+    """Samples for every (prop, dt): a dict of FIELDS -> float32 arrays, n_per_model per model.
+    `batch` counts samples (mask) or episodes (pylrauv). Within a step length, batches mix
+    propeller speeds, so every batch is full but the last. `progress(k)` is called with the number
+    of samples done after each batch; `collectors` caches the collectors per dt for reuse."""
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"unknown protocol {protocol!r}; choose one of {', '.join(PROTOCOLS)}")
     rng = np.random.default_rng(seed)
     collectors = {} if collectors is None else collectors
+    run_dt = _collect_mask if protocol == "mask" else _collect_pylrauv
     parts = []
     for dt in dts:
-        inputs = [draw_inputs(rng, p, n_per_model) for p in props]
-        inputs = {k: np.concatenate([d[k] for d in inputs]) for k in inputs[0]}
-        key = (float(dt), batch)
-        if key not in collectors:
-            collectors[key] = Collector(world, float(dt), batch)
-        run = collectors[key]
-        total = len(inputs["prop"])
-        for i in range(0, total, batch):
-            sl = slice(i, min(i + batch, total))
-            out = run(inputs["prop"][sl], inputs["heading"][sl], inputs["depth"][sl],
-                      inputs["prev"][sl], inputs["cmd"][sl])
-            out.update({k: inputs[k][sl] for k in ("prop", "prev", "cmd", "depth")},
-                       heading0=inputs["heading"][sl], dt=np.full(sl.stop - sl.start, float(dt)))
-            parts.append(out)
-            if progress is not None:
-                progress(sl.stop - sl.start)
+        parts += run_dt(world, rng, props, float(dt), n_per_model, batch, progress, collectors, episode_steps)
     return {k: np.concatenate([p[k] for p in parts]).astype(np.float32) for k in FIELDS}
+
+
+def _collect_mask(world, rng, props, dt, n_per_model, batch, progress, collectors, _steps):
+    inputs = [draw_inputs(rng, p, n_per_model) for p in props]
+    inputs = {k: np.concatenate([d[k] for d in inputs]) for k in inputs[0]}
+    key = ("mask", dt, batch)
+    if key not in collectors:
+        collectors[key] = Collector(world, dt, batch)
+    run = collectors[key]
+    total, parts = len(inputs["prop"]), []
+    for i in range(0, total, batch):
+        sl = slice(i, min(i + batch, total))
+        m = sl.stop - sl.start
+        out = run(inputs["prop"][sl], inputs["heading"][sl], inputs["depth"][sl],
+                  inputs["prev"][sl], inputs["cmd"][sl])
+        out.update({k: inputs[k][sl] for k in ("prop", "prev", "cmd", "depth")},
+                   dt=np.full(m, dt), episode=np.arange(sl.start, sl.stop), step=np.ones(m))
+        parts.append(out)
+        if progress is not None:
+            progress(m)
+    return parts
+
+
+def episode_samples(records: dict, inputs: dict, dt: float, episode: np.ndarray, n_ep: int,
+                    n_per_model: int) -> dict[str, np.ndarray]:
+    """Episodes' step records (STEP_FIELDS [m, K]) as samples, one per step, episode by episode.
+
+    `inputs` are the episodes' prop, depth [m] and rudders [m, K]; `episode` [m] their numbers, the
+    n_ep episodes of a propeller speed consecutive: each model keeps its first n_per_model steps."""
+    m, steps = inputs["rudders"].shape
+    rudders = inputs["rudders"]
+    out = dict(records)
+    per_episode = {"prop": inputs["prop"], "depth": inputs["depth"], "dt": np.full(m, dt), "episode": episode}
+    out.update({k: np.repeat(np.asarray(v)[:, None], steps, axis=1) for k, v in per_episode.items()},
+               cmd=rudders, prev=np.concatenate([np.zeros((m, 1)), rudders[:, :-1]], axis=1),  # cruising before
+               step=np.broadcast_to(np.arange(steps), (m, steps)))
+    keep = (out["episode"] % n_ep) * steps + out["step"] < n_per_model
+    return {k: np.asarray(v)[keep] for k, v in out.items()}
+
+
+def _collect_pylrauv(world, rng, props, dt, n_per_model, batch, progress, collectors, steps):
+    n_ep = episodes_per_model(n_per_model, steps)
+    inputs = [draw_episodes(rng, p, n_ep, steps) for p in props]
+    inputs = {k: np.concatenate([d[k] for d in inputs]) for k in inputs[0]}
+    key = ("pylrauv", dt, batch)
+    if key not in collectors:
+        collectors[key] = EpisodeCollector(world, dt, batch)
+    run = collectors[key]
+    total, parts = len(inputs["prop"]), []
+    for i in range(0, total, batch):
+        sl = slice(i, min(i + batch, total))
+        out = run(inputs["prop"][sl], inputs["heading"][sl], inputs["depth"][sl], inputs["rudders"][sl])
+        part = episode_samples(out, {k: v[sl] for k, v in inputs.items()}, dt, np.arange(sl.start, sl.stop),
+                               n_ep, n_per_model)
+        parts.append(part)
+        if progress is not None:
+            progress(len(part["cmd"]))
+    return parts

@@ -1,7 +1,8 @@
 """Least-squares fits of the JaxLrauv surrogate: per (prop, dt) heading models and one speed law.
 
 - heading: dpsi = a*rudder + b for each (propeller speed, step length), with its mean absolute error
-  (rad), R^2 and sample count;
+  (rad), R^2 and sample count; dpsi is the course change or the yaw change (`measure`, a sample
+  field of surrogate_fit.collect each: FIELD_OF);
 - speed: v = c*prop + d over every sample, v being the horizontal path length over the step / dt
   (what the surrogate's 'arc' motion travels: a chord of v*dt*sinc(dpsi/2));
 - global R^2: every sample of every heading model pooled, 1 - sum(res^2) / sum((y - mean y)^2).
@@ -9,6 +10,8 @@
 from __future__ import annotations
 
 import numpy as np
+
+FIELD_OF = {"course": "dcourse", "yaw": "dpsi"}  # measure (one of MEASURES) -> sample field
 
 
 def key(prefix: str, value: float) -> str:
@@ -30,15 +33,24 @@ def fit_line(x: np.ndarray, y: np.ndarray) -> dict:
             "r2": float(r2), "n": int(x.size)}
 
 
-def fit_heading(samples: dict) -> dict:
-    """{'dt_<s>': {'prop_<rad/s>': fit_line(cmd, dpsi)}} over the (dt, prop) pairs in `samples`."""
+def heading_change(samples: dict, measure: str) -> np.ndarray:
+    """The samples' heading change of `measure` ('course' or 'yaw'), rad."""
+    if measure not in FIELD_OF:
+        raise ValueError(f"unknown heading measure {measure!r}; choose one of {', '.join(FIELD_OF)}")
+    return samples[FIELD_OF[measure]]
+
+
+def fit_heading(samples: dict, measure: str = "course") -> dict:
+    """{'dt_<s>': {'prop_<rad/s>': fit_line(cmd, change)}} over the (dt, prop) pairs in `samples`,
+    the change being the course's or the yaw's (`measure`)."""
+    y = heading_change(samples, measure)
     tables: dict = {}
     for dt in np.unique(samples["dt"]):
         for prop in np.unique(samples["prop"]):
             m = (samples["dt"] == dt) & (samples["prop"] == prop)
             if m.any():
                 tables.setdefault(key("dt", float(dt)), {})[key("prop", float(prop))] = fit_line(
-                    samples["cmd"][m], samples["dpsi"][m])
+                    samples["cmd"][m], y[m])
     return tables
 
 
@@ -48,8 +60,8 @@ def fit_speed(samples: dict) -> dict:
 
 
 def predict_heading(tables: dict, samples: dict) -> np.ndarray:
-    """The fitted dpsi of every sample from its own (dt, prop) model (NaN where there is none)."""
-    pred = np.full(samples["dpsi"].shape, np.nan)
+    """The fitted heading change of every sample from its own (dt, prop) model (NaN where there is none)."""
+    pred = np.full(samples["cmd"].shape, np.nan)
     for dt in np.unique(samples["dt"]):
         for prop in np.unique(samples["prop"]):
             model = tables.get(key("dt", float(dt)), {}).get(key("prop", float(prop)))
@@ -59,7 +71,7 @@ def predict_heading(tables: dict, samples: dict) -> np.ndarray:
     return pred
 
 
-def global_r2(tables: dict, samples: dict) -> float:
-    y = np.asarray(samples["dpsi"], np.float64)
+def global_r2(tables: dict, samples: dict, measure: str = "course") -> float:
+    y = np.asarray(heading_change(samples, measure), np.float64)
     res = y - predict_heading(tables, samples)
     return float(1.0 - np.sum(res**2) / np.sum((y - y.mean()) ** 2))

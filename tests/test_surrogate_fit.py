@@ -1,6 +1,7 @@
-"""surrogate_fit: exact fits on synthetic data, a small CPU collection against the shipped file,
+"""surrogate_fit: exact fits on synthetic data (both protocols' sample layouts), PyLrauv's rudder
+schedule, course against yaw on a short MJX run, a small CPU collection against the shipped file,
 schema errors that name the bad key, atomic writes, the residual analysis, the CLI (which writes
-under its run folder unless --out names the shipped file)."""
+under its run folder unless --out names the shipped file, and records the protocol and measure)."""
 from __future__ import annotations
 
 import copy
@@ -14,7 +15,7 @@ import numpy as np
 import pytest
 
 from rl.task import heading_models as hm
-from surrogate_fit import analysis, fit, write
+from surrogate_fit import analysis, collect, fit, gazebo, write
 from surrogate_fit.collect import DISCRETE_RUDDER, draw_inputs
 from surrogate_fit.drift import rudder_walks
 
@@ -31,7 +32,8 @@ def synthetic_samples(truth: dict, speed=(0.0337, 0.002), n=50, seed=0, prev_gai
         prev = rng.choice(DISCRETE_RUDDER, n)
         v = speed[0] * prop + speed[1]
         parts.append({"dt": np.full(n, dt), "prop": np.full(n, prop), "cmd": cmd, "prev": prev,
-                      "dpsi": a * cmd + b + prev_gain * prev, "path": np.full(n, v * dt),
+                      "dpsi": a * cmd + b + prev_gain * prev, "dcourse": a * cmd + b + prev_gain * prev,
+                      "path": np.full(n, v * dt),
                       "depth": rng.uniform(0, 20, n), "speed_start": np.full(n, v), "speed_end": np.full(n, v),
                       "dz": np.zeros(n)})
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
@@ -108,6 +110,9 @@ def _valid_object():
     (lambda m: m["source"].pop("model_sha256"), "missing key source.model_sha256"),
     (lambda m: m["source"].update(physics_dt="0.1"), "source.physics_dt: expected a finite number"),
     (lambda m: m.update(heading=[]), "heading: expected an object"),
+    (lambda m: m["source"].update(protocol="gazebo"), "source.protocol: expected one of 'pylrauv', 'mask'"),
+    (lambda m: m["source"].update(measure="heading"), "source.measure: expected one of 'course', 'yaw'"),
+    (lambda m: m["source"].update(episode_steps=0), "source.episode_steps: expected a number >= 1"),
 ])
 def test_schema_errors_name_what_is_wrong(tmp_path, mutate, message):
     bad = copy.deepcopy(_valid_object())
@@ -145,15 +150,19 @@ def test_shipped_file_comes_from_the_shipped_model():
 
 @pytest.mark.slow
 def test_small_cpu_collection_reproduces_the_shipped_coefficient(tmp_path):
-    # One compile (dt 30, batch 128), 128 samples: the CLI end to end on the small preset.
+    # One compile (dt 30, batch 128), 128 samples: the CLI end to end on the small preset, with the
+    # protocol and measure the shipped file was fitted on.
     from surrogate_fit.__main__ import main
     out, samples_path = tmp_path / "hm.json", tmp_path / "samples.npz"
-    obj = main(["--preset", "small", "--out", str(out), "--samples", str(samples_path), "--no-progress"])
+    obj = main(["--preset", "small", "--protocol", "mask", "--measure", "yaw", "--out", str(out),
+                "--samples", str(samples_path), "--no-progress"])
     loaded = hm.load(str(out))
     assert loaded == json.loads(json.dumps(obj))
     assert loaded["source"]["model_sha256"] == write.sha256_of(MODEL_XML)
     assert loaded["source"]["physics_dt"] == pytest.approx(0.1)
-    assert loaded["source"]["command"] == f"python -m surrogate_fit --preset small --out {out} --samples {samples_path} --no-progress"
+    assert loaded["source"]["command"] == (f"python -m surrogate_fit --preset small --protocol mask --measure yaw "
+                                           f"--out {out} --samples {samples_path} --no-progress")
+    assert (loaded["source"]["protocol"], loaded["source"]["measure"]) == ("mask", "yaw")
     shipped = hm.load()["heading"]["dt_30"]["prop_30"]["coef"]
     assert loaded["heading"]["dt_30"]["prop_30"]["coef"] == pytest.approx(shipped, rel=0.03)
 
@@ -185,3 +194,105 @@ def test_a_bare_run_does_not_write_the_shipped_file(tmp_path, monkeypatch, capsy
     with pytest.raises(SystemExit) as e:  # a folder is not a file to write
         parse_args(["--out", str(tmp_path)])
     assert e.value.code == 2 and "is a folder" in capsys.readouterr().err
+
+
+# --- issue 30: the course, PyLrauv's protocol, the file's record of both ---
+
+def test_rudders_follow_pylrauvs_linear_controller():
+    rudders = collect.linear_controller_rudders(np.random.default_rng(0), 2000, 40)
+    turns = [np.flatnonzero(r) for r in rudders]
+    assert {int(t[0]) for t in turns} == {2, 3, 4}  # the first turn after 2-4 straight steps
+    gaps = np.concatenate([np.diff(t) for t in turns])
+    assert set(gaps.tolist()) == {2, 3, 4}  # numpy randint(2, 5): 5 never comes
+    size = np.abs(rudders[rudders != 0])
+    assert size.min() >= 0.10 and size.max() <= 0.26 and abs(size.mean() - 0.18) < 0.005
+    assert abs(np.mean(rudders[rudders != 0] > 0) - 0.5) < 0.02  # both ways, evenly
+
+
+def test_fit_recovers_known_coefficients_from_pylrauv_episodes():
+    # The pylrauv layout (one sample per episode step, the last episode cut to n per model) from
+    # records whose course and yaw changes are exact lines of different slopes.
+    rng = np.random.default_rng(1)
+    truth = {5.0: (0.68, 0.001, 1.4), 30.0: (6.052, -0.002, 7.1)}  # prop: course a, b; yaw a
+    steps, n = 7, 60
+    n_ep = collect.episodes_per_model(n, steps)
+    parts = []
+    for i, (prop, (a, b, a_yaw)) in enumerate(truth.items()):
+        inputs = collect.draw_episodes(rng, prop, n_ep, steps)
+        r = inputs["rudders"]
+        records = {"dcourse": a * r + b, "dpsi": a_yaw * r, "path": np.full(r.shape, 30.0 * 0.033 * prop)}
+        parts.append(collect.episode_samples(records, inputs, 30.0, i * n_ep + np.arange(n_ep), n_ep, n))
+    samples = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    per_episode = np.bincount(samples["episode"].astype(int))
+    assert len(samples["cmd"]) == 2 * n and list(per_episode[:n_ep]) == [steps] * (n_ep - 1) + [n - steps * (n_ep - 1)]
+    first = samples["step"] == 0
+    later = np.flatnonzero(~first)
+    assert np.all(samples["prev"][first] == 0) and np.all(samples["prev"][later] == samples["cmd"][later - 1])
+    course, yaw = fit.fit_heading(samples, "course")["dt_30"], fit.fit_heading(samples, "yaw")["dt_30"]
+    for prop, (a, b, a_yaw) in truth.items():
+        m = course[fit.key("prop", prop)]
+        assert m["coef"] == pytest.approx(a, abs=1e-9) and m["intercept"] == pytest.approx(b, abs=1e-9)
+        assert m["n"] == n and m["r2"] == pytest.approx(1.0, abs=1e-12)
+        assert yaw[fit.key("prop", prop)]["coef"] == pytest.approx(a_yaw, abs=1e-9)
+    rows = {(r["measure"], r["prop"]): r for r in gazebo.heading_rows(samples)}
+    assert rows["course", 30.0]["ratio"] == pytest.approx(1.0, abs=1e-9)  # Gazebo's -6.052 in our sign
+    assert rows["course", 30.0]["mae_held"] < 1e-9 and rows["yaw", 5.0]["ratio"] == pytest.approx(1.4 / 0.68)
+    with pytest.raises(ValueError, match="unknown heading measure"):
+        fit.fit_heading(samples, "bow")
+
+
+def test_course_and_yaw_agree_straight_and_differ_by_the_sideslip_in_a_turn():
+    # One MJX episode at prop 30: a straight 10 s step, then rudder 0.24 held for 60 s (a steady turn).
+    from sim.world import World
+    run = collect.EpisodeCollector(World(), 10.0, 1)
+    r = run(np.array([30.0]), np.array([3.0]), np.array([5.0]), np.array([[0.0] + [0.24] * 6]))
+    dpsi, dcourse, slip = r["dpsi"][0], r["dcourse"][0], r["slip_end"][0]
+    assert abs(dpsi[0]) < 1e-4 and abs(dcourse[0] - dpsi[0]) < 1e-5 and abs(slip[0]) < 1e-4  # straight
+    assert np.all(dpsi[1:] > 0.1) and dcourse[1] < dpsi[1]  # into the turn the course lags the bow
+    # The two changes differ by the change of the sideslip (computed apart, from the velocity in the
+    # yaw frame) at every step, and the heading sum runs past pi without wrapping.
+    assert np.allclose(dcourse - dpsi, np.diff(slip, prepend=0.0), atol=2e-4)
+    assert abs(slip[-1]) > 0.02 and np.sum(dpsi) > np.pi
+    assert abs(dcourse[-1] - dpsi[-1]) < 0.05 * abs(slip[-1])  # steady: the slip holds, both turn alike
+
+
+def test_cli_takes_a_protocol_and_refuses_another_in_one_line(capsys):
+    from rl.task import heading_models as hm_
+    from surrogate_fit import __main__ as cli_main
+    assert (cli_main.PROTOCOLS, cli_main.MEASURES) == (hm_.PROTOCOLS, hm_.MEASURES)
+    assert cli_main.EPISODE_STEPS == collect.EPISODE_STEPS
+    args = cli_main.parse_args([])
+    assert (args.protocol, args.measure, args.episode_steps) == ("pylrauv", "course", collect.EPISODE_STEPS)
+    assert cli_main.parse_args(["--protocol", "mask", "--measure", "yaw"]).protocol == "mask"
+    assert cli_main.parse_args(["--protocol", "pylrauv", "--episode-steps", "5"]).episode_steps == 5
+    for argv, words in ((["--protocol", "gazebo"], ("--protocol", "invalid choice", "mask")),
+                        (["--measure", "bow"], ("--measure", "invalid choice")),
+                        (["--protocol", "mask", "--episode-steps", "5"],
+                         ("--episode-steps", "only with --protocol pylrauv")),
+                        (["--episode-steps", "4"], ("--episode-steps", ">= 5"))):
+        with pytest.raises(SystemExit) as e:
+            cli_main.parse_args(argv)
+        err = capsys.readouterr().err
+        assert e.value.code == 2 and err.count("\n") == 1 and all(w in err for w in words), err
+
+
+def test_the_file_records_the_protocol_and_measure(tmp_path):
+    # A tiny pylrauv run through the CLI (2 props x 2 episodes x 5 steps of 10 s, 6 steps kept).
+    from surrogate_fit.__main__ import main
+    out, samples_path = tmp_path / "hm.json", tmp_path / "s.npz"
+    main(["--preset", "small", "--dts", "10", "--n", "6", "--episode-steps", "5", "--out", str(out),
+          "--samples", str(samples_path), "--no-progress"])
+    loaded = hm.load(str(out))
+    src = loaded["source"]
+    assert (src["protocol"], src["measure"], src["episode_steps"]) == ("pylrauv", "course", 5)
+    assert (hm.protocol_of(loaded), hm.measure_of(loaded)) == ("pylrauv", "course")
+    s = dict(np.load(samples_path))
+    assert loaded["heading"]["dt_10"]["prop_30"]["coef"] == pytest.approx(
+        fit.fit_heading(s, "course")["dt_10"]["prop_30"]["coef"], rel=1e-6)  # fitted on the course
+
+
+def test_the_shipped_file_without_the_new_keys_still_loads():
+    shipped = hm.load()
+    assert "protocol" not in shipped["source"] and "measure" not in shipped["source"]
+    assert (hm.protocol_of(shipped), hm.measure_of(shipped)) == ("mask", "yaw")
+    assert hm.to_params(shipped).tables["dt_30"].coef.shape == (14,)

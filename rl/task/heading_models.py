@@ -9,6 +9,10 @@ A file that cannot be used is refused as it is loaded, with a `HeadingModelsErro
 naming the file, the key, the value and what it may be: unreadable or not JSON, a key missing, a
 number that is not finite (Python's JSON reader takes NaN and Infinity), or one that cannot be
 right (a speed law that does not grow with the propeller, a step length <= 0, a negative error).
+
+`source.protocol` (how the samples were collected: "pylrauv" or "mask") and `source.measure` (the
+heading change fitted: "course", the direction of the velocity, or "yaw") came with issue 30; a file
+written before has neither and means mask and yaw (`protocol_of`, `measure_of`).
 """
 from __future__ import annotations
 
@@ -26,6 +30,10 @@ DEFAULT_PATH = str(MODELS_DIR / "heading_models.json")
 _MODEL_FIELDS = {"coef": "number", "intercept": "number", "mae": "number", "r2": "number",
                  "n": "integer"}
 _SOURCE_FIELDS = {"model_sha256": "string", "physics_dt": "number", "command": "string"}
+PROTOCOLS = ("pylrauv", "mask")  # surrogate_fit.collect's sample protocols
+MEASURES = ("course", "yaw")  # the heading change fitted: of the velocity's direction, or of the bow's
+LEGACY = {"protocol": "mask", "measure": "yaw"}  # what a file without the keys was fitted on
+_SOURCE_CHOICES = {"protocol": PROTOCOLS, "measure": MEASURES}  # optional keys, checked when present
 
 
 class HeadingModelsError(ValueError):
@@ -113,7 +121,23 @@ def _validate(obj: Any) -> dict:
     for field, kind in _SOURCE_FIELDS.items():
         _get(source, field, kind, "source")
     _at_least(source["physics_dt"], 0, True, "source.physics_dt", "a physics step, s")
+    for field, allowed in _SOURCE_CHOICES.items():
+        if field in source and source[field] not in allowed:
+            _fail(f"source.{field}", "one of " + ", ".join(repr(a) for a in allowed), source[field])
+    if "episode_steps" in source:
+        _check(source["episode_steps"], "integer", "source.episode_steps")
+        _at_least(source["episode_steps"], 1, False, "source.episode_steps", "steps per episode")
     return obj
+
+
+def protocol_of(models: dict) -> str:
+    """How a (validated) file's samples were collected: 'pylrauv' or 'mask' (files before issue 30)."""
+    return models.get("source", {}).get("protocol", LEGACY["protocol"])
+
+
+def measure_of(models: dict) -> str:
+    """Which heading change a (validated) file was fitted on: 'course' or 'yaw' (files before issue 30)."""
+    return models.get("source", {}).get("measure", LEGACY["measure"])
 
 
 def load(path: str | None = None) -> dict:
