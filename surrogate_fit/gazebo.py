@@ -1,4 +1,4 @@
-"""Our heading slopes and speed law against the fit PyLrauv made from Gazebo's LRAUV (issue 30).
+"""Our heading slopes and speed law against the fit PyLrauv made from Gazebo's LRAUV.
 
 PyLrauv (github mttga/pylrauv, scripts/train_traj_models.py) fitted the course change per rudder
 angle, per (step length, prop), on LinearController episodes in Gazebo; these are the values of that

@@ -11,7 +11,7 @@ PRESETS = {
     # Every model, fewer samples: a complete file in about 2-4 CPU minutes.
     "reduced": {"props": FULL_PROPS, "dts": FULL_DTS, "n": 256},
     # The (dt, prop) pairs of Gazebo's fit (surrogate_fit.gazebo) and the grid they span, 2048
-    # samples each: a few minutes per protocol on one CPU core (issue 30).
+    # samples each: a few minutes per protocol on one CPU core.
     "gazebo": {"props": (5.0, 10.0, 15.0, 30.0), "dts": FULL_DTS, "n": 2048},
     # CPU tests: two speeds, the task's default step only (one compile, seconds of physics).
     "small": {"props": (10.0, 30.0), "dts": (30.0,), "n": 64},

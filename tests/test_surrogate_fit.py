@@ -196,7 +196,7 @@ def test_a_bare_run_does_not_write_the_shipped_file(tmp_path, monkeypatch, capsy
     assert e.value.code == 2 and "is a folder" in capsys.readouterr().err
 
 
-# --- issue 30: the course, PyLrauv's protocol, the file's record of both ---
+# --- the course, PyLrauv's protocol, the file's record of both ---
 
 def test_rudders_follow_pylrauvs_linear_controller():
     rudders = collect.linear_controller_rudders(np.random.default_rng(0), 2000, 40)

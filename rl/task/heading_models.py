@@ -11,7 +11,7 @@ number that is not finite (Python's JSON reader takes NaN and Infinity), or one 
 right (a speed law that does not grow with the propeller, a step length <= 0, a negative error).
 
 `source.protocol` (how the samples were collected: "pylrauv" or "mask") and `source.measure` (the
-heading change fitted: "course", the direction of the velocity, or "yaw") came with issue 30; a file
+heading change fitted: "course", the direction of the velocity, or "yaw") are recorded since the course fit; a file
 written before has neither and means mask and yaw (`protocol_of`, `measure_of`).
 """
 from __future__ import annotations
@@ -131,12 +131,12 @@ def _validate(obj: Any) -> dict:
 
 
 def protocol_of(models: dict) -> str:
-    """How a (validated) file's samples were collected: 'pylrauv' or 'mask' (files before issue 30)."""
+    """How a (validated) file's samples were collected: 'pylrauv' or 'mask' (files written before these keys)."""
     return models.get("source", {}).get("protocol", LEGACY["protocol"])
 
 
 def measure_of(models: dict) -> str:
-    """Which heading change a (validated) file was fitted on: 'course' or 'yaw' (files before issue 30)."""
+    """Which heading change a (validated) file was fitted on: 'course' or 'yaw' (files written before these keys)."""
     return models.get("source", {}).get("measure", LEGACY["measure"])
 
 
