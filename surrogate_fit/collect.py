@@ -253,16 +253,27 @@ def collect(world: World, props: Sequence[float], dts: Sequence[float], n_per_mo
     return {k: np.concatenate([p[k] for p in parts]).astype(np.float32) for k in FIELDS}
 
 
-def _collect_mask(world, rng, props, dt, n_per_model, batch, progress, collectors, _steps):
-    inputs = [draw_inputs(rng, p, n_per_model) for p in props]
-    inputs = {k: np.concatenate([d[k] for d in inputs]) for k in inputs[0]}
-    key = ("mask", dt, batch)
+def _cached(collectors: dict, key, make):
+    """The compiled collector of `key` (protocol, dt, batch), built by `make()` the first time."""
     if key not in collectors:
-        collectors[key] = Collector(world, dt, batch)
-    run = collectors[key]
-    total, parts = len(inputs["prop"]), []
-    for i in range(0, total, batch):
-        sl = slice(i, min(i + batch, total))
+        collectors[key] = make()
+    return collectors[key]
+
+
+def _slices(total: int, batch: int):
+    """Consecutive slices of at most `batch` items covering range(total)."""
+    return (slice(i, min(i + batch, total)) for i in range(0, total, batch))
+
+
+def _concat(drawn: list[dict]) -> dict:
+    return {k: np.concatenate([d[k] for d in drawn]) for k in drawn[0]}
+
+
+def _collect_mask(world, rng, props, dt, n_per_model, batch, progress, collectors, _steps):
+    inputs = _concat([draw_inputs(rng, p, n_per_model) for p in props])
+    run = _cached(collectors, ("mask", dt, batch), lambda: Collector(world, dt, batch))
+    parts = []
+    for sl in _slices(len(inputs["prop"]), batch):
         m = sl.stop - sl.start
         out = run(inputs["prop"][sl], inputs["heading"][sl], inputs["depth"][sl],
                   inputs["prev"][sl], inputs["cmd"][sl])
@@ -293,15 +304,10 @@ def episode_samples(records: dict, inputs: dict, dt: float, episode: np.ndarray,
 
 def _collect_pylrauv(world, rng, props, dt, n_per_model, batch, progress, collectors, steps):
     n_ep = episodes_per_model(n_per_model, steps)
-    inputs = [draw_episodes(rng, p, n_ep, steps) for p in props]
-    inputs = {k: np.concatenate([d[k] for d in inputs]) for k in inputs[0]}
-    key = ("pylrauv", dt, batch)
-    if key not in collectors:
-        collectors[key] = EpisodeCollector(world, dt, batch)
-    run = collectors[key]
-    total, parts = len(inputs["prop"]), []
-    for i in range(0, total, batch):
-        sl = slice(i, min(i + batch, total))
+    inputs = _concat([draw_episodes(rng, p, n_ep, steps) for p in props])
+    run = _cached(collectors, ("pylrauv", dt, batch), lambda: EpisodeCollector(world, dt, batch))
+    parts = []
+    for sl in _slices(len(inputs["prop"]), batch):
         out = run(inputs["prop"][sl], inputs["heading"][sl], inputs["depth"][sl], inputs["rudders"][sl])
         part = episode_samples(out, {k: v[sl] for k, v in inputs.items()}, dt, np.arange(sl.start, sl.stop),
                                n_ep, n_per_model)
