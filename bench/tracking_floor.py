@@ -79,16 +79,21 @@ CASES = (
     *(Case(f"1 on 0.5x, {r:.0f} m", 1, SPEED_PRESETS["moderate"], r) for r in (40.0, 60.0, 80.0, 100.0)),
 )
 
-# Tracking error m, (paper Jax, paper Gazebo, ours in MJX) for the Table II rows (BENCHMARKS.md,
-# session 9: the default policies, 50 episodes, 5000 particles; one H200, the circle's 3v1 and 5v5
-# rows on the CPU after its planner changed); for the scripted ones, our default ('tuned')
-# particle filter in tests/test_trackers.py's circling_errors, steps 20+ (docs/tracker.md).
-REFERENCE = {
-    "1v1slow": (5.12, 5.89, 12.97), "1v1fast": (17.40, 20.33, 24.00), "3v1": (2.65, 3.03, 16.02),
-    "3v3": (4.85, 5.29, 18.28), "5v5": (3.80, 4.25, 16.95),
-    "1a 0.3 straight, 50 m": (None, None, 9.77), "1a 0.3 turns, 50 m": (None, None, 11.23),
-    "3a 0.5 turns, 80 m": (None, None, 9.68), "5a 0.5 turns, 80 m": (None, None, 8.10),
+# Our tracking error m: in MJX for the Table II rows (BENCHMARKS.md, session 9: the default policies,
+# 50 episodes, 5000 particles; one H200, the circle's 3v1 and 5v5 rows on the CPU after its planner
+# changed); for the scripted cases, the particle filter of then (the constant-rate 'tuned' model) in
+# tests/test_trackers.py's circling_errors, steps 20+ (docs/tracker.md).
+OURS = {
+    "1v1slow": 12.97, "1v1fast": 24.00, "3v1": 16.02, "3v3": 18.28, "5v5": 16.95,
+    "1a 0.3 straight, 50 m": 9.77, "1a 0.3 turns, 50 m": 11.23, "3a 0.5 turns, 80 m": 9.68,
+    "5a 0.5 turns, 80 m": 8.10,
 }
+
+
+def reference(name: str) -> tuple:
+    """(paper Jax, paper Gazebo, ours) tracking error m of a case: the paper's from the scenario table."""
+    paper = TABLE[name].paper["tracking_error"] if name in TABLE and TABLE[name].paper else (None, None)
+    return (*paper, OURS.get(name))
 
 
 def heading_gain(speed: float) -> float:
@@ -219,7 +224,7 @@ def run(seeds: int, steps: int):
             per_seed = [floor_errors(scenario, steps, seed, know_sign, at_ping)[SCORED_FROM:].mean()
                         for seed in range(seeds)]
             row[column] = float(np.mean(per_seed))
-        row["paper_jax"], row["paper_gazebo"], row["ours"] = REFERENCE.get(scenario.name, (None, None, None))
+        row["paper_jax"], row["paper_gazebo"], row["ours"] = reference(scenario.name)
         rows.append(row)
     return rows
 

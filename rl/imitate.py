@@ -38,10 +38,10 @@ import optax
 from flax import struct
 from flax.training.train_state import TrainState
 
-from rl import atomic, checkpoint, cli, ppo_loss
+from rl import atomic, checkpoint, cli
 from rl.config import TrainConfig
 from rl.curves import plot_curves
-from rl.gae import gae
+from rl.mappo import gae, log_prob
 from rl.networks import hidden_dim, make_networks
 from rl.presets import BASE, STAGES, get_preset, make_env
 from rl.rollout import flat_obs, flatten_agents, per_agent, replay, unflatten_agents
@@ -243,7 +243,7 @@ class Imitation:
         def actor_loss(p):
             logits = replay(partial(self.actor.apply, p), batch.actor_h0,
                             (obs.tokens, obs.token_mask, obs.action_mask), batch.reset)
-            return -(weight * ppo_loss.log_prob(logits, batch.label)).sum() / weight.sum()
+            return -(weight * log_prob(logits, batch.label)).sum() / weight.sum()
 
         def critic_loss(p):
             values = replay(partial(self.critic.apply, p), batch.critic_h0, (obs.world_tokens,), batch.reset)

@@ -1,5 +1,6 @@
-"""The MAPPO core: initialisation, one update (rollout, GAE, PPO epochs over minibatches of whole
-(env, agent) sequences, separate actor and critic optimisers), and whole runs as `lax.scan`.
+"""The MAPPO core, top to bottom: GAE and PPO's clipped losses, initialisation, one update (rollout,
+GAE, PPO epochs over minibatches of whole (env, agent) sequences, separate actor and critic
+optimisers), and whole runs as `lax.scan`.
 
 `MAPPO(config, env, env_params)` is network-agnostic: the family comes from `rl.networks`.
 `train(key)` is one pure function of the key, so `jax.jit(jax.vmap(algo.train))(keys)` trains
@@ -21,12 +22,60 @@ import optax
 from flax import struct
 from flax.training.train_state import TrainState
 
-from rl import ppo_loss
 from rl.config import TrainConfig
-from rl.gae import gae
 from rl.networks import hidden_dim, make_networks
 from rl.rollout import EnvCarry, flat_obs, replay, rollout
 from rl.sharding import constrain_batch
+
+# -- the maths: generalised advantage estimation and PPO's clipped losses (pure functions) --------
+
+def gae(rewards, values, dones, last_value, gamma: float, lam: float):
+    """Advantages and value targets.
+
+    rewards, values, dones: [T, B] (dones[t] True when step t ended an episode, so step t+1 is the
+    first of a new one and contributes nothing to step t); last_value: [B], the value of the
+    observation after the last step. Returns (advantages [T, B], targets = advantages + values).
+    """
+    not_done = 1.0 - dones.astype(values.dtype)
+    next_values = jnp.concatenate([values[1:], last_value[None]], axis=0)
+    deltas = rewards + gamma * next_values * not_done - values
+
+    def backward(carry, x):
+        delta, nd = x
+        carry = delta + gamma * lam * nd * carry
+        return carry, carry
+
+    _, adv = jax.lax.scan(backward, jnp.zeros_like(last_value), (deltas, not_done), reverse=True)
+    return adv, adv + values
+
+
+def normalise(adv, eps: float = 1e-8):
+    """Zero mean, unit standard deviation over the whole array."""
+    return (adv - adv.mean()) / (adv.std() + eps)
+
+
+def policy_loss(logp, old_logp, adv, clip_eps: float):
+    """Clipped surrogate objective, negated to a loss: -mean(min(r A, clip(r, 1±eps) A))."""
+    ratio = jnp.exp(logp - old_logp)
+    clipped = jnp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps)
+    return -jnp.minimum(ratio * adv, clipped * adv).mean()
+
+
+def value_loss(value, old_value, target, clip_eps: float):
+    """Clipped value loss: 0.5 mean(max((v - R)^2, (v_old + clip(v - v_old, ±eps) - R)^2))."""
+    clipped = old_value + jnp.clip(value - old_value, -clip_eps, clip_eps)
+    return 0.5 * jnp.maximum((value - target) ** 2, (clipped - target) ** 2).mean()
+
+
+def entropy(logits):
+    """Entropy of the categorical with these (already masked) logits, per row."""
+    logp = jax.nn.log_softmax(logits)
+    return -(jnp.exp(logp) * logp).sum(-1)
+
+
+def log_prob(logits, actions):
+    """log pi(action) per row."""
+    return jnp.take_along_axis(jax.nn.log_softmax(logits), actions[..., None], axis=-1)[..., 0]
 
 
 @struct.dataclass
@@ -108,16 +157,16 @@ class MAPPO:
             obs = tr_mb.obs
             logits = replay(partial(self.actor.apply, params), h0,
                             (obs.tokens, obs.token_mask, obs.action_mask), tr_mb.reset)
-            logp = ppo_loss.log_prob(logits, tr_mb.action)
-            pg = ppo_loss.policy_loss(logp, tr_mb.logp, ppo_loss.normalise(adv_mb), c.clip_eps)
-            ent = ppo_loss.entropy(logits).mean()
+            logp = log_prob(logits, tr_mb.action)
+            pg = policy_loss(logp, tr_mb.logp, normalise(adv_mb), c.clip_eps)
+            ent = entropy(logits).mean()
             kl = (tr_mb.logp - logp).mean()
             return pg - c.ent_coef * ent, {"policy_loss": pg, "entropy": ent, "approx_kl": kl}
 
         def critic_loss(params, tr_mb, h0, targets_mb):
             values = replay(partial(self.critic.apply, params), h0, (tr_mb.obs.world_tokens,),
                             tr_mb.reset)
-            loss = ppo_loss.value_loss(values, tr_mb.value, targets_mb, c.value_clip_eps)
+            loss = value_loss(values, tr_mb.value, targets_mb, c.value_clip_eps)
             return loss, {"value_loss": loss}
 
         def minibatch(nets, idx):

@@ -4,8 +4,8 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from rl import ppo_loss
-from rl.gae import gae
+from rl import mappo
+from rl.mappo import gae
 
 
 def python_gae(rewards, values, dones, last_value, gamma, lam):
@@ -40,7 +40,7 @@ def test_policy_loss_hand_computed():
     adv = jnp.array([1.0, -2.0, 3.0])
     # min(r A, clip(r, 0.8, 1.2) A): 1.2, min(-1.0, -1.6) = -1.6, 3.0
     expected = -(1.2 - 1.6 + 3.0) / 3
-    assert math.isclose(float(ppo_loss.policy_loss(logp, old, adv, 0.2)), expected, rel_tol=1e-5)
+    assert math.isclose(float(mappo.policy_loss(logp, old, adv, 0.2)), expected, rel_tol=1e-5)
 
 
 def test_value_loss_hand_computed():
@@ -50,17 +50,17 @@ def test_value_loss_hand_computed():
     # row 0: unclipped (1-2)^2 = 1, clipped 0.7 -> (0.7-2)^2 = 1.69 -> 1.69
     # row 1: unclipped (0-0.4)^2 = 0.16, clipped 0.3 -> 0.01 -> 0.16
     expected = 0.5 * (1.69 + 0.16) / 2
-    assert math.isclose(float(ppo_loss.value_loss(value, old, target, 0.2)), expected, rel_tol=1e-5)
+    assert math.isclose(float(mappo.value_loss(value, old, target, 0.2)), expected, rel_tol=1e-5)
 
 
 def test_masked_entropy_and_log_prob():
     logits = jnp.array([[0.0, 0.0, -1e9, -1e9, -1e9], [0.0, 0.0, 0.0, 0.0, 0.0]])
-    np.testing.assert_allclose(np.asarray(ppo_loss.entropy(logits)), [math.log(2), math.log(5)],
+    np.testing.assert_allclose(np.asarray(mappo.entropy(logits)), [math.log(2), math.log(5)],
                                rtol=1e-6)
-    lp = ppo_loss.log_prob(logits, jnp.array([1, 4]))
+    lp = mappo.log_prob(logits, jnp.array([1, 4]))
     np.testing.assert_allclose(np.asarray(lp), [-math.log(2), -math.log(5)], rtol=1e-6)
 
 
 def test_normalise():
-    x = ppo_loss.normalise(jnp.array([1.0, 2.0, 3.0, 4.0]))
+    x = mappo.normalise(jnp.array([1.0, 2.0, 3.0, 4.0]))
     assert abs(float(x.mean())) < 1e-6 and abs(float(x.std()) - 1.0) < 1e-5
