@@ -79,9 +79,9 @@ CASES = (
     *(Case(f"1 on 0.5x, {r:.0f} m", 1, SPEED_PRESETS["moderate"], r) for r in (40.0, 60.0, 80.0, 100.0)),
 )
 
-# Our tracking error m: in MJX for the Table II rows (BENCHMARKS.md, the five rows on the GPU of 2026-12-13: the default policies,
-# 50 episodes, 5000 particles; one H200, the circle's 3v1 and 5v5 rows on the CPU after its planner
-# changed); for the scripted cases, the particle filter of then (the constant-rate 'tuned' model) in
+# Our tracking error m: in MJX for the Table II rows (BENCHMARKS.md, the five rows on the GPU of
+# 2026-12-13: the default policies, 50 episodes, 5000 particles; one H200, the circle's 3v1 and 5v5
+# rows on the CPU after its planner changed); for the scripted cases, the particle filter of then (the constant-rate 'tuned' model) in
 # tests/test_trackers.py's circling_errors, steps 20+ (docs/tracker.md).
 OURS = {
     "1v1slow": 12.97, "1v1fast": 24.00, "3v1": 16.02, "3v3": 18.28, "5v5": 16.95,
