@@ -12,7 +12,6 @@ BENCHMARKS.md "Session 13" has the 1v1fast tables.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
 import numpy as np
 

@@ -22,7 +22,6 @@ filter's covariance, averaged over seeds), beside the paper's numbers and ours (
 from __future__ import annotations
 
 import argparse
-import json
 from dataclasses import asdict, dataclass
 
 import numpy as np

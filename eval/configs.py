@@ -9,7 +9,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from rl.task import TaskConfig
-from rl.task.scenarios import SCENARIOS, Scenario, get as get_scenario
+from rl.task.scenarios import Scenario, get as get_scenario
 from rl.task.trackers.particle_filter import FILTERS
 
 

@@ -70,7 +70,7 @@ def markdown(samples: dict, label: str) -> list[str]:
     rows = heading_rows(samples)
     if not rows:
         return []
-    lines = [f"| protocol | measure | dt (s) | prop (rad/s) | ours (rad/rad) | Gazebo (our sign) | ours / Gazebo "
+    lines = ["| protocol | measure | dt (s) | prop (rad/s) | ours (rad/rad) | Gazebo (our sign) | ours / Gazebo "
              "| MAE (rad) | R² | held-out MAE | held-out R² | n |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
