@@ -7,7 +7,7 @@ Runs the eval's own rollout (eval.runner, the same episodes as `python -m eval.g
 the same seed) and prints the Table II numbers, the share of steps whose target is lost (the task's
 metric: error over 50 m) and how long those excursions last, then the error (steps 20+) by the agent's
 distance to the target and by its bearing from the target's course (0: ahead, 180: behind).
-BENCHMARKS.md "Session 13" has the 1v1fast tables.
+BENCHMARKS.md, "Learned policies and curriculum" (its 1v1fast part) and "Tracker" have the 1v1fast results.
 """
 from __future__ import annotations
 

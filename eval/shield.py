@@ -3,7 +3,7 @@ collision planner (rl.baselines.keep_clear_action) picks the best-ranked one tha
 
 Why: the n-vs-n policies follow their targets at ~50 m and meet each other there; trained with the
 the paper's -1 per collision step they took that trade in ~40 % of 3v3 episodes (BENCHMARKS.md,
-"Curriculum, session 6"). The shield reads only each agent's own observation tokens and its memory
+"Learned policies and curriculum"). The shield reads only each agent's own observation tokens and its memory
 of its mates, like the baseline, so it runs unchanged in both worlds; with one agent it is the
 greedy policy itself.
 

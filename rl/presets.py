@@ -43,8 +43,8 @@ def _stage(n_agents, n_targets, reward, speed, horizon=128, view="all", **train)
 def _team_stage(n_agents, n_targets, reward, speed, horizon, view, **train):
     """A stage with teammates. More gradient steps per sample at a constant learning rate: with the
     base's 4 minibatches, annealed, the GPU 2v2 / 3v3 stages (23 / 30 updates) did not learn where a
-    CPU run of 7.7x the gradient steps on half the samples did (BENCHMARKS.md, "Curriculum, session
-    6"); a gradient step replays 128 sequential steps, ~75 ms on an H100 whatever its width. The
+    CPU run of 7.7x the gradient steps on half the samples did (BENCHMARKS.md, "Learned policies and
+    curriculum"); a gradient step replays 128 sequential steps, ~75 ms on an H100 whatever its width. The
     reward's keep-clear distance is 25 m (the collision metric stays at d_safe = 10 m), as the
     shipped 3v3 policy was fine-tuned."""
     stage = _stage(n_agents, n_targets, reward, speed, horizon, view, num_minibatches=8,
@@ -57,7 +57,7 @@ def _near_stage():
     """1v1fast's shipped stage: 1v1_h1024 fine-tuned at a constant learning rate with the proximity
     term (rl/task/rewards.py: + 0.3 within 50 m of the target, none beyond 150 m). Its parent trailed the
     target at ~132 m, where one observer's range-only floor is ~21 m against ~16 m at 60 m
-    (BENCHMARKS.md "Session 13")."""
+    (BENCHMARKS.md, "Learned policies and curriculum")."""
     stage = _stage(1, 1, "tracking", SPEED["fast"], 1024, num_envs=512, anneal_lr=False, actor_lr=2.5e-4,
                    critic_lr=2.5e-4)
     stage["task_params"].update(proximity_weight=0.3, proximity_near=50.0, proximity_far=150.0)
@@ -113,8 +113,8 @@ STAGES: dict[str, Stage] = {
                        curriculum_steps=3_670_016),
     "1v1_near": Stage(_near_stage(), "1v1_h1024", curriculum_steps=8_257_536, ships="1v1fast"),
     # at the speed of the 3v3 / 5v5 eval scenarios; each agent is shown only its assigned target
-    # (rl.task.TaskConfig.target_view; BENCHMARKS.md "Curriculum": with every target shown, 2v2-4v4
-    # learned to flee, while the 1v1 policy tracks one assigned target)
+    # (rl.task.TaskConfig.target_view; BENCHMARKS.md, "Learned policies and curriculum": with every target
+    # shown, 2v2-4v4 learned to flee, while the 1v1 policy tracks one assigned target)
     "2v2": Stage(_team_stage(2, 2, "follow", SPEED["moderate"], 1024, "assigned", num_envs=1024), "1v1_h1024",
                  reset_critic=True, curriculum_steps=3_014_656),
     "3v3": Stage(_team_stage(3, 3, "follow", SPEED["moderate"], 1024, "assigned", num_envs=640), "2v2",

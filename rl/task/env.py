@@ -50,7 +50,7 @@ class TaskConfig:
     n_targets: int = 1
     # The paper's 5000. Training runs 2000 (rl.presets.TRAIN_PARTICLES): as accurate on average
     # (tests/test_trackers.py::test_particle_count), but the eval's lost targets are in the tails,
-    # where 5000 lose fewer (3v3, 50 episodes: P(lose) 7.3 -> 2.7 % in MJX; BENCHMARKS.md session 8).
+    # where 5000 lose fewer (3v3, 50 episodes: P(lose) 7.3 -> 2.7 % in MJX; BENCHMARKS.md, "Tracker").
     n_particles: int = 5000
     tracker: str = "pf"  # 'pf' | 'ls'
     # The particle filter (rl.task.trackers.particle_filter.FILTERS): 'ours' (the targets' turns on
