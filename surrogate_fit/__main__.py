@@ -24,11 +24,12 @@ import numpy as np
 from rl import cli
 from surrogate_fit import presets
 
-# rl.task.heading_models.PROTOCOLS / MEASURES and surrogate_fit.collect.EPISODE_STEPS (a test checks
-# they agree), written here so that --help and a bad flag answer without importing JAX and the task.
+# rl.task.heading_models.PROTOCOLS / MEASURES and surrogate_fit.collect.EPISODE_STEPS / READ_LAG (a
+# test checks they agree), written here so that --help and a bad flag answer without importing JAX.
 PROTOCOLS = ("pylrauv", "mask")
 MEASURES = ("course", "yaw")
 EPISODE_STEPS = 20
+READ_LAG = 1.4
 
 
 def default_out(preset: str) -> str:
@@ -58,6 +59,10 @@ def make_parser() -> cli.ArgumentParser:
     p.add_argument("--episode-steps", type=cli.int_at_least(5), default=None,
                    help=f"steps per pylrauv episode, at least 5 so that every episode turns (the first "
                         f"turn comes at its step 3, 4 or 5; default {EPISODE_STEPS})")
+    p.add_argument("--read-lag", type=cli.nonnegative_float, default=None,
+                   help=f"pylrauv: seconds before each step's end that its state is read, so that a sample "
+                        f"runs from one read to the next (PyLrauv's reads come 1.36 s before; 0: the step's "
+                        f"exact ends; a whole number of physics steps, shorter than the step). Default {READ_LAG:g}")
     p.add_argument("--batch", type=cli.positive_int,
                    help="samples (mask) or episodes (pylrauv) per vmapped batch (default 1024 on CPU, the "
                         "most it allows; 8192 on GPU)")
@@ -80,7 +85,13 @@ def parse_args(argv, p: cli.ArgumentParser | None = None):
         p.error("argument --props: give at least two distinct speeds (the speed law is a line over them)")
     if args.episode_steps is not None and args.protocol != "pylrauv":
         p.error("argument --episode-steps: only with --protocol pylrauv")
+    if args.read_lag is not None and args.protocol != "pylrauv":
+        p.error("argument --read-lag: only with --protocol pylrauv")
     args.episode_steps = args.episode_steps or EPISODE_STEPS
+    args.read_lag = READ_LAG if args.read_lag is None else args.read_lag
+    dts = args.dts or presets.PRESETS[args.preset]["dts"]
+    if args.protocol == "pylrauv" and args.read_lag >= min(dts):
+        p.error(f"argument --read-lag: {args.read_lag:g} s must be shorter than every step ({min(dts):g} s)")
     args.out = args.out or default_out(args.preset)
     if os.path.isdir(args.out):
         p.error(f"argument --out: {args.out} is a folder; give the coefficients file's name")
@@ -137,18 +148,25 @@ def main(argv=None) -> dict:
     if args.batch and batch < args.batch:
         print(f"batch {args.batch} capped at {batch} on CPU (vmapped MJX hangs at >= 2048 here)", file=sys.stderr)
     pylrauv = args.protocol == "pylrauv"
+    if pylrauv:
+        try:
+            collect.lag_substeps(world, min(dts), args.read_lag)
+        except ValueError as e:
+            parser.error(f"argument --read-lag: {e}")
     # One step length's samples (mask) or episodes (pylrauv), split into equal batches (little padding).
     per_dt = (collect.episodes_per_model(n, args.episode_steps) if pylrauv else n) * len(props)
     batch = math.ceil(per_dt / math.ceil(per_dt / batch))
     total = n * len(props) * len(dts)
-    how = (f"{args.protocol} protocol: episodes of {args.episode_steps} steps, batch {batch} episodes"
+    how = (f"{args.protocol} protocol: episodes of {args.episode_steps} steps, the state read "
+           f"{args.read_lag:g} s before each step's end, batch {batch} episodes"
            if pylrauv else f"{args.protocol} protocol, batch {batch}")
     print(f"collecting {total} samples ({n} per model, {len(props)} props x {len(dts)} step lengths) "
           f"from {model_path}, physics step {world.dt} s, {how}", flush=True)
     t0 = time.time()
     with tqdm(total=total, unit="sample", disable=args.no_progress, file=sys.stderr) as bar:
         samples = collect.collect(world, props, dts, n, batch, seed=args.seed, progress=bar.update,
-                                  protocol=args.protocol, episode_steps=args.episode_steps)
+                                  protocol=args.protocol, episode_steps=args.episode_steps,
+                                  read_lag=args.read_lag if pylrauv else 0.0)
     elapsed = time.time() - t0
     try:  # e.g. a pylrauv model cut to its first straight steps: no rudder to fit on
         heading = fit.fit_heading(samples, args.measure)
@@ -159,7 +177,7 @@ def main(argv=None) -> dict:
     source = {"model_sha256": write.sha256_of(model_path), "physics_dt": world.dt,
               "command": "python -m surrogate_fit " + shlex.join(argv), "preset": args.preset,
               "protocol": args.protocol, "measure": args.measure,
-              **({"episode_steps": args.episode_steps} if pylrauv else {}),
+              **({"episode_steps": args.episode_steps, "read_lag": args.read_lag} if pylrauv else {}),
               "n_per_model": n, "seed": args.seed, "global_r2": g_r2,
               "model": os.path.relpath(model_path, os.path.dirname(os.path.abspath(out))),
               "collected_on": jax.default_backend(), "collect_seconds": round(elapsed, 1)}

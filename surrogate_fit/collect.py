@@ -7,7 +7,10 @@ the step and which rudder it holds:
 
 - "pylrauv" (how the paper's Gazebo data was made, PyLrauv's scripts/get_data.py with its random
   `LinearController`): episodes of `episode_steps` steps, the rudder 0 but for one step every 2-4
-  steps at a random +-U(0.10, 0.26) rad; every step of every episode is a sample;
+  steps at a random +-U(0.10, 0.26) rad; every step of every episode is a sample. A sample runs
+  from one state read to the next, and PyLrauv reads the state `read_lag` seconds before each step
+  ends (READ_LAG), so a sample holds that much of the previous step's rudder and misses as much of
+  its own;
 - "mask" (the task's own actions): the vehicle holds a *previous* rudder for one step, then the
   *commanded* one for the measured step. The command is one of the five discrete actions or
   uniform in [-0.24, 0.24]; the previous rudder is a discrete action within one action-mask move
@@ -45,6 +48,13 @@ CPU_MAX_BATCH = 1024  # vmapped MJX hangs on this 2-core CPU at batch >= 2048 (M
 TURN_RANGE = (0.10, 0.26)  # rad
 TURN_GAP = (2, 5)  # steps, [low, high) as numpy's integers()
 EPISODE_STEPS = 20  # default steps per pylrauv episode (the start, cruising straight, is steady)
+# When PyLrauv reads the state (env.py `step`): it runs the world for step_time - comm_time (28 s of
+# 30), then 1 s of range requests (comm_time / 2), pauses, and takes the oldest of the state
+# messages its subscription keeps (KEEP_LAST, depth 10; one message per Gazebo physics step of
+# 0.04 s in its world), 9 x 0.04 s before the pause. So each read comes 1.36 s before its step ends
+# (1.4 s at our 0.1 s physics step), and a sample, read to read, starts that long before its own
+# rudder command.
+READ_LAG = 1.4  # s
 
 # Fields of a sample record (all float32 arrays of one length). `episode` and `step` say where a
 # sample sat (mask: every sample its own episode, at step 1 after the previous rudder's step 0);
@@ -88,14 +98,14 @@ def _substeps(world: World, dt: float) -> int:
     return n_sub
 
 
-def _measured_step(world: World, data, cmd, prop, n_sub: int):
-    """Hold rudder `cmd` for n_sub physics steps from `data` (one vehicle): (data, STEP_FIELDS)."""
+def _measured_step(world: World, data, rudders, prop):
+    """Hold rudders[i] over physics step i from `data` (one vehicle): (data, STEP_FIELDS)."""
     no_current = jnp.zeros((1, 3))
     start = world.state_summary(data)
 
-    def body(carry, _):
+    def body(carry, rudder):
         d, h, c, xy, dpsi, dcourse, path = carry
-        d = world.substep(d, cmd[None], prop[None], no_current)
+        d = world.substep(d, rudder[None], prop[None], no_current)
         q, v = d.qpos[0], d.qvel[0]
         h_new, c_new = heading_of(q[3:7]), course_of(v)
         return (d, h_new, c_new, q[:2], dpsi + _wrap(h_new - h), dcourse + _wrap(c_new - c),
@@ -104,7 +114,7 @@ def _measured_step(world: World, data, cmd, prop, n_sub: int):
     h0, xy0 = start["heading"][0], start["pos"][0, :2]
     zero = jnp.float32(0.0)
     (data, _, _, xy1, dpsi, dcourse, path), _ = jax.lax.scan(
-        body, (data, h0, course_of(start["vel"][0]), xy0, zero, zero, zero), None, length=n_sub)
+        body, (data, h0, course_of(start["vel"][0]), xy0, zero, zero, zero), rudders)
     end = world.state_summary(data)
     return data, {"heading0": h0, "dpsi": dpsi, "dcourse": dcourse,
                   "slip_end": sideslip(end["heading"][0], end["vel"][0]),
@@ -126,18 +136,35 @@ def make_sample_fn(world: World, dt: float) -> Callable:
 
     def one(prop, heading, depth, prev, cmd, v0):
         data, _ = world.advance(_start(world, heading, depth, v0), prev[None], prop[None], dt)
-        return _measured_step(world, data, cmd, prop, n_sub)[1]
+        return _measured_step(world, data, jnp.full(n_sub, cmd), prop)[1]
 
     return one
 
 
-def make_episode_fn(world: World, dt: float) -> Callable:
-    """PyLrauv protocol, per episode: (prop, heading, depth, rudders [K], v0) -> STEP_FIELDS [K]."""
-    n_sub = _substeps(world, dt)
+def lag_substeps(world: World, dt: float, read_lag: float) -> int:
+    """Physics steps in `read_lag` seconds (0 <= read_lag < dt, a whole number of them)."""
+    if not 0.0 <= read_lag < dt:
+        raise ValueError(f"read lag {read_lag:g} s must be >= 0 and shorter than the step ({dt:g} s)")
+    n_lag = int(round(read_lag / world.dt))
+    if abs(n_lag * world.dt - read_lag) > 1e-6 * max(read_lag, 1.0):
+        raise ValueError(f"read lag {read_lag:g} s is not a whole number of physics steps of {world.dt:g} s")
+    return n_lag
+
+
+def make_episode_fn(world: World, dt: float, read_lag: float = 0.0) -> Callable:
+    """PyLrauv protocol, per episode: (prop, heading, depth, rudders [K], v0) -> STEP_FIELDS [K]; each
+    step is measured from `read_lag` s before its command (the previous rudder held) to as long
+    before the next."""
+    n_sub, n_lag = _substeps(world, dt), lag_substeps(world, dt, read_lag)
+    held_before = jnp.arange(n_sub) < n_lag
 
     def one(prop, heading, depth, rudders, v0):
-        step = lambda d, cmd: _measured_step(world, d, cmd, prop, n_sub)  # noqa: E731
-        return jax.lax.scan(step, _start(world, heading, depth, v0), rudders)[1]
+        def step(carry, cmd):
+            d, prev = carry
+            d, out = _measured_step(world, d, jnp.where(held_before, prev, cmd), prop)
+            return (d, cmd), out
+        start = (_start(world, heading, depth, v0), jnp.zeros_like(rudders[0]))  # cruising straight before
+        return jax.lax.scan(step, start, rudders)[1]
 
     return one
 
@@ -176,9 +203,10 @@ class EpisodeCollector:
     world: World
     dt: float
     batch: int
+    read_lag: float = 0.0
 
     def __post_init__(self):
-        self._fn = jax.jit(jax.vmap(make_episode_fn(self.world, self.dt)))
+        self._fn = jax.jit(jax.vmap(make_episode_fn(self.world, self.dt, self.read_lag)))
 
     def __call__(self, prop, heading, depth, rudders) -> dict[str, np.ndarray]:
         """Run one batch of episodes (prop, heading, depth [m], rudders [m, K]): STEP_FIELDS [m, K]."""
@@ -237,19 +265,25 @@ def default_batch(requested: int | None) -> int:
 def collect(world: World, props: Sequence[float], dts: Sequence[float], n_per_model: int,
             batch: int, seed: int = 0, progress: Callable[[int], None] | None = None,
             collectors: dict | None = None, protocol: str = "mask",
-            episode_steps: int = EPISODE_STEPS) -> dict[str, np.ndarray]:
+            episode_steps: int = EPISODE_STEPS, read_lag: float = 0.0) -> dict[str, np.ndarray]:
     """Samples for every (prop, dt): a dict of FIELDS -> float32 arrays, n_per_model per model.
     `batch` counts samples (mask) or episodes (pylrauv). Within a step length, batches mix
     propeller speeds, so every batch is full but the last. `progress(k)` is called with the number
-    of samples done after each batch; `collectors` caches the collectors per dt for reuse."""
+    of samples done after each batch; `collectors` caches the collectors per dt for reuse.
+    `read_lag` (pylrauv only) is how long before each step's end its state is read."""
     if protocol not in PROTOCOLS:
         raise ValueError(f"unknown protocol {protocol!r}; choose one of {', '.join(PROTOCOLS)}")
     rng = np.random.default_rng(seed)
     collectors = {} if collectors is None else collectors
-    run_dt = _collect_mask if protocol == "mask" else _collect_pylrauv
+    if protocol == "mask" and read_lag:
+        raise ValueError("a read lag is part of the pylrauv protocol only")
     parts = []
     for dt in dts:
-        parts += run_dt(world, rng, props, float(dt), n_per_model, batch, progress, collectors, episode_steps)
+        if protocol == "mask":
+            parts += _collect_mask(world, rng, props, float(dt), n_per_model, batch, progress, collectors)
+        else:
+            parts += _collect_pylrauv(world, rng, props, float(dt), n_per_model, batch, progress, collectors,
+                                      episode_steps, read_lag)
     return {k: np.concatenate([p[k] for p in parts]).astype(np.float32) for k in FIELDS}
 
 
@@ -269,7 +303,7 @@ def _concat(drawn: list[dict]) -> dict:
     return {k: np.concatenate([d[k] for d in drawn]) for k in drawn[0]}
 
 
-def _collect_mask(world, rng, props, dt, n_per_model, batch, progress, collectors, _steps):
+def _collect_mask(world, rng, props, dt, n_per_model, batch, progress, collectors):
     inputs = _concat([draw_inputs(rng, p, n_per_model) for p in props])
     run = _cached(collectors, ("mask", dt, batch), lambda: Collector(world, dt, batch))
     parts = []
@@ -302,10 +336,10 @@ def episode_samples(records: dict, inputs: dict, dt: float, episode: np.ndarray,
     return {k: np.asarray(v)[keep] for k, v in out.items()}
 
 
-def _collect_pylrauv(world, rng, props, dt, n_per_model, batch, progress, collectors, steps):
+def _collect_pylrauv(world, rng, props, dt, n_per_model, batch, progress, collectors, steps, read_lag):
     n_ep = episodes_per_model(n_per_model, steps)
     inputs = _concat([draw_episodes(rng, p, n_ep, steps) for p in props])
-    run = _cached(collectors, ("pylrauv", dt, batch), lambda: EpisodeCollector(world, dt, batch))
+    run = _cached(collectors, ("pylrauv", dt, batch, read_lag), lambda: EpisodeCollector(world, dt, batch, read_lag))
     parts = []
     for sl in _slices(len(inputs["prop"]), batch):
         out = run(inputs["prop"][sl], inputs["heading"][sl], inputs["depth"][sl], inputs["rudders"][sl])

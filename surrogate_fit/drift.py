@@ -4,7 +4,8 @@ Episodes start cruising straight at the propeller speed's steady speed (last act
 a random heading and depth; rudder commands follow the task's action mask (a random walk over the
 five actions, one index at most per step). The same commands drive the MJX world (all episodes as
 one batch of independent vehicles) and the surrogate, each feeding on its own previous state; the
-errors are measured at every step boundary.
+errors are measured at every step boundary, the heading's against the MJX angle the models were
+fitted on (the course, or the yaw for files of the yaw fit).
 """
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ import numpy as np
 from rl.task import heading_models as hm
 from rl.task.worlds.surrogate import SurrogateDynamics, SurrogateParams
 from sim.world import World
-from surrogate_fit.collect import DEPTH_RANGE, DISCRETE_RUDDER, steady_speed
+from surrogate_fit.collect import DEPTH_RANGE, DISCRETE_RUDDER, course_of, steady_speed
 
 
 def rudder_walks(rng: np.random.Generator, n: int, steps: int) -> np.ndarray:
@@ -44,12 +45,14 @@ def drift(world: World, models: dict, props: Sequence[float], dt: float = 30.0, 
 
     advance = jax.jit(lambda d, r, p: world.advance(d, r, p, dt)[0])
     data = world.init(jnp.asarray(pos), jnp.asarray(heading), jnp.asarray(v0))
+    # the surrogate's heading is the angle its models were fitted on: the course, or the yaw
+    course = hm.measure_of(models) == "course"
     truth_pos, truth_heading = [], []
     for r in rudders:
         data = advance(data, jnp.asarray(r), jnp.asarray(prop))
         s = world.state_summary(data)
         truth_pos.append(np.asarray(s["pos"]))
-        truth_heading.append(np.asarray(s["heading"]))
+        truth_heading.append(np.asarray(course_of(s["vel"]) if course else s["heading"]))
 
     params = SurrogateParams.still(hm.to_params(models))
     out = {"prop": prop, "pos_err": {}, "heading_err": {}}

@@ -256,20 +256,46 @@ def test_course_and_yaw_agree_straight_and_differ_by_the_sideslip_in_a_turn():
     assert abs(dcourse[-1] - dpsi[-1]) < 0.05 * abs(slip[-1])  # steady: the slip holds, both turn alike
 
 
+def test_a_read_lag_measures_each_step_from_that_long_before_its_command():
+    # PyLrauv reads the state `read_lag` s before each step ends, so sample k holds that long of the
+    # previous rudder, then its own. Hand-derived check: the same physics in 2 s pieces at lag 0
+    # (2 s of cruising, then each 10 s rudder held for five pieces) sums, five pieces at a time, to
+    # the lagged 10 s samples.
+    from sim.world import World
+    world = World()
+    rudders = np.array([[0.24, 0.0, -0.2]])
+    lagged = collect.EpisodeCollector(world, 10.0, 1, read_lag=2.0)(
+        np.array([20.0]), np.array([1.0]), np.array([5.0]), rudders)
+    pieces = np.concatenate([[0.0], np.repeat(rudders[0], 5)[:-1]])[None]
+    fine = collect.EpisodeCollector(world, 2.0, 1)(np.array([20.0]), np.array([1.0]), np.array([5.0]), pieces)
+    for field in ("dcourse", "dpsi", "path"):
+        assert np.allclose(lagged[field][0], fine[field][0].reshape(3, 5).sum(axis=1), atol=2e-5), field
+    at_ends = collect.EpisodeCollector(world, 10.0, 1)(np.array([20.0]), np.array([1.0]), np.array([5.0]), rudders)
+    assert lagged["dcourse"][0, 0] < 0.9 * at_ends["dcourse"][0, 0]  # 2 s of the turn's 10 are not in its sample
+    assert lagged["dcourse"][0, 1] > at_ends["dcourse"][0, 1] > 0  # and the next sample holds them
+    for lag, words in ((10.0, "shorter than the step"), (-1.0, ">= 0"), (0.25, "whole number")):
+        with pytest.raises(ValueError, match=words):
+            collect.lag_substeps(world, 10.0, lag)
+
+
 def test_cli_takes_a_protocol_and_refuses_another_in_one_line(capsys):
     from rl.task import heading_models as hm_
     from surrogate_fit import __main__ as cli_main
     assert (cli_main.PROTOCOLS, cli_main.MEASURES) == (hm_.PROTOCOLS, hm_.MEASURES)
-    assert cli_main.EPISODE_STEPS == collect.EPISODE_STEPS
+    assert (cli_main.EPISODE_STEPS, cli_main.READ_LAG) == (collect.EPISODE_STEPS, collect.READ_LAG)
     args = cli_main.parse_args([])
     assert (args.protocol, args.measure, args.episode_steps) == ("pylrauv", "course", collect.EPISODE_STEPS)
+    assert args.read_lag == collect.READ_LAG and cli_main.parse_args(["--read-lag", "0"]).read_lag == 0.0
     assert cli_main.parse_args(["--protocol", "mask", "--measure", "yaw"]).protocol == "mask"
     assert cli_main.parse_args(["--protocol", "pylrauv", "--episode-steps", "5"]).episode_steps == 5
     for argv, words in ((["--protocol", "gazebo"], ("--protocol", "invalid choice", "mask")),
                         (["--measure", "bow"], ("--measure", "invalid choice")),
                         (["--protocol", "mask", "--episode-steps", "5"],
                          ("--episode-steps", "only with --protocol pylrauv")),
-                        (["--episode-steps", "4"], ("--episode-steps", ">= 5"))):
+                        (["--episode-steps", "4"], ("--episode-steps", ">= 5")),
+                        (["--protocol", "mask", "--read-lag", "1"], ("--read-lag", "only with --protocol pylrauv")),
+                        (["--read-lag", "-1"], ("--read-lag", ">= 0")),
+                        (["--read-lag", "20", "--dts", "20", "30"], ("--read-lag", "shorter than every step"))):
         with pytest.raises(SystemExit) as e:
             cli_main.parse_args(argv)
         err = capsys.readouterr().err
@@ -284,11 +310,20 @@ def test_the_file_records_the_protocol_and_measure(tmp_path):
           "--samples", str(samples_path), "--no-progress"])
     loaded = hm.load(str(out))
     src = loaded["source"]
-    assert (src["protocol"], src["measure"], src["episode_steps"]) == ("pylrauv", "course", 5)
+    assert (src["protocol"], src["measure"], src["episode_steps"], src["read_lag"]) == ("pylrauv", "course", 5, 1.4)
     assert (hm.protocol_of(loaded), hm.measure_of(loaded)) == ("pylrauv", "course")
     s = dict(np.load(samples_path))
     assert loaded["heading"]["dt_10"]["prop_30"]["coef"] == pytest.approx(
         fit.fit_heading(s, "course")["dt_10"]["prop_30"]["coef"], rel=1e-6)  # fitted on the course
+
+
+def test_a_read_lag_off_the_physics_steps_is_refused_in_one_line(tmp_path, capsys):
+    from surrogate_fit.__main__ import main
+    with pytest.raises(SystemExit) as e:
+        main(["--preset", "small", "--read-lag", "0.25", "--out", str(tmp_path / "hm.json"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and err.count("\n") == 1 and "--read-lag" in err and "whole number" in err, err
+    assert not (tmp_path / "hm.json").exists()
 
 
 def test_the_shipped_file_without_the_new_keys_still_loads():

@@ -10,9 +10,10 @@ naming the file, the key, the value and what it may be: unreadable or not JSON, 
 number that is not finite (Python's JSON reader takes NaN and Infinity), or one that cannot be
 right (a speed law that does not grow with the propeller, a step length <= 0, a negative error).
 
-`source.protocol` (how the samples were collected: "pylrauv" or "mask") and `source.measure` (the
-heading change fitted: "course", the direction of the velocity, or "yaw") are recorded since the course fit; a file
-written before has neither and means mask and yaw (`protocol_of`, `measure_of`).
+`source.protocol` (how the samples were collected: "pylrauv" or "mask"), `source.measure` (the
+heading change fitted: "course", the direction of the velocity, or "yaw") and, for pylrauv,
+`source.read_lag` (how long before each step's end a sample's state was read) are recorded since the
+course fit; a file written before has none of them and means mask and yaw (`protocol_of`, `measure_of`).
 """
 from __future__ import annotations
 
@@ -127,6 +128,9 @@ def _validate(obj: Any) -> dict:
     if "episode_steps" in source:
         _check(source["episode_steps"], "integer", "source.episode_steps")
         _at_least(source["episode_steps"], 1, False, "source.episode_steps", "steps per episode")
+    if "read_lag" in source:
+        _check(source["read_lag"], "number", "source.read_lag")
+        _at_least(source["read_lag"], 0, False, "source.read_lag", "seconds before a step's end")
     return obj
 
 
