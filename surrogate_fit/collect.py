@@ -91,9 +91,15 @@ def sideslip(heading: jnp.ndarray, vel: jnp.ndarray) -> jnp.ndarray:
     return jnp.arctan2(-s * vel[..., 0] + c * vel[..., 1], c * vel[..., 0] + s * vel[..., 1])
 
 
+def _whole_steps(world: World, seconds: float) -> int | None:
+    """Physics steps in `seconds`, or None where it is not a whole number of them."""
+    n = int(round(seconds / world.dt))
+    return None if abs(n * world.dt - seconds) > 1e-6 * max(seconds, 1.0) else n
+
+
 def _substeps(world: World, dt: float) -> int:
-    n_sub = int(round(dt / world.dt))
-    if n_sub < 1 or abs(n_sub * world.dt - dt) > 1e-6 * max(dt, 1.0):
+    n_sub = _whole_steps(world, dt)
+    if not n_sub:
         raise ValueError(f"step length {dt} s is not a whole number of physics steps of {world.dt} s")
     return n_sub
 
@@ -145,8 +151,8 @@ def lag_substeps(world: World, dt: float, read_lag: float) -> int:
     """Physics steps in `read_lag` seconds (0 <= read_lag < dt, a whole number of them)."""
     if not 0.0 <= read_lag < dt:
         raise ValueError(f"read lag {read_lag:g} s must be >= 0 and shorter than the step ({dt:g} s)")
-    n_lag = int(round(read_lag / world.dt))
-    if abs(n_lag * world.dt - read_lag) > 1e-6 * max(read_lag, 1.0):
+    n_lag = _whole_steps(world, read_lag)
+    if n_lag is None:
         raise ValueError(f"read lag {read_lag:g} s is not a whole number of physics steps of {world.dt:g} s")
     return n_lag
 
