@@ -56,9 +56,10 @@ def make_rollout(env: UTracking, params, n_envs: int, n_steps: int):
     return jax.jit(rollout)
 
 
-def make_filter_rollout(env: UTracking, n_envs: int, n_steps: int):
+def make_filter_rollout(env: UTracking, params, n_envs: int, n_steps: int):
     """Only the trackers' update, fed like in the env (ranges from spawn-like positions, links)."""
     cfg = env.config
+    turn_gain = env.target_turn_gain(params)
 
     def one_step(tracker_state, key, pos, target_z):
         k_r, k_c, k_t = jax.random.split(key, 3)
@@ -68,7 +69,7 @@ def make_filter_rollout(env: UTracking, n_envs: int, n_steps: int):
         mask, missed = acoustics.heard(received, ok)
         silence = (missed, 0.1, 450.0) if env.filter.weigh_lost_pings else None  # as the env does
         tracker_state, est, _ = env.tracker.update(k_t, tracker_state, agents, ranges, mask,
-                                                   target_z, cfg.step_s, silence)
+                                                   target_z, cfg.step_s, silence, turn_gain=turn_gain)
         return tracker_state, est.mean()
 
     def rollout(key, tracker_state, pos, target_z):
@@ -110,7 +111,7 @@ def bench_filter(n: int, n_envs: int, particles: int, args) -> dict:
     obs, state = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(
         jax.random.split(jax.random.PRNGKey(0), n_envs), params)
     pos = jax.vmap(env.dynamics.kinematics)(state.dyn).pos
-    rollout = make_filter_rollout(env, n_envs, args.steps)
+    rollout = make_filter_rollout(env, params, n_envs, args.steps)
     first, best = timed(rollout, (jax.random.PRNGKey(0), state.tracker, pos, state.target_z),
                         lambda i, out: (jax.random.PRNGKey(i + 1), out[0], pos, state.target_z),
                         args.repeats)

@@ -96,11 +96,10 @@ def reference(name: str) -> tuple:
 
 
 def heading_gain(speed: float) -> float:
-    """Rad of heading per rad of rudder over a 30 s step at `speed` m/s: the shipped fitted model
-    the targets move by (~7 per m/s of speed)."""
+    """Rad of heading per rad of rudder of a target's turn at `speed` m/s: the shipped fitted models'
+    whole turn (over the turn's step and the next, here all on its step; ~6 per m/s of speed)."""
     params = heading_models.to_params(heading_models.load())
-    gain, _ = heading_models.lookup(params, heading_models.prop_for_speed(params, np.float32(speed)), STEP_S)
-    return float(gain)
+    return float(heading_models.held_gain(params, heading_models.prop_for_speed(params, np.float32(speed)), STEP_S))
 
 
 def turn_effect(heading, speed, dpsi):

@@ -183,8 +183,9 @@ def circle_act(heading_gain: float, speed: float, rule: KeepClear = CIRCLE):
 
 
 def heading_gain() -> float:
-    """The agents' turn per rad of rudder per 30 s step (prop 30), from the coefficients file."""
-    return float(heading_models.load()["heading"]["dt_30"]["prop_30"]["coef"])
+    """The agents' turn per rad of a held rudder per 30 s step (prop 30), from the coefficients file."""
+    fitted = heading_models.to_params(heading_models.load())
+    return float(heading_models.held_gain(fitted, TaskConfig.agent_prop, STEP_S))
 
 
 def agent_speed() -> float:

@@ -1,6 +1,7 @@
 """`python -m surrogate_fit`: collect one-step trajectories from the MJX world, fit the JaxLrauv
-heading models and speed law, print the table (and, where it has their models, beside the Gazebo
-fit the paper's models came from: surrogate_fit.gazebo), write the coefficients file atomically.
+heading models (dpsi = a*rudder + a'*previous rudder + b, surrogate_fit.fit) and speed law, print
+the table (and, where it has their models, beside the Gazebo fit the paper's models came from:
+surrogate_fit.gazebo), write the coefficients file atomically.
 
 --protocol says how the samples are collected (pylrauv: PyLrauv's random LinearController episodes,
 how the paper's Gazebo data was made; mask: the task's action-mask pairs of steps) and --measure
@@ -40,8 +41,8 @@ def default_out(preset: str) -> str:
 def make_parser() -> cli.ArgumentParser:
     p = cli.ArgumentParser(
         prog="python -m surrogate_fit",
-        description="Fit the JaxLrauv linear heading models dpsi = a*rudder + b (one per propeller speed "
-                    "and step length) and the speed law v = c*prop + d from batched MJX trajectories.")
+        description="Fit the JaxLrauv linear heading models dpsi = a*rudder + a'*previous rudder + b (one per "
+                    "propeller speed and step length) and the speed law v = c*prop + d from batched MJX trajectories.")
     p.add_argument("--preset", choices=sorted(presets.PRESETS), default="full",
                    help="props, step lengths and samples per model (full: GPU; reduced: complete file on "
                         "CPU in minutes; gazebo: the props and step lengths of Gazebo's fit, minutes on one CPU "
@@ -99,12 +100,12 @@ def parse_args(argv, p: cli.ArgumentParser | None = None):
 
 
 def format_table(heading: dict, speed: dict, g_r2: float) -> str:
-    lines = [f"{'model':<16}{'a (rad/rad)':>12}{'b (rad)':>10}{'MAE (rad)':>11}{'R2':>9}{'n':>7}"]
+    lines = [f"{'model':<16}{'a (rad/rad)':>12}{'a_prev':>9}{'b (rad)':>10}{'MAE (rad)':>11}{'R2':>9}{'n':>7}"]
     for dt_k in sorted(heading, key=lambda k: float(k[3:])):
         for prop_k in sorted(heading[dt_k], key=lambda k: float(k[5:])):
             m = heading[dt_k][prop_k]
-            lines.append(f"{dt_k + '/' + prop_k:<16}{m['coef']:>12.4f}{m['intercept']:>10.4f}"
-                         f"{m['mae']:>11.4f}{m['r2']:>9.4f}{m['n']:>7d}")
+            lines.append(f"{dt_k + '/' + prop_k:<16}{m['coef']:>12.4f}{m.get('coef_prev', 0.0):>9.4f}"
+                         f"{m['intercept']:>10.4f}{m['mae']:>11.4f}{m['r2']:>9.4f}{m['n']:>7d}")
     lines.append(f"speed law: v = {speed['coef']:.5f}*prop + {speed['intercept']:.5f} m/s "
                  f"(MAE {speed['mae']:.4f} m/s, R2 {speed['r2']:.4f}, n {speed['n']})")
     lines.append(f"global R2 (all models pooled): {g_r2:.5f}")

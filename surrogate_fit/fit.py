@@ -1,8 +1,12 @@
 """Least-squares fits of the JaxLrauv surrogate: per (prop, dt) heading models and one speed law.
 
-- heading: dpsi = a*rudder + b for each (propeller speed, step length), with its mean absolute error
-  (rad), R^2 and sample count; dpsi is the course change or the yaw change (`measure`, a sample
-  field of surrogate_fit.collect each: FIELD_OF);
+- heading: dpsi = a*rudder + a'*previous rudder + b for each (propeller speed, step length), with
+  its mean absolute error (rad), R^2 and sample count; dpsi is the course change or the yaw change
+  (`measure`, a sample field of surrogate_fit.collect each: FIELD_OF). The previous rudder's term
+  is the turn a command leaves to the next step (the fin servo and the yaw rate lag it by seconds):
+  on PyLrauv's episodes, where a turn step follows a straight one, it is what a one-step turn adds
+  to the step after it; the surrogate then turns a rudder held over consecutive steps (the task's
+  agents) by a + a' per step, as the MJX world does;
 - speed: v = c*prop + d over every sample, v being the horizontal path length over the step / dt
   (what the surrogate's 'arc' motion travels: a chord of v*dt*sinc(dpsi/2));
 - global R^2: every sample of every heading model pooled, 1 - sum(res^2) / sum((y - mean y)^2).
@@ -33,6 +37,23 @@ def fit_line(x: np.ndarray, y: np.ndarray) -> dict:
             "r2": float(r2), "n": int(x.size)}
 
 
+def fit_heading_model(cmd: np.ndarray, prev: np.ndarray, y: np.ndarray) -> dict:
+    """y = coef*cmd + coef_prev*prev + intercept by least squares: {coef, coef_prev, intercept, mae,
+    r2, n}; coef_prev is 0 where the previous rudders do not vary apart from the commands (nothing
+    to fit it on)."""
+    cmd, prev, y = (np.asarray(a, np.float64) for a in (cmd, prev, y))
+    line = fit_line(cmd, y)
+    design = np.stack([cmd, prev, np.ones_like(cmd)], axis=1)
+    if np.linalg.matrix_rank(design) < 3:
+        return {"coef": line["coef"], "coef_prev": 0.0, **{k: line[k] for k in ("intercept", "mae", "r2", "n")}}
+    (coef, coef_prev, intercept), *_ = np.linalg.lstsq(design, y, rcond=None)
+    res = y - design @ np.array([coef, coef_prev, intercept])
+    ss_tot = float(np.sum((y - y.mean()) ** 2))
+    r2 = 1.0 - float(np.sum(res**2)) / ss_tot if ss_tot > 0 else 1.0
+    return {"coef": float(coef), "coef_prev": float(coef_prev), "intercept": float(intercept),
+            "mae": float(np.mean(np.abs(res))), "r2": float(r2), "n": int(cmd.size)}
+
+
 def heading_change(samples: dict, measure: str) -> np.ndarray:
     """The samples' heading change of `measure` ('course' or 'yaw'), rad."""
     if measure not in FIELD_OF:
@@ -41,16 +62,16 @@ def heading_change(samples: dict, measure: str) -> np.ndarray:
 
 
 def fit_heading(samples: dict, measure: str = "course") -> dict:
-    """{'dt_<s>': {'prop_<rad/s>': fit_line(cmd, change)}} over the (dt, prop) pairs in `samples`,
-    the change being the course's or the yaw's (`measure`)."""
+    """{'dt_<s>': {'prop_<rad/s>': fit_heading_model(cmd, prev, change)}} over the (dt, prop) pairs in
+    `samples`, the change being the course's or the yaw's (`measure`)."""
     y = heading_change(samples, measure)
     tables: dict = {}
     for dt in np.unique(samples["dt"]):
         for prop in np.unique(samples["prop"]):
             m = (samples["dt"] == dt) & (samples["prop"] == prop)
             if m.any():
-                tables.setdefault(key("dt", float(dt)), {})[key("prop", float(prop))] = fit_line(
-                    samples["cmd"][m], y[m])
+                tables.setdefault(key("dt", float(dt)), {})[key("prop", float(prop))] = fit_heading_model(
+                    samples["cmd"][m], samples["prev"][m], y[m])
     return tables
 
 
@@ -67,7 +88,8 @@ def predict_heading(tables: dict, samples: dict) -> np.ndarray:
             model = tables.get(key("dt", float(dt)), {}).get(key("prop", float(prop)))
             sel = (samples["dt"] == dt) & (samples["prop"] == prop)
             if model is not None and sel.any():
-                pred[sel] = model["coef"] * samples["cmd"][sel] + model["intercept"]
+                pred[sel] = (model["coef"] * samples["cmd"][sel] + model.get("coef_prev", 0.0) * samples["prev"][sel]
+                             + model["intercept"])
     return pred
 
 

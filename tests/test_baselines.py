@@ -5,11 +5,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rl import baselines
 from eval.configs import get_config
 from eval.policies import load as load_policy
-from rl.baselines import agent_speed, heading_gain
 from eval.runner import make_env, rollout
+from rl import baselines
+from rl.baselines import agent_speed, heading_gain
 from rl.task import clearance, observations, spaces
 from rl.task.worlds.surrogate import SurrogateDynamics
 
@@ -93,16 +93,17 @@ def test_spawn_pair_heading_at_each_other_with_a_mate_beside_passes_clear():
 
 
 def test_margin_sets_how_wide_a_pass_is_accepted():
-    """A mate seen on three steps comes head-on on a course 30 m off the agent's own (the agent's
-    preference: straight on). A 25 m margin (the shield's) lets it hold course and pass at ~30 m;
-    35 m (the circle's) turns it away one notch to starboard now."""
+    """A mate seen on three steps comes head-on on a course 34 m off the agent's own (the agent's
+    preference: straight on). A 25 m margin (the shield's) lets it hold course and pass at ~34 m;
+    35 m (the circle's) turns it away one notch to starboard now (measured on the shipped models:
+    the shield holds course from 30 m off, the circle turns to at least 38 m)."""
     rank = jnp.abs(jnp.arange(spaces.N_ACTIONS) - 2.0)  # straight on is preferred
 
     def choose(rule, hidden, obs, i):
         return baselines.keep_clear_action(rank, obs.tokens[0, i], obs.token_mask[0, i], obs.action_mask[0, i],
                                            hidden[i], 2, GAIN, SPEED, rule)
 
-    pos, heading, last = np.array([[0.0, 0.0], [260.0, 30.0]]), np.array([0.0, np.pi]), np.array([2, 2])
+    pos, heading, last = np.array([[0.0, 0.0], [260.0, 34.0]]), np.array([0.0, np.pi]), np.array([2, 2])
     hidden = jnp.zeros((2, baselines.HIDDEN_DIM))
     for _ in range(2):  # two fixes and a straight chord: the mate's course and turn are known
         obs = observe(pos, heading, last)
@@ -140,13 +141,14 @@ def test_memory_dead_reckons_a_mate_whose_link_is_lost():
 
 
 def test_agents_sharing_a_target_orbit_apart():
-    """n agents on one target take concentric orbits ORBIT_SPACING apart: from 200 m out on the
+    """n agents on one target take concentric orbits ORBIT_SPACING apart: from 180 m out on the
     tangent, the first steers in hardest (80 m orbit), the second less (120 m), the third least
-    (160 m); with a target each (3v3) two agents steer alike."""
+    (160 m); with a target each (3v3) two agents steer alike. (At 180 m their rudders, ~0.21, 0.11
+    and 0.03 rad, sit far from the midpoints between the notches.)"""
     def preferred(agent_index, n_agents, n_targets):
         tokens = jnp.zeros((n_agents + n_targets, spaces.TOKEN_DIM))
         tokens = tokens.at[0, 7].set(0.0).at[0, 8].set(-1.0)  # heading -pi/2: the orbit's tangent
-        tokens = tokens.at[n_agents:, 0].set(0.2)  # each target 200 m ahead on the x axis
+        tokens = tokens.at[n_agents:, 0].set(0.18)  # each target 180 m ahead on the x axis
         mask = jnp.ones(n_agents + n_targets, bool)
         return int(baselines._preferred_action(tokens, mask, jnp.ones(spaces.N_ACTIONS, bool), agent_index,
                                                n_agents, GAIN))

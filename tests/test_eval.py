@@ -14,6 +14,7 @@ import pytest
 from cli_checks import refused
 from eval import gazebo_like, policies
 from eval.configs import get_config
+from rl.task import heading_models
 from rl.task.scenarios import SCENARIOS
 from rl.task.worlds.mjx import MjxDynamics
 from rl.task.worlds.surrogate import SurrogateDynamics
@@ -21,8 +22,9 @@ from rl.task.worlds.surrogate import SurrogateDynamics
 RESULT_KEYS = {"tracking_error_mean", "tracking_error_std", "distance_nearest_mean", "distance_all_pairs_mean",
                "p_collision", "p_lose_target", "p_lose_step", "follow_rate", "wall_s"}
 QUICK = ["--episodes", "1", "--steps", "3", "--particles", "64", "--policy", "circle"]
-# The eval's numbers with these settings, written by the code before the task moved to rl/task/ and
-# the scenarios to one table (commit 734d292): the redesign changed no number.
+# The eval's numbers with these settings (scripts/make_eval_golden.py): first written before the task
+# moved to rl/task/ (commit 734d292; the redesign changed no number), rewritten for the course-fitted
+# heading models and the filter's turn law read from them (2026-12-18), which move them on purpose.
 GOLDEN = json.loads((pathlib.Path(__file__).parent / "data" / "eval_golden.json").read_text())
 
 
@@ -111,7 +113,8 @@ def _three_vehicles(dyn, rudders):
     mid-step. Vehicle 2, far away, follows `rudders` for len(rudders) steps of 30 s at prop 30.
     Returns (trace of the first step, vehicle 2's end position)."""
     params = dyn.default_params()
-    speed = jnp.full(3, 0.032070950218851105 * 30.0)  # cruise
+    law = heading_models.load()["speed"]
+    speed = jnp.full(3, law["coef"] * 30.0 + law["intercept"])  # cruise
     pos = jnp.array([[0.0, 0.0, 0.0], [30.0, 2.0, 0.0], [0.0, 1000.0, 0.0]])
     state = dyn.init(None, pos, jnp.array([0.0, math.pi, 0.0]), speed, params)
     step = jax.jit(lambda s, r: dyn.step(None, s, jnp.array([0.0, 0.0, r]), jnp.full(3, 30.0), 30.0, 2, params))

@@ -3,6 +3,7 @@ approach between agents along a step."""
 import copy
 import json
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -24,6 +25,7 @@ def test_shipped_file_loads(models):
     (lambda m: m["speed"].pop("coef"), "speed.coef"),
     (lambda m: m["heading"]["dt_30"]["prop_30"].update(coef="1.7"), "heading.dt_30.prop_30.coef"),
     (lambda m: m["heading"]["dt_30"]["prop_30"].update(n=3.5), "heading.dt_30.prop_30.n"),
+    (lambda m: m["heading"]["dt_30"]["prop_30"].update(coef_prev=float("inf")), "heading.dt_30.prop_30.coef_prev"),
     (lambda m: m["source"].pop("command"), "source.command"),
     (lambda m: m.pop("heading"), "heading"),
     (lambda m: m["heading"].update(dt_x={}), "dt_x"),
@@ -37,20 +39,24 @@ def test_schema_errors_name_the_key(models, tmp_path, mutate, message):
         hm.load(str(path))
 
 
-def _params(coef30=1.7, coef20=1.0, intercept=0.01):
+def _params(coef30=1.7, coef20=1.0, intercept=0.01, coef_prev=None):
     obj = {"speed": {"coef": 0.033, "intercept": 0.0},
            "heading": {"dt_30": {f"prop_{p}": {"coef": c, "intercept": intercept, "mae": 0.0,
                                                "r2": 1.0, "n": 1}
                                  for p, c in ((20, coef20), (30, coef30))}},
            "source": {"model_sha256": "x", "physics_dt": 0.02, "command": "test"}}
+    if coef_prev is not None:
+        for model in obj["heading"]["dt_30"].values():
+            model["coef_prev"] = coef_prev
     return hm.to_params(hm.validate(obj))
 
 
 def test_lookup_interpolates_across_prop():
     p = _params()
-    a, b = hm.lookup(p, jnp.array([20.0, 25.0, 30.0, 40.0]), 30.0)
+    a, a_prev, b = hm.lookup(p, jnp.array([20.0, 25.0, 30.0, 40.0]), 30.0)
     np.testing.assert_allclose(a, [1.0, 1.35, 1.7, 1.7], rtol=1e-6)
     np.testing.assert_allclose(b, 0.01, rtol=1e-6)
+    np.testing.assert_allclose(a_prev, 0.0)  # a file without coef_prev: the paper's model
     with pytest.raises(ValueError, match="dt_60"):
         hm.lookup(p, 30.0, 60.0)
     np.testing.assert_allclose(hm.prop_for_speed(p, hm.speed(p, 17.0)), 17.0, rtol=1e-6)
@@ -76,6 +82,23 @@ def test_step_heading_and_position(mode):
     np.testing.assert_allclose(trace.end.vel[0], 0.99 * np.array([np.cos(dpsi), np.sin(dpsi), 0]),
                                rtol=1e-5, atol=1e-6)
     assert np.isinf(trace.min_agent_distance)  # one agent: nobody to meet
+
+
+def test_the_previous_rudder_turns_on():
+    """dpsi = a*rudder + a'*previous rudder + b: a rudder held for one step turns by a then a' (the
+    next step, rudder 0), one held for two by a then a + a'; the first step's previous rudder is 0."""
+    p = SurrogateParams.still(_params(coef_prev=0.4))
+    dyn = SurrogateDynamics()
+    step = jax.jit(lambda s, r: dyn.step(None, s, r, jnp.full(2, 30.0), 30.0, 1, p)[0])
+    state = dyn.init(None, jnp.array([[0.0, 0.0, 0.0], [500.0, 0.0, 0.0]]), jnp.zeros(2), jnp.full(2, 0.99), p)
+    headings = []
+    for rudder in ([0.2, 0.2], [0.0, 0.2], [0.0, 0.0]):
+        state = step(state, jnp.array(rudder))
+        headings.append(np.asarray(state.heading))
+    turns = np.diff(np.concatenate([np.zeros((1, 2)), headings]), axis=0)
+    np.testing.assert_allclose(turns[:, 0], [1.7 * 0.2 + 0.01, 0.4 * 0.2 + 0.01, 0.01], rtol=1e-5)
+    np.testing.assert_allclose(turns[:, 1], [1.7 * 0.2 + 0.01, 2.1 * 0.2 + 0.01, 0.4 * 0.2 + 0.01], rtol=1e-5)
+    assert float(hm.held_gain(p.heading, 30.0, 30.0)) == pytest.approx(2.1)
 
 
 def test_closest_approach_catches_crossing_agents():

@@ -44,14 +44,19 @@ TRUTH = {(30.0, 30.0): (6.8, -0.003), (30.0, 10.0): (2.3, 0.001), (20.0, 7.0): (
 
 
 def test_fit_recovers_known_coefficients_exactly():
-    samples = synthetic_samples(TRUTH)
+    samples = synthetic_samples(TRUTH, prev_gain=0.3)
     tables = fit.fit_heading(samples)
     assert sorted(tables) == ["dt_20", "dt_30", "dt_60"]
     assert sorted(tables["dt_30"]) == ["prop_10", "prop_30"]
     for (dt, prop), (a, b) in TRUTH.items():
         m = tables[fit.key("dt", dt)][fit.key("prop", prop)]
         assert m["coef"] == pytest.approx(a, abs=1e-10) and m["intercept"] == pytest.approx(b, abs=1e-10)
+        assert m["coef_prev"] == pytest.approx(0.3, abs=1e-10)
         assert m["mae"] < 1e-10 and m["r2"] == pytest.approx(1.0, abs=1e-12) and m["n"] == 50
+    # previous rudders that never differ from the commands leave nothing to fit a' on: a' = 0
+    cmd = np.linspace(-0.24, 0.24, 9)
+    held = fit.fit_heading_model(cmd, cmd, 6.6 * cmd)
+    assert held["coef"] == pytest.approx(6.6, abs=1e-10) and held["coef_prev"] == 0.0
     speed = fit.fit_speed(samples)
     assert speed["coef"] == pytest.approx(0.0337, abs=1e-10) and speed["intercept"] == pytest.approx(0.002, abs=1e-10)
     assert fit.global_r2(tables, samples) == pytest.approx(1.0, abs=1e-12)
@@ -61,8 +66,13 @@ def test_fit_recovers_known_coefficients_exactly():
 
 
 def test_analysis_finds_a_previous_rudder_term():
+    # what a file of the paper's model (no a') misses: the analysis of the former shipped file
     samples = synthetic_samples(TRUTH, prev_gain=0.4)
-    models = {"heading": fit.fit_heading(samples), "speed": fit.fit_speed(samples)}
+    heading = fit.fit_heading(samples)
+    for table in heading.values():
+        for model in table.values():
+            del model["coef_prev"]
+    models = {"heading": heading, "speed": fit.fit_speed(samples)}
     rows = analysis.per_model(samples, models, steady={p: 0.0337 * p + 0.002 for _, p in TRUTH})
     for r in rows:
         assert r["mae"] > 0.01 and r["mae_with_prev"] < 1e-10  # the missing regressor explains it all
@@ -150,26 +160,28 @@ def test_shipped_file_comes_from_the_shipped_model():
 
 @pytest.mark.slow
 def test_small_cpu_collection_reproduces_the_shipped_coefficient(tmp_path):
-    # One compile (dt 30, batch 128), 128 samples: the CLI end to end on the small preset, with the
-    # protocol and measure the shipped file was fitted on.
+    # One compile (dt 30, batch 8 episodes), 64 samples per prop: the CLI end to end on the small
+    # preset, with the defaults the shipped file was fitted with (PyLrauv's episodes, the course).
     from surrogate_fit.__main__ import main
     out, samples_path = tmp_path / "hm.json", tmp_path / "samples.npz"
-    obj = main(["--preset", "small", "--protocol", "mask", "--measure", "yaw", "--out", str(out),
-                "--samples", str(samples_path), "--no-progress"])
+    obj = main(["--preset", "small", "--out", str(out), "--samples", str(samples_path), "--no-progress"])
     loaded = hm.load(str(out))
     assert loaded == json.loads(json.dumps(obj))
     assert loaded["source"]["model_sha256"] == write.sha256_of(MODEL_XML)
     assert loaded["source"]["physics_dt"] == pytest.approx(0.1)
-    assert loaded["source"]["command"] == (f"python -m surrogate_fit --preset small --protocol mask --measure yaw "
+    assert loaded["source"]["command"] == (f"python -m surrogate_fit --preset small "
                                            f"--out {out} --samples {samples_path} --no-progress")
-    assert (loaded["source"]["protocol"], loaded["source"]["measure"]) == ("mask", "yaw")
-    shipped = hm.load()["heading"]["dt_30"]["prop_30"]["coef"]
-    assert loaded["heading"]["dt_30"]["prop_30"]["coef"] == pytest.approx(shipped, rel=0.03)
+    shipped = hm.load()
+    for key in ("protocol", "measure", "read_lag"):
+        assert loaded["source"][key] == shipped["source"][key]
+    ours, theirs = loaded["heading"]["dt_30"]["prop_30"], shipped["heading"]["dt_30"]["prop_30"]
+    assert ours["coef"] == pytest.approx(theirs["coef"], rel=0.03)
+    assert ours["coef"] + ours["coef_prev"] == pytest.approx(theirs["coef"] + theirs["coef_prev"], rel=0.03)
 
     s = dict(np.load(samples_path))
-    straight = (s["cmd"] == 0) & (s["prev"] == 0)
-    assert straight.any() and np.all(np.abs(s["dpsi"][straight]) < 1e-3)
-    v30 = s["path"][straight & (s["prop"] == 30)] / 30.0
+    start = s["step"] == 0  # each episode starts cruising straight, its first command rudder 0
+    assert start.any() and np.all(s["cmd"][start] == 0) and np.all(np.abs(s["dpsi"][start]) < 1e-3)
+    v30 = s["path"][start & (s["prop"] == 30)] / 30.0
     assert v30 == pytest.approx(1.0109, rel=0.005)  # steady speed at prop 30 (Gazebo: 1.0 +- 0.06)
     hard = s["prop"] == 30
     assert np.all(np.sign(s["dpsi"][hard & (s["cmd"] > 0.1)]) > 0)  # positive rudder turns CCW
@@ -213,14 +225,17 @@ def test_fit_recovers_known_coefficients_from_pylrauv_episodes():
     # The pylrauv layout (one sample per episode step, the last episode cut to n per model) from
     # records whose course and yaw changes are exact lines of different slopes.
     rng = np.random.default_rng(1)
-    truth = {5.0: (0.68, 0.001, 1.4), 30.0: (6.052, -0.002, 7.1)}  # prop: course a, b; yaw a
+    # prop: course a, a', b; yaw a (the previous step's rudder turns the course on: a')
+    truth = {5.0: (0.68, 0.19, 0.001, 1.4), 30.0: (6.052, 0.42, -0.002, 7.1)}
     steps, n = 7, 60
     n_ep = collect.episodes_per_model(n, steps)
     parts = []
-    for i, (prop, (a, b, a_yaw)) in enumerate(truth.items()):
+    for i, (prop, (a, a_prev, b, a_yaw)) in enumerate(truth.items()):
         inputs = collect.draw_episodes(rng, prop, n_ep, steps)
         r = inputs["rudders"]
-        records = {"dcourse": a * r + b, "dpsi": a_yaw * r, "path": np.full(r.shape, 30.0 * 0.033 * prop)}
+        before = np.concatenate([np.zeros((len(r), 1)), r[:, :-1]], axis=1)
+        records = {"dcourse": a * r + a_prev * before + b, "dpsi": a_yaw * r,
+                   "path": np.full(r.shape, 30.0 * 0.033 * prop)}
         parts.append(collect.episode_samples(records, inputs, 30.0, i * n_ep + np.arange(n_ep), n_ep, n))
     samples = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     per_episode = np.bincount(samples["episode"].astype(int))
@@ -229,14 +244,18 @@ def test_fit_recovers_known_coefficients_from_pylrauv_episodes():
     later = np.flatnonzero(~first)
     assert np.all(samples["prev"][first] == 0) and np.all(samples["prev"][later] == samples["cmd"][later - 1])
     course, yaw = fit.fit_heading(samples, "course")["dt_30"], fit.fit_heading(samples, "yaw")["dt_30"]
-    for prop, (a, b, a_yaw) in truth.items():
+    for prop, (a, a_prev, b, a_yaw) in truth.items():
         m = course[fit.key("prop", prop)]
         assert m["coef"] == pytest.approx(a, abs=1e-9) and m["intercept"] == pytest.approx(b, abs=1e-9)
+        assert m["coef_prev"] == pytest.approx(a_prev, abs=1e-9)
         assert m["n"] == n and m["r2"] == pytest.approx(1.0, abs=1e-12)
         assert yaw[fit.key("prop", prop)]["coef"] == pytest.approx(a_yaw, abs=1e-9)
+    # Gazebo's comparison fits the paper's model (no a'), on the yaw here exactly; on the course a'
+    # is left in its residuals and moves its slope a little
     rows = {(r["measure"], r["prop"]): r for r in gazebo.heading_rows(samples)}
-    assert rows["course", 30.0]["ratio"] == pytest.approx(1.0, abs=1e-9)  # Gazebo's -6.052 in our sign
-    assert rows["course", 30.0]["mae_held"] < 1e-9 and rows["yaw", 5.0]["ratio"] == pytest.approx(1.4 / 0.68)
+    assert rows["yaw", 30.0]["ratio"] == pytest.approx(7.1 / 6.052, abs=1e-9)  # Gazebo's -6.052 in our sign
+    assert rows["yaw", 30.0]["mae_held"] < 1e-9 and rows["yaw", 5.0]["ratio"] == pytest.approx(1.4 / 0.68)
+    assert rows["course", 30.0]["ratio"] == pytest.approx(1.0, abs=0.02) and rows["course", 30.0]["mae"] > 0.01
     with pytest.raises(ValueError, match="unknown heading measure"):
         fit.fit_heading(samples, "bow")
 
@@ -326,8 +345,19 @@ def test_a_read_lag_off_the_physics_steps_is_refused_in_one_line(tmp_path, capsy
     assert not (tmp_path / "hm.json").exists()
 
 
-def test_the_shipped_file_without_the_new_keys_still_loads():
+def test_a_file_without_the_new_keys_still_loads(tmp_path):
+    # what surrogate_fit wrote before the course fit (2026-12-18): no protocol, measure, read lag or a'
     shipped = hm.load()
-    assert "protocol" not in shipped["source"] and "measure" not in shipped["source"]
-    assert (hm.protocol_of(shipped), hm.measure_of(shipped)) == ("mask", "yaw")
-    assert hm.to_params(shipped).tables["dt_30"].coef.shape == (14,)
+    assert (hm.protocol_of(shipped), hm.measure_of(shipped)) == ("pylrauv", "course")
+    legacy = copy.deepcopy(shipped)
+    for key in ("protocol", "measure", "read_lag", "episode_steps"):
+        legacy["source"].pop(key)
+    for table in legacy["heading"].values():
+        for model in table.values():
+            model.pop("coef_prev")
+    path = tmp_path / "legacy.json"
+    path.write_text(json.dumps(legacy))
+    old = hm.load(str(path))
+    assert (hm.protocol_of(old), hm.measure_of(old)) == ("mask", "yaw")
+    table = hm.to_params(old).tables["dt_30"]
+    assert table.coef.shape == (14,) and np.all(np.asarray(table.coef_prev) == 0.0)

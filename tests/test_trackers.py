@@ -9,11 +9,20 @@ import numpy as np
 import pytest
 
 from rl.task import acoustics, heading_models
+from rl.task.env import TaskConfig, UTracking
 from rl.task.trackers import make_tracker
-from rl.task.trackers.particle_filter import CLOCKED, MOTION_PRESETS, TARGET_TURN_GAIN, PFState, filter_step
+from rl.task.trackers.particle_filter import CLOCKED, MOTION_PRESETS, PFState, filter_step
+from rl.task.worlds.surrogate import SurrogateDynamics
 
 TARGET_Z = -10.0
 STEP_S = 30.0
+
+
+def fitted_turn(speed: float) -> float:
+    """Rad of heading per rad of rudder of a one-step turn of a vehicle at `speed` m/s: the shipped
+    heading models' whole turn (what the surrogate turns a target by over the step and the next)."""
+    params = heading_models.to_params(heading_models.load())
+    return float(heading_models.held_gain(params, heading_models.prop_for_speed(params, jnp.float32(speed)), STEP_S))
 
 
 def circling_errors(tracker_name, n_particles, target_speed, n_seeds, n_steps, n_agents=3,
@@ -21,9 +30,10 @@ def circling_errors(tracker_name, n_particles, target_speed, n_seeds, n_steps, n
     """Tracking error [seeds, steps, agents] of each agent's tracker while the agents circle the
     (possibly moving) target at `radius`, 1 m/s, phases spread; ranges and links as in the task.
     `turns`: the target turns as the task's do (every 5-15 steps a constant-rate turn over one step
-    by +-TARGET_TURN_GAIN * speed * U(0.10, 0.25) rad)."""
+    by +-fitted_turn(speed) * U(0.10, 0.25) rad; the filter is given that law per m/s as the task gives it)."""
     tracker = make_tracker(tracker_name, n_particles, MOTION_PRESETS[motion])
-    gain = TARGET_TURN_GAIN * target_speed
+    gain = fitted_turn(target_speed) if target_speed > 0 else 0.0
+    turn_gain = jnp.float32(gain / target_speed if target_speed > 0 else fitted_turn(0.3) / 0.3)
 
     def episode(key):
         k_head, k_count, key = jax.random.split(key, 3)
@@ -42,7 +52,7 @@ def circling_errors(tracker_name, n_particles, target_speed, n_seeds, n_steps, n
             received = acoustics.links(k_c, agents, 0.1, 1500.0)
             mask = received[:, None, :] & ok.T[None, :, :]
             state, est, est_ok = tracker.update(k_t, state, agents, r, mask,
-                                                jnp.array([TARGET_Z]), STEP_S)
+                                                jnp.array([TARGET_Z]), STEP_S, turn_gain=turn_gain)
             change = turns & (countdown <= 1)
             side = jnp.where(jax.random.bernoulli(k_side), 1.0, -1.0)
             dpsi = jnp.where(change, side * gain * jax.random.uniform(k_size, minval=0.10, maxval=0.25), 0.0)
@@ -93,13 +103,19 @@ def test_ours_beats_the_papers_motion_model_one_agent_slow_target():
 
 
 def test_target_turn_gain_is_the_fitted_models():
-    """The filter's turn law is the targets': the fitted heading model's rad per rad of rudder per
-    step, per m/s of speed, at the target speeds of the presets (0.3-0.8x)."""
-    params = heading_models.to_params(heading_models.load())
+    """The task gives the filter the targets' own turn law: at each preset's target speed (0.3-0.8x of
+    the agents'), turn_gain * speed is the fitted heading models' whole turn there; a particle 20 %
+    faster or slower than the target turns within 5 % of what the fitted models say at its own speed
+    (the gain grows about in proportion to the speed; measured 2026-12-18: the worst, 3.6 %, at 0.8
+    of the slowest target's speed; the gain per m/s is 6.00 at 0.3x to 6.64 at 0.8x)."""
+    env = UTracking(TaskConfig(), SurrogateDynamics())
     for fraction in (0.3, 0.5, 0.6, 0.8):
-        v = fraction * 0.99
-        gain, _ = heading_models.lookup(params, heading_models.prop_for_speed(params, jnp.float32(v)), STEP_S)
-        assert abs(float(gain) / v - TARGET_TURN_GAIN) < 0.03 * TARGET_TURN_GAIN, (fraction, float(gain) / v)
+        params = env.default_params(target_speed=fraction)
+        v = fraction * float(params.speed_coef * env.config.agent_prop + params.speed_intercept)
+        gain = float(env.target_turn_gain(params))
+        np.testing.assert_allclose(gain * v, fitted_turn(v), rtol=1e-5)
+        for off in (0.8, 1.2):
+            assert abs(gain * off * v / fitted_turn(off * v) - 1) < 0.05, (fraction, off)
 
 
 def test_manoeuvre_ends_on_the_arc():
@@ -113,10 +129,11 @@ def test_manoeuvre_ends_on_the_arc():
     p = PFState(x=100.0 * same, y=0.0 * same, heading=0.3 * same, speed=speed * same,
                 clock=jnp.full(n, 9, jnp.int32), ready=jnp.bool_(True))
     obs = jnp.array([[0.0, 0.0, 0.0]])
+    gain = 7.0
     new, _ = filter_step(p, jnp.uint32(7), jnp.float32(0.5), obs, jnp.array([100.5]), jnp.array([True]), 0,
-                         jnp.float32(0.0), STEP_S, motion)
+                         jnp.float32(0.0), STEP_S, motion, turn_gain=gain)
     dpsi = np.asarray(new.heading) - 0.3
-    lo, hi = (TARGET_TURN_GAIN * speed * r for r in CLOCKED.turn_rudder)
+    lo, hi = (gain * speed * r for r in CLOCKED.turn_rudder)
     assert np.all((np.abs(dpsi) >= lo - 1e-5) & (np.abs(dpsi) <= hi + 1e-5))
     assert 0.3 < np.mean(dpsi > 0) < 0.7  # both ways
     chord = speed * STEP_S * np.sinc(dpsi / (2 * np.pi))
@@ -136,21 +153,22 @@ def test_scheduled_manoeuvre_waits_for_the_clock():
     same = jnp.ones(n)
     p = PFState(x=100.0 * same, y=0.0 * same, heading=0.3 * same, speed=speed * same, clock=clock,
                 ready=jnp.bool_(True))
+    gain = 6.0
     args = (jnp.uint32(11), jnp.float32(0.5), jnp.zeros((1, 3)), jnp.array([100.0]), jnp.array([True]), 0,
             jnp.float32(0.0), STEP_S, motion)
-    new, _ = filter_step(p, *args)
+    new, _ = filter_step(p, *args, turn_gain=gain)
     turned = np.abs(np.asarray(new.heading) - 0.3) > 1e-6
     # equal weights (every particle at the same range): resampling keeps each particle's own slot
     due = np.asarray(clock) <= 1
     np.testing.assert_array_equal(turned, due)
-    lo, hi = (TARGET_TURN_GAIN * speed * r for r in CLOCKED.turn_rudder)
+    lo, hi = (gain * speed * r for r in CLOCKED.turn_rudder)
     assert np.all((np.abs(np.asarray(new.heading) - 0.3)[due] >= lo - 1e-5))
     assert np.all((np.abs(np.asarray(new.heading) - 0.3)[due] <= hi + 1e-5))
     fresh = np.asarray(new.clock)[due]
     assert fresh.min() == 5 and fresh.max() == 15
     np.testing.assert_array_equal(np.asarray(new.clock)[~due], np.asarray(clock)[~due] - 1)
     # a new track: ring clocks
-    ring, _ = filter_step(p.replace(ready=jnp.bool_(False)), *args)
+    ring, _ = filter_step(p.replace(ready=jnp.bool_(False)), *args, turn_gain=gain)
     c = np.asarray(ring.clock)
     assert c.min() == 1 and c.max() == 15  # 1..15 at the ring, then counted down (or 5..15 after a turn)
     assert np.mean(c < 5) > np.mean(c >= 10)
@@ -164,9 +182,10 @@ def test_least_squares_static_target():
 @pytest.mark.slow
 def test_particle_count_2000_as_accurate_as_5000():
     """The training presets' 2000 particles track as well as the task's (the paper's) 5000 in the hardest
-    scripted case (one agent, a 0.6x target: a single range per step); the default filter: 20.4 vs
-    20.2 m (a straight target is off its schedule, docs/tracker.md; tuned: 13.8 vs 13.2 m)."""
-    kw = dict(target_speed=0.6, n_seeds=16, n_steps=60, n_agents=1)
+    scripted case (one agent, a 0.6 m/s target: a single range per step), to within 10 %; the default
+    filter over 48 episodes: 18.03 vs 18.30 m (a straight target is off its schedule,
+    docs/tracker.md). 16 episodes are too few to tell: 13 %, -2 % and 14 % apart on three sets."""
+    kw = dict(target_speed=0.6, n_seeds=48, n_steps=60, n_agents=1)
     e_ref = circling_errors("pf", 5000, **kw)[:, 20:].mean()
     e_2k = circling_errors("pf", 2000, **kw)[:, 20:].mean()
     assert abs(e_2k - e_ref) < 0.1 * e_ref, (e_2k, e_ref)
@@ -205,17 +224,19 @@ def test_lost_ping_moves_the_belief_out_of_range():
                 clock=jnp.full(n, 9, jnp.int32), ready=jnp.bool_(True))
     obs, r, none = jnp.zeros((1, 3)), jnp.zeros(1), jnp.array([False])
     args = (p, jnp.uint32(3), jnp.float32(0.5), obs, r, none, 0, jnp.float32(0.0), STEP_S, _still())
-    weighed, _ = filter_step(*args, silence=(jnp.array([True]), jnp.log(0.1), 450.0))
-    ignored, _ = filter_step(*args)
+    gain = dict(turn_gain=7.0)  # the particles are still: no turn moves them
+    weighed, _ = filter_step(*args, silence=(jnp.array([True]), jnp.log(0.1), 450.0), **gain)
+    ignored, _ = filter_step(*args, **gain)
     assert abs(float(np.mean(np.asarray(weighed.x) > 450.0)) - 1 / 1.1) < 0.005
     assert float(np.mean(np.asarray(ignored.x) > 450.0)) == 0.5
     # a ping that was not lost, or a belief wholly within range, leaves the particles as they are
     for missed, xs in ((False, x), (True, jnp.full(n, 300.0))):
-        kept, _ = filter_step(p.replace(x=xs), *args[1:], silence=(jnp.array([missed]), jnp.log(0.1), 450.0))
+        kept, _ = filter_step(p.replace(x=xs), *args[1:], silence=(jnp.array([missed]), jnp.log(0.1), 450.0),
+                              **gain)
         np.testing.assert_array_equal(np.sort(np.asarray(kept.x)), np.sort(np.asarray(xs)))
     # no track yet: a lost ping starts nothing
     fresh, _ = filter_step(p.replace(ready=jnp.bool_(False)), *args[1:],
-                           silence=(jnp.array([True]), jnp.log(0.1), 450.0))
+                           silence=(jnp.array([True]), jnp.log(0.1), 450.0), **gain)
     assert not bool(fresh.ready)
 
 
@@ -223,8 +244,6 @@ def test_lost_ping_moves_the_belief_out_of_range():
 def test_task_weighs_lost_pings_only_when_asked():
     """TaskConfig.pf_filter: ours weighs lost pings (an out-of-range target moves the belief), the
     paper's ignores them, anything else is refused by name."""
-    from rl.task import TaskConfig, UTracking
-    from rl.task.worlds.surrogate import SurrogateDynamics
     with pytest.raises(ValueError, match="pf_filter.*ours, paper"):
         UTracking(TaskConfig(pf_filter="always"), SurrogateDynamics())
     n = 1000
@@ -270,21 +289,26 @@ def test_the_likelihood_takes_the_noise_it_is_given():
     np.testing.assert_allclose(ll, [-0.5 * 5.0 ** 2 / 400.0, -0.5 * 45.0 ** 2 / 400.0], rtol=1e-6)
 
 
-def test_the_task_gives_its_filter_its_own_range_noise():
+def test_the_task_gives_its_filter_its_own_range_noise_and_turn_law():
     """A task of noisier ranges (TaskParams.range_sigma, say in a sweep) must not run a filter that
-    believes them 10 m good: the task hands the tracker its own sigma every step."""
-    from rl.task import TaskConfig, UTracking
-    from rl.task.worlds.surrogate import SurrogateDynamics
+    believes them 10 m good, nor one of slower targets a filter that turns them as fast ones: the task
+    hands the tracker its own sigma and its targets' turn law every step."""
+    import inspect
 
     env = UTracking(TaskConfig(n_agents=1, n_targets=1, n_particles=32), dynamics=SurrogateDynamics())
-    params = env.default_params(dyn_params=env.dynamics.default_params()).replace(range_sigma=jnp.float32(37.0))
+    params = env.default_params(dyn_params=env.dynamics.default_params()).replace(
+        range_sigma=jnp.float32(37.0), target_speed=jnp.float32(0.3))
     seen, update = [], env.tracker.update
+    signature = inspect.signature(update)
 
     def spy(*args, **kwargs):
-        seen.append(float(args[-1] if len(args) > 8 else kwargs["sigma"]))
+        bound = signature.bind(*args, **kwargs).arguments
+        seen.append((float(bound["sigma"]), float(bound["turn_gain"])))
         return update(*args, **kwargs)
 
     object.__setattr__(env.tracker, "update", spy)  # the tracker is a frozen dataclass
     _, state = env.reset(jax.random.PRNGKey(0), params)
     env.step(jax.random.PRNGKey(1), state, jnp.zeros(1, jnp.int32), params)
-    assert seen == [37.0]
+    v = 0.3 * float(params.speed_coef * env.config.agent_prop + params.speed_intercept)
+    assert len(seen) == 1 and seen[0][0] == 37.0
+    np.testing.assert_allclose(seen[0][1] * v, fitted_turn(v), rtol=1e-5)

@@ -24,8 +24,15 @@ def test_transition_matches_the_turn():
 
 
 def test_turn_gain_is_the_fitted_models():
-    # the task's targets turn ~7 rad per rad of rudder per m/s (surrogate_fit's models)
-    assert 6.5 < tf.heading_gain(0.5) / 0.5 < 7.5
+    # the targets turn as the shipped heading models say: at a fitted propeller speed's cruising
+    # speed, its whole turn (a + a'), and between two fitted speeds, between theirs
+    from rl.task import heading_models
+    models = heading_models.load()
+    law, table = models["speed"], models["heading"]["dt_30"]
+    whole = {prop: table[f"prop_{prop}"]["coef"] + table[f"prop_{prop}"]["coef_prev"] for prop in (10, 15, 20)}
+    for prop, gain in whole.items():
+        np.testing.assert_allclose(tf.heading_gain(law["coef"] * prop + law["intercept"]), gain, rtol=1e-5)
+    assert whole[15] < tf.heading_gain(law["coef"] * 17.5 + law["intercept"]) < whole[20]
 
 
 def test_floor_falls_with_observers_and_knowledge():

@@ -73,7 +73,10 @@ class TaskParams:
     dyn: Any  # world-specific dynamics parameters
     speed_coef: jax.Array  # speed law v = coef*prop + intercept, to pick the targets' prop
     speed_intercept: jax.Array
-    heading_gain: jax.Array  # rad of turn per rad of rudder per step of the agents (their own motion model)
+    heading_gain: jax.Array  # rad of turn per rad of a held rudder per step of the agents (their own motion model)
+    # the fitted heading models at the task's step length: the targets' turn law, which the particle
+    # filter predicts their manoeuvres with (target_turn_gain), read at their speed of each episode
+    turn_table: heading_models.HeadingTable
     horizon: jax.Array  # int32 steps per episode
     target_speed: jax.Array  # fraction of the agents' speed
     dirchange_min: jax.Array  # int32 steps between target direction changes
@@ -169,11 +172,12 @@ class UTracking:
         if dyn_params is None:
             dyn_params = self.dynamics.default_params()
         values = {k: jnp.asarray(overrides.get(k, v), dt) for k, (v, dt) in PARAM_DEFAULTS.items()}
-        gain, _ = heading_models.lookup(heading_models.to_params(models),
-                                        jnp.float32(self.config.agent_prop), self.config.step_s)
+        fitted = heading_models.to_params(models)
+        gain = heading_models.held_gain(fitted, jnp.float32(self.config.agent_prop), self.config.step_s)
         return TaskParams(dyn=dyn_params, speed_coef=jnp.float32(models["speed"]["coef"]),
                           speed_intercept=jnp.float32(models["speed"]["intercept"]),
-                          heading_gain=jnp.float32(gain), **values)
+                          heading_gain=jnp.float32(gain),
+                          turn_table=heading_models.table_for(fitted, self.config.step_s), **values)
 
     # -- helpers -----------------------------------------------------------------------------
 
@@ -181,13 +185,26 @@ class UTracking:
         """The agents' speed (m/s): the speed law at agent_prop."""
         return params.speed_coef * self.config.agent_prop + params.speed_intercept
 
+    def _target_prop(self, params: TaskParams):
+        """The targets' propeller speed: the speed law's inverse at their speed."""
+        return (params.target_speed * self._agent_speed(params) - params.speed_intercept) / params.speed_coef
+
     def _props(self, params: TaskParams):
         """Propeller speeds [A+T]: agents at agent_prop, targets at the speed law's inverse."""
         cfg = self.config
-        v_agent = self._agent_speed(params)
-        target_prop = (params.target_speed * v_agent - params.speed_intercept) / params.speed_coef
         return jnp.concatenate([jnp.full(cfg.n_agents, cfg.agent_prop, jnp.float32),
-                                jnp.full(cfg.n_targets, target_prop, jnp.float32)])
+                                jnp.full(cfg.n_targets, self._target_prop(params), jnp.float32)])
+
+    def target_turn_gain(self, params: TaskParams):
+        """The targets' turn law as the particle filter takes it: rad of heading per rad of rudder per
+        m/s of speed, the fitted models' whole turn (a + a': a one-step rudder's turn over its step and
+        the next) at the targets' propeller speed over their speed (a particle turns by this * its
+        speed * its rudder on its step: the gain grows about in proportion to the speed near it). A
+        still target's is the slowest vehicle's of the table."""
+        v = params.target_speed * self._agent_speed(params)
+        coef = heading_models.whole_turn(params.turn_table, self._target_prop(params))
+        floor = params.turn_table.props[0] * params.speed_coef + params.speed_intercept
+        return coef / jnp.maximum(v, floor)
 
     def _errors(self, pos, est, est_ok):
         """Per-target metrics from true positions [V,3] and estimates: (all_pairs [A,T],
@@ -302,7 +319,7 @@ class UTracking:
         silence = (missed, params.range_loss, params.range_max) if self.filter.weigh_lost_pings else None
         tracker_state, est, est_ok = self.tracker.update(
             k_trk, state.tracker, start.pos[:n_agents], ranges, mask, state.target_z, cfg.step_s,
-            silence, params.range_sigma)
+            silence, params.range_sigma, self.target_turn_gain(params))
 
         all_pairs, nearest, error = self._errors(end.pos, est, est_ok)
         follow = nearest <= params.follow_radius

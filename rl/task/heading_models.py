@@ -2,8 +2,12 @@
 
 The file (written by `python -m surrogate_fit`, schema in issue 3) holds a speed law
 v = c*prop + d and, per (step length, propeller speed), a linear heading model
-dpsi = a*rudder + b. Here it becomes `HeadingParams`, a pytree of jnp arrays, so the surrogate can be
-vmapped over different model sets without recompiling.
+dpsi = a*rudder + a'*previous rudder + b (`coef`, `coef_prev`, `intercept`; a file without
+`coef_prev` means a' = 0, the paper's JaxLrauv). The previous step's rudder carries on turning the
+vehicle (the servo and the yaw rate take seconds to follow a command), so a rudder held over
+consecutive steps turns by a + a' per step, and one held for a single step turns by a over it and
+a' over the next (`whole_turn`). Here it becomes `HeadingParams`, a pytree of jnp arrays, so the
+surrogate can be vmapped over different model sets without recompiling.
 
 A file that cannot be used is refused as it is loaded, with a `HeadingModelsError` (a ValueError)
 naming the file, the key, the value and what it may be: unreadable or not JSON, a key missing, a
@@ -30,6 +34,7 @@ DEFAULT_PATH = str(MODELS_DIR / "heading_models.json")
 
 _MODEL_FIELDS = {"coef": "number", "intercept": "number", "mae": "number", "r2": "number",
                  "n": "integer"}
+_OPTIONAL_MODEL_FIELDS = {"coef_prev": "number"}  # checked when present; absent = 0
 _SOURCE_FIELDS = {"model_sha256": "string", "physics_dt": "number", "command": "string"}
 PROTOCOLS = ("pylrauv", "mask")  # surrogate_fit.collect's sample protocols
 MEASURES = ("course", "yaw")  # the heading change fitted: of the velocity's direction, or of the bow's
@@ -114,6 +119,9 @@ def _validate(obj: Any) -> dict:
             _check(model, "object", path)
             for field, kind in _MODEL_FIELDS.items():
                 _get(model, field, kind, path)
+            for field, kind in _OPTIONAL_MODEL_FIELDS.items():
+                if field in model:
+                    _check(model[field], kind, f"{path}.{field}")
             _at_least(model["mae"], 0, False, f"{path}.mae", "a mean absolute error")
             _at_least(model["n"], 1, False, f"{path}.n", "a count of the fit's samples")
             if model["r2"] > 1:
@@ -163,7 +171,8 @@ class HeadingTable:
     """Linear heading models of one step length, sorted by propeller speed."""
 
     props: jnp.ndarray  # [P] rad/s, ascending
-    coef: jnp.ndarray  # [P] rad of heading per rad of rudder
+    coef: jnp.ndarray  # [P] rad of heading per rad of this step's rudder
+    coef_prev: jnp.ndarray  # [P] rad of heading per rad of the previous step's rudder
     intercept: jnp.ndarray  # [P] rad
 
 
@@ -185,6 +194,7 @@ def to_params(models: dict) -> HeadingParams:
         tables[dt_key(_suffix_number(key, "dt_", "heading"))] = HeadingTable(
             props=jnp.asarray([p for p, _ in rows], jnp.float32),
             coef=jnp.asarray([m["coef"] for _, m in rows], jnp.float32),
+            coef_prev=jnp.asarray([m.get("coef_prev", 0.0) for _, m in rows], jnp.float32),
             intercept=jnp.asarray([m["intercept"] for _, m in rows], jnp.float32))
     return HeadingParams(speed_coef=jnp.float32(models["speed"]["coef"]),
                          speed_intercept=jnp.float32(models["speed"]["intercept"]), tables=tables)
@@ -198,11 +208,23 @@ def table_for(params: HeadingParams, step_s: float) -> HeadingTable:
     return params.tables[key]
 
 
-def lookup(params: HeadingParams, prop: jnp.ndarray, step_s: float) -> tuple[jnp.ndarray, jnp.ndarray]:
-    """(a, b) of dpsi = a*rudder + b at propeller speed `prop` (any shape), linear in prop between
-    fitted models and held constant beyond the table's ends."""
+def lookup(params: HeadingParams, prop: jnp.ndarray, step_s: float) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
+    """(a, a', b) of dpsi = a*rudder + a'*previous rudder + b at propeller speed `prop` (any shape),
+    linear in prop between fitted models and held constant beyond the table's ends."""
     table = table_for(params, step_s)
-    return _interp(prop, table.props, table.coef), _interp(prop, table.props, table.intercept)
+    return (_interp(prop, table.props, table.coef), _interp(prop, table.props, table.coef_prev),
+            _interp(prop, table.props, table.intercept))
+
+
+def whole_turn(table: HeadingTable, prop: jnp.ndarray) -> jnp.ndarray:
+    """a + a' of one table at `prop` (as `lookup` reads them): the heading change per rad of a rudder
+    held over consecutive steps, per step, and the whole turn of one held for a single step."""
+    return _interp(prop, table.props, table.coef) + _interp(prop, table.props, table.coef_prev)
+
+
+def held_gain(params: HeadingParams, prop: jnp.ndarray, step_s: float) -> jnp.ndarray:
+    """`whole_turn` of the step length's table: rad of heading per rad of a held rudder per step."""
+    return whole_turn(table_for(params, step_s), prop)
 
 
 def _interp(x, xp, fp):

@@ -87,10 +87,10 @@ class LeastSquaresTracker:
         return state.replace(valid=state.valid & ~done)
 
     def update(self, key, state: LSState, observer_pos, ranges, mask, target_z, step_s, silence=None,
-               sigma=None):
+               sigma=None, turn_gain=None):
         # deterministic; the target is treated as still; lost pings unused; equal-noise ranges, so
         # the least-squares fix does not depend on their sigma
-        del key, step_s, silence, sigma
+        del key, step_s, silence, sigma, turn_gain
         push = jax.vmap(jax.vmap(_push, in_axes=(0, 0, 0, 0, None, 1, 0)),
                         in_axes=(0, 0, 0, 0, None, None, 0))
         obs, r, valid, head = push(state.obs, state.r, state.valid, state.head, observer_pos,

@@ -50,7 +50,6 @@ SIGMA = 10.0
 MEDIAN_ITERATIONS = 8
 ESTIMATES = ("mean", "median")  # the track's point estimate: the particles' mean or spatial median
 ESS_FRACTION = 0.01
-TURN_GAIN_STEP_S = 30.0  # s: the step length `MotionModel.turn_gain` is given for
 
 
 @dataclass(frozen=True)
@@ -64,9 +63,10 @@ class MotionModel:
     turn_prob: float = 0.0  # per-step probability that a particle manoeuvres...
     turn_noise: float = 0.0  # ...by an extra heading change U(+-turn_noise) rad at the step's start
     # per-step probability of a vehicle's manoeuvre instead: a rudder of +-U(turn_rudder) rad held
-    # over the step, a constant-rate turn by turn_gain * speed * rudder that ends on the arc
+    # over the step, a constant-rate turn by turn_gain * speed * rudder that ends on the arc, where
+    # turn_gain (rad of heading per rad of rudder per m/s over the step) is the task's: the fitted
+    # heading models at the targets' speed (UTracking.target_turn_gain), traced, not part of the model
     match_prob: float = 0.0
-    turn_gain: float = 0.0  # rad of heading per rad of rudder per m/s over TURN_GAIN_STEP_S (prorated)
     turn_rudder: tuple = (0.10, 0.25)
     # (k_min, k_max): the vehicle's manoeuvres come on a schedule, every k ~ U{k_min..k_max} steps
     # (the task's targets); each particle carries a clock and takes the same matched manoeuvre when
@@ -80,14 +80,12 @@ class MotionModel:
 PAPER = MotionModel()
 # Ours (docs/tracker.md has the measurements): near-constant velocity, the targets' manoeuvre on
 # their schedule (a rudder of 0.10-0.25 rad held over one step every 5-15 steps, turning the vehicle
-# at a constant rate by ~TARGET_TURN_GAIN * speed * rudder, so more for a faster particle and ending
-# on the arc), 5 % instant turns of under 1 rad for what the schedule does not cover (a still target,
+# at a constant rate by the task's turn gain * speed * rudder, so more for a faster particle and
+# ending on the arc), 5 % instant turns of under 1 rad for what the schedule does not cover (a still target,
 # another schedule), roughening (half as much on the velocities: the scheduled turns renew them, and
 # more jitter costs the one-observer task, 1v1fast surrogate: 20.81 m at 0.5, 19.53 m at 0.25).
-TARGET_TURN_GAIN = 7.06  # rad of heading per rad of rudder per m/s over 30 s: the fitted heading
-#                          models at the targets' speeds (7.03-7.18 for 0.3-0.8x; tests check it)
 CLOCKED = MotionModel(heading_noise=0.03, speed_noise=0.005, turn_prob=0.05, turn_noise=1.0,
-                      turn_gain=TARGET_TURN_GAIN, turn_rudder=TURNS.rudder, turn_interval=TURNS.interval,
+                      turn_rudder=TURNS.rudder, turn_interval=TURNS.interval,
                       roughen=1.0, roughen_v=0.25)
 MOTION_PRESETS = {"paper": PAPER, "clocked": CLOCKED}
 
@@ -193,14 +191,14 @@ def _ring(index, seed, center, r_h, m: MotionModel, sigma=SIGMA):
             2 * jnp.pi * heading, jnp.maximum(m.speed_mean + m.speed_std * speed_n, 0.0), clock)
 
 
-def _matched_turn(u, speed, step_s, m: MotionModel):
+def _matched_turn(u, speed, turn_gain, m: MotionModel):
     """The vehicle's manoeuvre from one uniform u: side from u < 0.5, rudder size on m.turn_rudder
-    from |2u - 1| (uniform on (0, 1) too); a held rudder turns at a constant rate, so the heading
-    change is prorated to the step's length."""
+    from |2u - 1| (uniform on (0, 1) too); the heading change over the step is turn_gain * speed *
+    rudder (a held rudder turns at a constant rate, faster the faster the vehicle)."""
     lo, hi = m.turn_rudder
     side = jnp.where(u < 0.5, -1.0, 1.0)
     size = lo + (hi - lo) * jnp.abs(2 * u - 1)
-    return side * m.turn_gain * speed * size * (step_s / TURN_GAIN_STEP_S)
+    return side * turn_gain * speed * size
 
 
 def spatial_median(x, y, iterations: int = MEDIAN_ITERATIONS):
@@ -216,14 +214,24 @@ def spatial_median(x, y, iterations: int = MEDIAN_ITERATIONS):
     return point
 
 
+def _turns(m: MotionModel) -> bool:
+    """Whether the motion model takes the vehicle's manoeuvre (and so needs the task's turn gain)."""
+    return m.match_prob > 0.0 or bool(m.turn_interval)
+
+
 def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_s,
                 motion: MotionModel | None = None, silence=None, estimate: str = "median",
-                sigma=SIGMA):
+                sigma=SIGMA, turn_gain=None):
     """One filter (one agent, one target). p fields [N]; seed uint32 []; obs [M,3]; r, mask [M];
     own: index of this agent's own range in the M ranges; silence: None, or (missed [M] bool: pings
     known to be lost, log of the loss probability within range, max_range) to weigh the particles
-    by them too; sigma: the ranges' noise (m), the task's own. Returns (PFState, estimate [3])."""
+    by them too; sigma: the ranges' noise (m), the task's own; turn_gain: the vehicle's manoeuvre's
+    rad of heading per rad of rudder per m/s over this step (needed by a model that takes it).
+    Returns (PFState, estimate [3])."""
     m = PAPER if motion is None else motion
+    if _turns(m) and turn_gain is None:
+        raise ValueError("this motion model takes the vehicle's manoeuvre: pass turn_gain (the task's, "
+                         "UTracking.target_turn_gain)")
     n = p.x.shape[0]
     index = jnp.arange(n, dtype=jnp.uint32)
     any_meas = jnp.any(mask)
@@ -281,13 +289,13 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
         hd = hd + jnp.where(pick < m.turn_prob, m.turn_noise * (2 * turn - 1), 0.0)
         if m.match_prob > 0.0:
             matched = (pick >= m.turn_prob) & (pick < m.turn_prob + m.match_prob)
-            dpsi = jnp.where(matched, _matched_turn(turn, sp, step_s, m), 0.0)
+            dpsi = jnp.where(matched, _matched_turn(turn, sp, turn_gain, m), 0.0)
     if m.turn_interval:
         # Scheduled manoeuvres: the particle's clock ran out -> the matched turn, and a new interval.
         k_min, k_max = m.turn_interval
         c_turn, c_next = _unit(_hash(word ^ jnp.uint32(0x94D049BB)))
         due = clock <= 1
-        dpsi = dpsi + jnp.where(due, _matched_turn(c_turn, sp, step_s, m), 0.0)
+        dpsi = dpsi + jnp.where(due, _matched_turn(c_turn, sp, turn_gain, m), 0.0)
         interval = (k_min + jnp.floor(c_next * (k_max - k_min + 1))).astype(jnp.int32)
         clock = jnp.where(due, interval, clock - 1)
     # Roughening (Gordon et al. 1993): uniform jitter of std c * (posterior std) * N^(-1/4), d = 4.
@@ -330,11 +338,12 @@ class ParticleFilterTracker:
         return state.replace(ready=state.ready & ~done)
 
     def update(self, key, state: PFState, observer_pos, ranges, mask, target_z, step_s, silence=None,
-               sigma=SIGMA):
+               sigma=SIGMA, turn_gain=None):
         """`silence`: None (the paper's filter: a lost ping says nothing), or (missed [A,T,A] like mask:
         the receiver knows the sender's ping was lost, p_loss, max_range) to weigh by those too.
         `sigma`: the ranges' noise (m); the task passes its own (TaskParams.range_sigma), so a task
-        of other noise gets a filter that knows it."""
+        of other noise gets a filter that knows it. `turn_gain`: the targets' turn law (rad of
+        heading per rad of rudder per m/s over the step), the task's own for the same reason."""
         n_agents, n_targets = state.ready.shape
         k_seed, k_u = jax.random.split(key)
         seed = jax.random.bits(k_seed, (n_agents, n_targets), jnp.uint32)
@@ -345,7 +354,7 @@ class ParticleFilterTracker:
         def step(p, seed, u, obs, r, mask, own, z, missed):
             heard_lost = None if missed is None else (missed, log_p_loss, max_range)
             return filter_step(p, seed, u, obs, r, mask, own, z, step_s, self.motion, heard_lost,
-                               self.estimate, sigma)
+                               self.estimate, sigma, turn_gain)
 
         # None (no silence) is an empty pytree: vmap passes it through
         per_target = jax.vmap(step, in_axes=(0, 0, 0, None, 1, 0, None, 0, 0))

@@ -1,7 +1,9 @@
 """JaxLrauv: the fitted linear heading models as a `rl.task.dynamics.Dynamics` (fast, no physics).
 
-Each task step a vehicle turns by dpsi = a*rudder + b (a, b from its propeller speed and the step
-length, `rl.task.heading_models`) and travels v*dt at the speed law's v, at constant depth.
+Each task step a vehicle turns by dpsi = a*rudder + a'*previous rudder + b (a, a', b from its
+propeller speed and the step length, `rl.task.heading_models`; the previous rudder is the last step's,
+0 at the start, where every vehicle cruises straight) and travels v*dt at the speed law's v, at
+constant depth.
 
 Motion within the step (`mode`):
 - 'arc' (default): the vehicle ends where a constant-yaw-rate turn would put it: along the chord at
@@ -42,6 +44,7 @@ class SurrogateState:
     speed: jax.Array  # [V] m/s
     t: jax.Array  # [] s since the episode start (for time-varying currents)
     drift: jax.Array  # [V, 3] m/s: the water velocity the vehicles moved in last step (for `vel`)
+    rudder: jax.Array  # [V] rad: the rudder of the last step (the heading models' previous rudder)
 
 
 @struct.dataclass
@@ -92,7 +95,8 @@ class SurrogateDynamics:
         del key
         pos = jnp.asarray(pos, jnp.float32)
         return SurrogateState(pos=pos, heading=_wrap(heading), speed=jnp.asarray(speed, jnp.float32),
-                              t=jnp.zeros((), jnp.float32), drift=jnp.zeros_like(pos))
+                              t=jnp.zeros((), jnp.float32), drift=jnp.zeros_like(pos),
+                              rudder=jnp.zeros(pos.shape[:1], jnp.float32))
 
     def kinematics(self, state: SurrogateState) -> Kinematics:
         c, s = jnp.cos(state.heading), jnp.sin(state.heading)
@@ -127,15 +131,16 @@ class SurrogateDynamics:
 
     def step(self, key, state: SurrogateState, rudder, prop, step_s, n_agents, params: SurrogateParams):
         del key
-        a, b = hm.lookup(params.heading, prop, step_s)
-        dpsi = a * rudder + b
+        a, a_prev, b = hm.lookup(params.heading, prop, step_s)
+        rudder = jnp.asarray(rudder, jnp.float32)
+        dpsi = a * rudder + a_prev * state.rudder + b
         v = hm.speed(params.heading, prop)
         # The water carries the vehicle (position) and, where it is sheared, turns it (heading);
         # in still water both are exact zeros, so the step is the heading models' alone.
         drift, turn = self._current(state, params.current, dpsi, v * step_s, step_s)
         new = SurrogateState(pos=self._along(state, dpsi, v * step_s, 1.0) + drift * step_s,
                              heading=_wrap(state.heading + dpsi + turn), speed=v, t=state.t + step_s,
-                             drift=drift)
+                             drift=drift, rudder=rudder)
         pieces = N_PIECES if self.mode == "arc" else 1
         agents = state.replace(pos=state.pos[:n_agents], heading=state.heading[:n_agents], speed=v[:n_agents])
         waypoints = [self._along(agents, dpsi[:n_agents], v[:n_agents] * step_s, k / pieces)
