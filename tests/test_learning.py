@@ -2,10 +2,12 @@
 horizon and a small particle filter) must clearly beat the random valid policy within a few CPU
 minutes. Two seeds train at once (the run is one pure function of its key, vmapped) and are judged
 on their mean: one seed's 100k steps is a noisy draw (measured 2026-12-17, return trained / random
-1.03 and 1.66 on seeds 0 and 1, 1.27 and 1.52 with the former filter; with the clearance features'
-wider embedding, 2026-12-18, the two seeds' mean was 1.14-1.23 at 100k steps), so they train 200k,
-with 2 PPO epochs per update instead of the preset's 4 (the epochs are ~85 % of this CPU run's time;
-measured 2026-12-18: return 1.19 and 1.48 x random, mean 1.34; tracking error 0.82 and 0.71 x)."""
+1.03 and 1.66 on seeds 0 and 1), so they train 200k, with 2 PPO epochs per update instead of the
+preset's 4 and a smaller transformer than the presets' (one block of 32-wide embeddings, 4 heads,
+feed-forward 64: the network's passes are most of this CPU run's time). Measured 2026-12-18 on 2
+cores with the course-fitted heading models: return 1.23 and 1.43 x random (mean 1.33), tracking
+error 0.82 and 0.80 x, 123 s; the presets' network (2 blocks of 64, 8 heads, 128) 1.45 and 0.71 x
+in 225 s, 2 blocks of 32 1.35 and 0.78 x in 163 s."""
 import jax
 import numpy as np
 import pytest
@@ -25,6 +27,7 @@ SEEDS = 2
 def test_transfmappo_beats_random_on_slow_1v1():
     config = get_preset(
         "1v1slow", cpu=True, num_envs=32, num_steps=32, total_steps=STEPS, log_every=20, update_epochs=2,
+        embed_dim=32, ff_dim=64, n_heads=4, n_blocks=1,
         task=dict(n_agents=1, n_targets=1, tracker="pf", n_particles=200),
         task_params=dict(reward_kind="tracking", target_speed=0.3, horizon=HORIZON))
     env, params = make_env(config)
