@@ -172,12 +172,11 @@ class UTracking:
         if dyn_params is None:
             dyn_params = self.dynamics.default_params()
         values = {k: jnp.asarray(overrides.get(k, v), dt) for k, (v, dt) in PARAM_DEFAULTS.items()}
-        fitted = heading_models.to_params(models)
-        gain = heading_models.held_gain(fitted, jnp.float32(self.config.agent_prop), self.config.step_s)
+        table = heading_models.table_for(heading_models.to_params(models), self.config.step_s)
+        gain = heading_models.whole_turn(table, jnp.float32(self.config.agent_prop))  # a rudder held
         return TaskParams(dyn=dyn_params, speed_coef=jnp.float32(models["speed"]["coef"]),
                           speed_intercept=jnp.float32(models["speed"]["intercept"]),
-                          heading_gain=jnp.float32(gain),
-                          turn_table=heading_models.table_for(fitted, self.config.step_s), **values)
+                          heading_gain=jnp.float32(gain), turn_table=table, **values)
 
     # -- helpers -----------------------------------------------------------------------------
 
