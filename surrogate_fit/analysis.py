@@ -19,9 +19,8 @@ from surrogate_fit.collect import DISCRETE_RUDDER
 
 def _lstsq(columns: list[np.ndarray], y: np.ndarray) -> tuple[np.ndarray, float]:
     """(coefficients, MAE) of y = sum(beta_i * column_i) + intercept by least squares."""
-    design = np.stack(columns + [np.ones_like(y)], axis=1)
-    beta, *_ = np.linalg.lstsq(design, y, rcond=None)
-    return beta, float(np.mean(np.abs(y - design @ beta)))
+    beta, res = fit.least_squares(columns, y)
+    return beta, float(np.mean(np.abs(res)))
 
 
 def _mean(x: np.ndarray) -> float:

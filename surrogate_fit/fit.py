@@ -23,18 +23,28 @@ def key(prefix: str, value: float) -> str:
     return f"{prefix}_{int(round(value))}" if abs(value - round(value)) < 1e-9 else f"{prefix}_{value:g}"
 
 
+def least_squares(columns: list[np.ndarray], y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(coefficients, residuals) of y = sum(beta_i * column_i) + intercept by least squares; the
+    intercept is the last coefficient."""
+    design = np.stack([*columns, np.ones_like(y)], axis=1)
+    beta, *_ = np.linalg.lstsq(design, y, rcond=None)
+    return beta, y - design @ beta
+
+
+def _scored(names: tuple, beta: np.ndarray, res: np.ndarray, y: np.ndarray) -> dict:
+    """{name: coefficient ..., mae, r2, n} of a fit with residuals `res` of y."""
+    ss_tot = float(np.sum((y - y.mean()) ** 2))
+    r2 = 1.0 - float(np.sum(res**2)) / ss_tot if ss_tot > 0 else 1.0
+    return {**{k: float(v) for k, v in zip(names, beta)}, "mae": float(np.mean(np.abs(res))), "r2": float(r2),
+            "n": int(y.size)}
+
+
 def fit_line(x: np.ndarray, y: np.ndarray) -> dict:
     """y = coef*x + intercept by least squares: {coef, intercept, mae, r2, n}."""
     x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
     if x.size < 2 or np.ptp(x) == 0.0:
         raise ValueError(f"a line needs at least two distinct x values, got {x.size} samples")
-    design = np.stack([x, np.ones_like(x)], axis=1)
-    (coef, intercept), *_ = np.linalg.lstsq(design, y, rcond=None)
-    res = y - (coef * x + intercept)
-    ss_tot = float(np.sum((y - y.mean()) ** 2))
-    r2 = 1.0 - float(np.sum(res**2)) / ss_tot if ss_tot > 0 else 1.0
-    return {"coef": float(coef), "intercept": float(intercept), "mae": float(np.mean(np.abs(res))),
-            "r2": float(r2), "n": int(x.size)}
+    return _scored(("coef", "intercept"), *least_squares([x], y), y)
 
 
 def fit_heading_model(cmd: np.ndarray, prev: np.ndarray, y: np.ndarray) -> dict:
@@ -43,15 +53,9 @@ def fit_heading_model(cmd: np.ndarray, prev: np.ndarray, y: np.ndarray) -> dict:
     to fit it on)."""
     cmd, prev, y = (np.asarray(a, np.float64) for a in (cmd, prev, y))
     line = fit_line(cmd, y)
-    design = np.stack([cmd, prev, np.ones_like(cmd)], axis=1)
-    if np.linalg.matrix_rank(design) < 3:
+    if np.linalg.matrix_rank(np.stack([cmd, prev, np.ones_like(cmd)], axis=1)) < 3:
         return {"coef": line["coef"], "coef_prev": 0.0, **{k: line[k] for k in ("intercept", "mae", "r2", "n")}}
-    (coef, coef_prev, intercept), *_ = np.linalg.lstsq(design, y, rcond=None)
-    res = y - design @ np.array([coef, coef_prev, intercept])
-    ss_tot = float(np.sum((y - y.mean()) ** 2))
-    r2 = 1.0 - float(np.sum(res**2)) / ss_tot if ss_tot > 0 else 1.0
-    return {"coef": float(coef), "coef_prev": float(coef_prev), "intercept": float(intercept),
-            "mae": float(np.mean(np.abs(res))), "r2": float(r2), "n": int(cmd.size)}
+    return _scored(("coef", "coef_prev", "intercept"), *least_squares([cmd, prev], y), y)
 
 
 def heading_change(samples: dict, measure: str) -> np.ndarray:
