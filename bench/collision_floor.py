@@ -26,9 +26,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from eval.configs import get_config, get_team_config
-from rl.baselines import agent_speed, heading_gain
 from eval.runner import make_env, seed_keys
 from rl import atomic
+from rl.baselines import agent_speed, heading_gain
 from rl.task import TaskConfig, spaces
 from rl.task.clearance import arc  # the keep-clear planner's own motion model
 from rl.task.worlds.surrogate import SurrogateDynamics
@@ -79,7 +79,7 @@ def episode_floor(config: str, n_episodes: int, seed: int):
     cfg = get_config(config)
     env, params = make_env(cfg, SurrogateDynamics(), n_particles=16)
     k_reset, _ = seed_keys(seed)
-    _, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_reset, n_episodes), params)
+    _, state = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(jax.random.split(k_reset, n_episodes), params)
     kin = jax.vmap(env.dynamics.kinematics)(state.dyn)
     pos, head = kin.pos[:, :cfg.n_agents, :2], kin.heading[:, :cfg.n_agents]
     pairs = list(itertools.combinations(range(cfg.n_agents), 2))

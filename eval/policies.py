@@ -97,14 +97,15 @@ def load(spec: str | None, scenario: str, shield: bool = False) -> Actor:
 
 def check_layout(actor: Actor, cfg) -> None:
     """Fail clearly (PolicyError) if the actor cannot read this task's observations (another token
-    layout, another action shape): one reset of the surrogate with a few particles, one action."""
+    layout, another action shape): one reset of the surrogate with a few particles, one action, traced
+    for their shapes alone (`jax.eval_shape`: run op by op they cost a CPU half a minute)."""
     from eval.runner import make_env
     from rl.task.worlds.surrogate import SurrogateDynamics
     env, params = make_env(cfg, SurrogateDynamics(), n_particles=16)
-    obs, _ = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(jax.random.PRNGKey(0), 1), params)
-    hidden = np.zeros(obs.tokens.shape[:2] + (actor.hidden_dim,), np.float32)
+    obs, _ = jax.eval_shape(jax.vmap(env.reset, in_axes=(0, None)), jax.random.split(jax.random.PRNGKey(0), 1), params)
+    hidden = jax.ShapeDtypeStruct(obs.tokens.shape[:2] + (actor.hidden_dim,), np.float32)
     try:
-        action, _ = actor.act(obs, hidden, jax.random.PRNGKey(0))
+        action, _ = jax.eval_shape(actor.act, obs, hidden, jax.random.PRNGKey(0))
     except Exception as e:  # noqa: BLE001 - any failure to act on these observations is a layout mismatch
         raise PolicyError(f"policy {actor.name} was built for another observation layout than this task's "
                           f"(tokens of {obs.tokens.shape[-1]} features, {obs.tokens.shape[-2]} entities): {e}") from None

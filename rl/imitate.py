@@ -166,6 +166,8 @@ class Imitation:
         self.collect = [jax.jit(partial(self._collect, env, params, stage))
                         for (env, params), stage in zip(self.envs, self.stages)]
         self.grads = jax.jit(self._grads)
+        # jitted like everything else that runs: op by op, the resets and the init cost a CPU 25 s
+        self.resets = [jax.jit(partial(self.reset, env=env, params=params)) for env, params in self.envs]
 
     def reset(self, key, env, params) -> Carry:
         """Fresh episodes at staggered steps (the phases of an episode in every iteration)."""
@@ -180,12 +182,12 @@ class Imitation:
     def init(self, key):
         """(actor, critic, carries) for every scenario."""
         k_actor, k_critic, k_envs = jax.random.split(key, 3)
-        carries = [self.reset(k, env, params)
-                   for k, (env, params) in zip(jax.random.split(k_envs, len(self.envs)), self.envs)]
+        carries = [reset(k) for k, reset in zip(jax.random.split(k_envs, len(self.envs)), self.resets)]
         obs = flat_obs(carries[0].obs)
         h = carries[0].actor_h
-        actor_params = self.actor.init(k_actor, h, obs.tokens, obs.token_mask, obs.action_mask, carries[0].reset)
-        critic_params = self.critic.init(k_critic, h, obs.world_tokens, carries[0].reset)
+        actor_params = jax.jit(self.actor.init)(k_actor, h, obs.tokens, obs.token_mask, obs.action_mask,
+                                                carries[0].reset)
+        critic_params = jax.jit(self.critic.init)(k_critic, h, obs.world_tokens, carries[0].reset)
         c = self.config
         lr = optax.cosine_decay_schedule(c.lr, c.iterations * c.epochs, alpha=0.1)
         tx = optax.chain(optax.clip_by_global_norm(c.max_grad_norm), optax.adam(lr))

@@ -32,6 +32,7 @@ class Policy:
         self.actor, _ = make_networks(config)
         self.hidden_dim = hidden_dim(config)
         self._act = jax.jit(self._act_impl)
+        self._logits = jax.jit(self._logits_impl)
 
     @classmethod
     def load(cls, path: str) -> "Policy":
@@ -49,6 +50,9 @@ class Policy:
 
     def logits(self, obs: Observation, hidden):
         """(masked logits [..., A, N_ACTIONS], next hidden [..., A, H])."""
+        return self._logits(obs, hidden)
+
+    def _logits_impl(self, obs: Observation, hidden):
         lead = obs.tokens.shape[:-2]
         flat = lambda x, keep: x.reshape((-1,) + x.shape[len(x.shape) - keep:])  # noqa: E731
         tokens = jnp.asarray(obs.tokens)
@@ -61,7 +65,7 @@ class Policy:
         return logits.reshape(lead + logits.shape[-1:]), h.reshape(lead + h.shape[-1:])
 
     def _act_impl(self, obs, hidden, key):
-        logits, hidden = self.logits(obs, hidden)
+        logits, hidden = self._logits_impl(obs, hidden)
         if key is None:
             action = jnp.argmax(logits, axis=-1)
         else:

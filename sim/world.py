@@ -81,11 +81,19 @@ class World:
         self.params = vehicle_params(self.mj_model, prefix, source=str(model_path))
         self.model = mjx.put_model(self.mj_model)
         self.dt = float(self.mj_model.opt.timestep)
+        # Jitted: called eagerly, mjx.forward dispatches its few hundred operations one by one, each
+        # compiled on first use (about 40 s on 2 CPU cores, per process); as one program it compiles
+        # in about 10 s, once per machine with the persistent compile cache. Inside a jitted caller
+        # it is inlined as before.
+        self._init = jax.jit(self._initial_data)
 
     def init(self, pos: jnp.ndarray, heading: jnp.ndarray, speed: jnp.ndarray,
              water: jnp.ndarray | None = None) -> mjx.Data:
         """State for vehicles at pos [n,3] with heading [n], cruising forward at speed [n] m/s
         through the water, which moves at `water` [n,3] (world, m/s; None: still)."""
+        return self._init(pos, heading, speed, water)
+
+    def _initial_data(self, pos, heading, speed, water):
         qpos, qvel = initial_qpos_qvel(pos, heading, speed)
         if water is not None:
             qvel = qvel.at[:, :3].add(jnp.broadcast_to(water, pos.shape))

@@ -98,10 +98,11 @@ def test_margin_sets_how_wide_a_pass_is_accepted():
     35 m (the circle's) turns it away one notch to starboard now (measured on the shipped models:
     the shield holds course from 30 m off, the circle turns to at least 38 m)."""
     rank = jnp.abs(jnp.arange(spaces.N_ACTIONS) - 2.0)  # straight on is preferred
+    keep_clear = jax.jit(baselines.keep_clear_action, static_argnums=(5, 8))  # op by op: 9 s of a CPU
 
     def choose(rule, hidden, obs, i):
-        return baselines.keep_clear_action(rank, obs.tokens[0, i], obs.token_mask[0, i], obs.action_mask[0, i],
-                                           hidden[i], 2, GAIN, SPEED, rule)
+        return keep_clear(rank, obs.tokens[0, i], obs.token_mask[0, i], obs.action_mask[0, i],
+                          hidden[i], 2, GAIN, SPEED, rule)
 
     pos, heading, last = np.array([[0.0, 0.0], [260.0, 34.0]]), np.array([0.0, np.pi]), np.array([2, 2])
     hidden = jnp.zeros((2, baselines.HIDDEN_DIM))

@@ -15,8 +15,10 @@ from rl.mappo import MAPPO
 from rl.policy import Policy
 from rl.train import CHECKPOINT, initial_state, train
 
+# A constant learning rate: runs of other lengths then compile to the same program (a schedule's
+# length is a constant of it), so the fixture's run serves the SIGTERM test's too.
 SMALL = dict(embed_dim=16, n_heads=2, ff_dim=32, num_envs=4, num_steps=8, num_minibatches=2,
-             update_epochs=2, log_every=2, checkpoint_every_s=1e9)
+             update_epochs=2, log_every=2, checkpoint_every_s=1e9, anneal_lr=False)
 
 
 def config_for(n=2, **kw):

@@ -1,5 +1,6 @@
 """bench/collision_floor.py: the plans and the pair's best clearance against hand-derived values."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -10,10 +11,11 @@ from rl.task import spaces
 
 GAIN, SPEED, STEP_S = heading_gain(), agent_speed(), 30.0
 PLANS = jnp.asarray(cf.rudder_plans())
+BEST_CLEARANCE = jax.jit(cf.best_clearance)  # one program for every pair below (op by op: 10 s)
 
 
 def clearance(b_pos, b_heading):
-    return float(cf.best_clearance(jnp.zeros(2), 0.0, jnp.asarray(b_pos, jnp.float32), b_heading,
+    return float(BEST_CLEARANCE(jnp.zeros(2), 0.0, jnp.asarray(b_pos, jnp.float32), b_heading,
                                    PLANS, GAIN, SPEED))
 
 

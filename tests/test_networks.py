@@ -30,8 +30,9 @@ def init_actor(config, e, key=jax.random.PRNGKey(0)):
     tokens, mask, action_mask, world = random_obs(key, 4, e)
     h = jnp.zeros((4, hidden_dim(config)))
     reset = jnp.zeros((4,), bool)
-    return actor, actor.init(key, h, tokens, mask, action_mask, reset), critic, \
-        critic.init(key, h, world, reset)
+    # jitted: op by op, the initialisers (orthogonal: a QR each) cost a CPU seconds per network
+    return actor, jax.jit(actor.init)(key, h, tokens, mask, action_mask, reset), critic, \
+        jax.jit(critic.init)(key, h, world, reset)
 
 
 @pytest.mark.slow

@@ -44,8 +44,7 @@ def _field(velocity, variation=0.0, wavevector=(0.0, 0.0, 0.0), phase=0.0):
 def mjx_world():
     world = World()
     advance = jax.jit(lambda d, f, r, p: world.advance(d, r, p, CHUNK_S, current=f)[0])
-    init = jax.jit(world.init)  # eager, the vmapped mjx.forward takes ~30 s on 2 CPU cores
-    return init, advance
+    return world.init, advance
 
 
 @pytest.mark.slow

@@ -31,11 +31,11 @@ def run_both_views(n_steps=6):
         env = UTracking(TaskConfig(n_agents=3, n_targets=3, n_particles=64, target_view=view),
                         SurrogateDynamics())
         params = env.default_params(horizon=50, reward_kind="follow")
-        obs, state = env.reset(jax.random.PRNGKey(0), params)
+        obs, state = jax.jit(env.reset)(jax.random.PRNGKey(0), params)
+        step = jax.jit(env.step)
         steps = []
         for t in range(n_steps):
-            obs, state, reward, _, info = jax.jit(env.step)(jax.random.PRNGKey(t + 1), state,
-                                                            jnp.array([1, 2, 3]), params)
+            obs, state, reward, _, info = step(jax.random.PRNGKey(t + 1), state, jnp.array([1, 2, 3]), params)
             steps.append((obs, state, reward, info))
         outs[view] = steps
     return outs

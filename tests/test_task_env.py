@@ -65,13 +65,14 @@ def test_permuting_agents_permutes_observations():
                 comm_heading=rng.normal(size=(a, a)), comm_ok=rng.random((a, a)) > 0.3, est=rng.normal(size=(a, t, 3)) * 100,
                 est_ok=rng.random((a, t)) > 0.3, target_z=-rng.random(t) * 20,
                 clear=rng.random((a, 2, spaces.N_ACTIONS)) * 300)
-    tok, mask = observations.actor_tokens(**{k: jnp.asarray(v) for k, v in args.items()})
+    actor_tokens = jax.jit(observations.actor_tokens)  # op by op: 8 s of a CPU
+    tok, mask = actor_tokens(**{k: jnp.asarray(v) for k, v in args.items()})
     perm = np.array([2, 0, 3, 1])
     p = dict(args, own_pos=args["own_pos"][perm], heading=args["heading"][perm],
              last_action=args["last_action"][perm], comm_pos=args["comm_pos"][perm][:, perm],
              comm_heading=args["comm_heading"][perm][:, perm], comm_ok=args["comm_ok"][perm][:, perm], est=args["est"][perm], est_ok=args["est_ok"][perm],
              clear=args["clear"][perm])
-    tok_p, mask_p = observations.actor_tokens(**{k: jnp.asarray(v) for k, v in p.items()})
+    tok_p, mask_p = actor_tokens(**{k: jnp.asarray(v) for k, v in p.items()})
     for i in range(a):  # agent i of the permuted world is agent perm[i] of the original
         j = perm[i]
         # the self token, but for the rank among the agents sharing a target, which is the index's
@@ -201,7 +202,7 @@ def test_clearance_features_match_the_circle_planners_forecast():
     from rl.task import clearance
     env, params = make(5, 5, n_particles=32)
     gain, speed = float(params.heading_gain), float(params.speed_coef * 30.0 + params.speed_intercept)
-    act = baselines.circle_act(gain, speed)
+    act = jax.jit(baselines.circle_act(gain, speed))  # op by op: 15 s of a CPU
     obs, state = jax.jit(env.reset)(jax.random.PRNGKey(4), params)
     step = jax.jit(env.step)
     hidden = jnp.zeros((1, 5, baselines.HIDDEN_DIM))
@@ -220,5 +221,5 @@ def test_clearance_features_match_the_circle_planners_forecast():
         obs, state, *_ = step(jax.random.PRNGKey(100 + k), state, action[0], params)
     assert compared > 20  # mates came within the features' range, so the comparison had content
     env1, params1 = make(1, 1, n_particles=32)
-    obs1, _ = env1.reset(jax.random.PRNGKey(0), params1)
+    obs1, _ = jax.jit(env1.reset)(jax.random.PRNGKey(0), params1)
     np.testing.assert_allclose(obs1.tokens[0, 0, 16:26], observations.CLEARANCE_CAP / 1000.0)

@@ -49,10 +49,11 @@ def test_task_rewards_margin_while_metric_stays_at_d_safe():
     key = jax.random.PRNGKey(0)
     spec = env.default_params(d_safe=10.0)
     wide = env.default_params(d_safe=10.0, keep_clear=1e5, collision_penalty=3.0)
-    _, state = env.reset(key, spec)
+    reset, step = jax.jit(env.reset), jax.jit(env.step)  # op by op they cost a CPU 20 s
+    _, state = reset(key, spec)
     actions = jnp.zeros(2, jnp.int32)
-    _, _, r_spec, _, info_spec = env.step(key, state, actions, spec)
-    _, _, r_wide, _, info_wide = env.step(key, state, actions, wide)
+    _, _, r_spec, _, info_spec = step(key, state, actions, spec)
+    _, _, r_wide, _, info_wide = step(key, state, actions, wide)
     # every pair is within 1e5 m: every agent gets -3; the metric is the same in both
     np.testing.assert_allclose(r_wide, [-3.0, -3.0])
     assert float(info_wide["min_agent_distance"]) > 10.0  # spawned apart: no collision either way
@@ -81,8 +82,9 @@ def test_task_proximity_weight_adds_the_ramp_to_the_reward():
     key = jax.random.PRNGKey(1)
     base = env.default_params()
     shaped = env.default_params(proximity_weight=0.5, proximity_near=1e5, proximity_far=2e5)
-    _, state = env.reset(key, base)
+    reset, step = jax.jit(env.reset), jax.jit(env.step)
+    _, state = reset(key, base)
     actions = jnp.zeros(1, jnp.int32)
-    _, _, r_base, _, _ = env.step(key, state, actions, base)
-    _, _, r_shaped, _, _ = env.step(key, state, actions, shaped)
+    _, _, r_base, _, _ = step(key, state, actions, base)
+    _, _, r_shaped, _, _ = step(key, state, actions, shaped)
     np.testing.assert_allclose(r_shaped, r_base + 0.5, rtol=1e-6)  # within 1e5 m: the whole weight

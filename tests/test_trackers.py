@@ -252,14 +252,14 @@ def test_task_weighs_lost_pings_only_when_asked():
     for mode in ("paper", "ours"):
         env = UTracking(TaskConfig(n_particles=n, pf_filter=mode), SurrogateDynamics())
         params = env.default_params()
-        _, state = env.reset(jax.random.PRNGKey(0), params)
+        _, state = jax.jit(env.reset)(jax.random.PRNGKey(0), params)  # op by op: 15 s of a CPU
         agent = state.dyn.pos[0]
         # the target 2 km away (no ping can arrive); the belief split between 100 m and 1 km off
         dyn = state.dyn.replace(pos=state.dyn.pos.at[1, :2].set(agent[:2] + jnp.array([2000.0, 0.0])))
         trk = state.tracker.replace(x=jnp.where(far, agent[0] + 1000.0, agent[0] + 100.0)[None, None],
                                     y=jnp.full((1, 1, n), agent[1]), ready=jnp.ones((1, 1), bool))
         state = state.replace(dyn=dyn, tracker=trk, t=jnp.int32(0))
-        _, state, *_ = env.step(jax.random.PRNGKey(1), state, jnp.array([2]), params)
+        _, state, *_ = jax.jit(env.step)(jax.random.PRNGKey(1), state, jnp.array([2]), params)
         shares[mode] = float(jnp.mean(state.tracker.x[0, 0] > agent[0] + 550.0))
     assert abs(shares["paper"] - 0.5) < 0.01 and abs(shares["ours"] - 1 / 1.1) < 0.03, shares
 
@@ -301,14 +301,14 @@ def test_the_task_gives_its_filter_its_own_range_noise_and_turn_law():
     seen, update = [], env.tracker.update
     signature = inspect.signature(update)
 
-    def spy(*args, **kwargs):
+    def spy(*args, **kwargs):  # traced: the values are read when the step runs
         bound = signature.bind(*args, **kwargs).arguments
-        seen.append((float(bound["sigma"]), float(bound["turn_gain"])))
+        jax.debug.callback(lambda s, g: seen.append((float(s), float(g))), bound["sigma"], bound["turn_gain"])
         return update(*args, **kwargs)
 
     object.__setattr__(env.tracker, "update", spy)  # the tracker is a frozen dataclass
-    _, state = env.reset(jax.random.PRNGKey(0), params)
-    env.step(jax.random.PRNGKey(1), state, jnp.zeros(1, jnp.int32), params)
+    _, state = jax.jit(env.reset)(jax.random.PRNGKey(0), params)  # op by op: 20 s of a CPU
+    jax.block_until_ready(jax.jit(env.step)(jax.random.PRNGKey(1), state, jnp.zeros(1, jnp.int32), params))
     v = 0.3 * float(params.speed_coef * env.config.agent_prop + params.speed_intercept)
     assert len(seen) == 1 and seen[0][0] == 37.0
     np.testing.assert_allclose(seen[0][1] * v, fitted_turn(v), rtol=1e-5)
