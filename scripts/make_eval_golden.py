@@ -10,7 +10,6 @@ circle runs in the worlds tests/test_eval.py runs them in, and two shipped polic
 from __future__ import annotations
 
 import json
-import os
 import pathlib
 import sys
 import tempfile
@@ -22,6 +21,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 from test_eval import QUICK, WORLDS  # noqa: E402  (the settings are the tests')
 
 from eval import gazebo_like  # noqa: E402
+from rl import atomic  # noqa: E402
 
 OUT = ROOT / "tests" / "data" / "eval_golden.json"
 KEEP = ("distance_all_pairs_mean", "distance_nearest_mean", "follow_rate", "min_agent_distance", "p_collision",
@@ -44,14 +44,7 @@ def main() -> None:
             worlds = gazebo_like.main([*args, "--out", tmp])["worlds"]
         golden[name] = {world: {k: metrics.get(k) for k in KEEP} for world, metrics in sorted(worlds.items())}
         print(name, {w: round(m["tracking_error_mean"], 3) for w, m in golden[name].items()}, flush=True)
-    fd, tmp = tempfile.mkstemp(dir=OUT.parent, prefix=".eval_golden.")
-    with os.fdopen(fd, "w") as f:
-        json.dump(golden, f, indent=1, sort_keys=True)
-        f.write("\n")
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    os.replace(tmp, OUT)
+    atomic.write_bytes(OUT, (json.dumps(golden, indent=1, sort_keys=True) + "\n").encode())
     print(f"wrote {OUT.relative_to(ROOT)}")
 
 

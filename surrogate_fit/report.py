@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from rl import cli
+from rl import atomic, cli
 from surrogate_fit import presets
 
 
@@ -21,7 +21,7 @@ def _f(x: float, digits: int = 4) -> str:
 
 
 def models_table(models: dict, dt_key: str = "dt_30") -> list[str]:
-    lines = [f"| model | a (rad/rad) | b (rad) | MAE (rad) | MAE / (a·0.24) | R² | n | goal (MAE < 0.015, R² ≥ 0.99) |",
+    lines = ["| model | a (rad/rad) | b (rad) | MAE (rad) | MAE / (a·0.24) | R² | n | goal (MAE < 0.015, R² ≥ 0.99) |",
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     table = models["heading"].get(dt_key, {})
     for k in sorted(table, key=lambda k: float(k[5:])):
@@ -196,8 +196,7 @@ def main(argv=None) -> str:
           f"start cruising straight; {drift_s:.0f} s)", "",
           *drift_table(dres), ""]
     text = "\n".join(md)
-    with open(args.out, "w") as f:
-        f.write(text)
+    atomic.write_bytes(args.out, text.encode())
     print(text)
     return text
 
