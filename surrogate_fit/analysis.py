@@ -1,8 +1,9 @@
 """What the linear heading models miss: residuals of collected samples against the fitted file.
 
 Pure numpy over a sample record (surrogate_fit.collect.FIELDS) and a coefficients object:
-- previous rudder: residual by (previous - command), and the MAE a model with the previous rudder as
-  a second regressor (and a cubic rudder term for the fin's non-linearity) would reach;
+- previous rudder: residual by (previous - command), and the MAE that refits reach: the paper's
+  model (the command alone), the previous rudder as a second regressor (what the shipped file
+  carries), and a cubic rudder term for the fin's non-linearity;
 - speed transients: the speed a turn leaves the vehicle with at the step start, the speed law's error
   on the distance travelled, and the speed lost over turning steps;
 - depth: residual against the starting depth, and how far the vehicle leaves its depth in a step.
@@ -66,6 +67,7 @@ def per_model(samples: dict, models: dict, steady: dict[float, float]) -> list[d
                 "dt": float(dt), "prop": float(prop), "n": int(m.sum()),
                 "mae": float(np.mean(np.abs(res))),
                 "mae_held": _mean(np.abs(res[disc & np.isclose(step, 0.0, atol=1e-6)])),  # rudder held
+                "mae_paper": _lstsq([cmd], y)[1],  # the paper's model, a·γ + b, refitted here
                 "mae_with_prev": with_prev_mae,
                 "prev_gain": float(with_prev[1]),  # rad of dpsi per rad of previous rudder, command held
                 "mae_with_prev_cubic": _lstsq([cmd, prev, cmd**3, prev**3], y)[1],

@@ -21,13 +21,15 @@ def _f(x: float, digits: int = 4) -> str:
 
 
 def models_table(models: dict, dt_key: str = "dt_30") -> list[str]:
-    lines = ["| model | a (rad/rad) | b (rad) | MAE (rad) | MAE / (a·0.24) | R² | n | goal (MAE < 0.015, R² ≥ 0.99) |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines = ["| model | a (rad/rad) | a' (rad/rad; the paper's model: none) | b (rad) | MAE (rad) | MAE / (a·0.24) | R² | n "
+             "| goal (MAE < 0.015, R² ≥ 0.99) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     table = models["heading"].get(dt_key, {})
     for k in sorted(table, key=lambda k: float(k[5:])):
         m = table[k]
         ok = m["mae"] < 0.015 and m["r2"] >= 0.99
-        lines.append(f"| {dt_key}/{k} | {m['coef']:.4f} | {m['intercept']:.4f} | {m['mae']:.4f} | "
+        prev = f"{m['coef_prev']:.4f}" if "coef_prev" in m else "none"
+        lines.append(f"| {dt_key}/{k} | {m['coef']:.4f} | {prev} | {m['intercept']:.4f} | {m['mae']:.4f} | "
                      f"{100 * m['mae'] / (abs(m['coef']) * 0.24):.1f} % | "
                      f"{m['r2']:.4f} | {m['n']} | {'pass' if ok else 'FAIL'} |")
     return lines
@@ -45,14 +47,14 @@ def dt_summary(models: dict) -> list[str]:
 
 
 def misses_summary(rows: list[dict]) -> list[str]:
-    lines = ["| step length | mean MAE linear | mean MAE + prev | mean MAE + prev + cubic | a' range (rad/rad) "
-             "| max \\|depth slope\\| × 20 m (rad) | max \\|Δz\\| (m) | speed-law MAE range (m/s) |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines = ["| step length | mean MAE a·γ + b | mean MAE, the file's models | mean MAE + prev | mean MAE + prev + cubic "
+             "| a' range (rad/rad) | max \\|depth slope\\| × 20 m (rad) | max \\|Δz\\| (m) | speed-law MAE range (m/s) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for dt in sorted({r["dt"] for r in rows}):
         rs = [r for r in rows if r["dt"] == dt]
         mean = lambda k: float(np.mean([r[k] for r in rs]))  # noqa: E731
         gains = [r["prev_gain"] for r in rs]
-        lines.append(f"| dt_{dt:g} | {mean('mae'):.4f} | {mean('mae_with_prev'):.4f} | {mean('mae_with_prev_cubic'):.4f} | "
+        lines.append(f"| dt_{dt:g} | {mean('mae_paper'):.4f} | {mean('mae'):.4f} | {mean('mae_with_prev'):.4f} | {mean('mae_with_prev_cubic'):.4f} | "
                      f"{min(gains):.3f} – {max(gains):.3f} | {max(abs(r['depth_slope']) for r in rs) * 20:.4f} | "
                      f"{max(r['max_abs_dz'] for r in rs):.3f} | {min(r['speed_law_mae'] for r in rs):.4f} – "
                      f"{max(r['speed_law_mae'] for r in rs):.4f} |")
@@ -60,18 +62,19 @@ def misses_summary(rows: list[dict]) -> list[str]:
 
 
 def misses_tables(rows: list[dict]) -> list[str]:
-    lines = ["Heading residuals (residual = MJX − fit, rad) and the MAE of richer least-squares models "
-             "(+ prev: Δψ = a·γ + a'·γ_prev + b; + cubic: also γ³ and γ_prev³), per (dt, prop). "
+    lines = ["Heading residuals (residual = MJX − the file's model, rad) and the MAE of least-squares refits "
+             "(a·γ + b: the paper's model; + prev: Δψ = a·γ + a'·γ_prev + b; + cubic: also γ³ and γ_prev³), "
+             "per (dt, prop). "
              "`prev−cmd` column: mean residual of the discrete commands whose previous rudder was 0.12 "
              "below / equal / 0.12 above the command.", "",
-             "| model | MAE linear | MAE linear, rudder held | MAE + prev | MAE + prev + cubic | a' (rad/rad) "
-             "| res @ prev−cmd −0.12 / 0 / +0.12 | start speed min / steady "
+             "| model | MAE a·γ + b | MAE, the file's model | the same, rudder held | MAE + prev | MAE + prev + cubic "
+             "| a' (rad/rad) | res @ prev−cmd −0.12 / 0 / +0.12 | start speed min / steady "
              "| res by depth 0–5/5–10/10–15/15–20 m | max \\|Δz\\| (m) |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         b = r["res_by_prev_step"]
         lines.append(
-            f"| dt_{r['dt']:g}/prop_{r['prop']:g} | {_f(r['mae'])} | {_f(r['mae_held'])} | {_f(r['mae_with_prev'])} | "
+            f"| dt_{r['dt']:g}/prop_{r['prop']:g} | {_f(r['mae_paper'])} | {_f(r['mae'])} | {_f(r['mae_held'])} | {_f(r['mae_with_prev'])} | "
             f"{_f(r['mae_with_prev_cubic'])} | {_f(r['prev_gain'], 3)} | {_f(b['-0.12'], 3)} / {_f(b['0'], 3)} / {_f(b['+0.12'], 3)} | "
             f"{_f(r['speed_start_min_ratio'], 3)} | " + " / ".join(_f(x, 4) for x in r["res_by_depth_quarter"])
             + f" | {_f(r['max_abs_dz'], 3)} |")
@@ -102,8 +105,9 @@ def drift_table(result: dict, steps_shown=(1, 2, 5, 10)) -> list[str]:
     return lines
 
 
-def findings(rows: list[dict], result: dict, dt: float = 30.0) -> list[str]:
-    """A few sentences computed from the numbers (the step length `dt` rows)."""
+def findings(rows: list[dict], result: dict, dt: float = 30.0, has_prev: bool = False) -> list[str]:
+    """A few sentences computed from the numbers (the step length `dt` rows); `has_prev`: the file's
+    models carry the previous rudder's term a'."""
     rs = [r for r in rows if r["dt"] == dt] or rows
     rng = lambda k: (min(r[k] for r in rs), max(r[k] for r in rs))  # noqa: E731
     up = [abs(r["res_by_prev_step"]["-0.12"]) for r in rs] + [abs(r["res_by_prev_step"]["+0.12"]) for r in rs]
@@ -112,13 +116,24 @@ def findings(rows: list[dict], result: dict, dt: float = 30.0) -> list[str]:
     st, ht = rng("speed_law_rel_err_straight"), rng("speed_law_rel_err_hard_turn")
     corr = max(abs(r["res_corr_speed_deficit"]) for r in rs)
     depth = max(max(abs(x) for x in r["res_by_depth_quarter"]) for r in rs)
-    out = [f"- **Previous rudder** (the main miss): at dt {dt:g} a previous rudder 0.12 rad away from the "
-           f"command shifts the heading change by {min(up):.3f}–{max(up):.3f} rad (the servo and the yaw "
-           f"rate take seconds to follow), while with the rudder held the fit is unbiased (|mean residual| "
-           f"≤ {held:.3f} rad; MAE {rng('mae_held')[0]:.4f}–{rng('mae_held')[1]:.4f} rad on held-rudder "
-           f"steps: {'all' if rng('mae_held')[1] < 0.015 else 'not all'} under the 0.015 rad goal). Adding a'·γ_prev cuts the MAE from {mae[0]:.4f}–{mae[1]:.4f} to "
-           f"{mae_p[0]:.4f}–{mae_p[1]:.4f} rad; cubic terms for the fin's non-linearity (lift saturates "
-           f"towards the 0.17 rad stall) bring it to {mae_c[0]:.4f}–{mae_c[1]:.4f} rad.",
+    held_mae = rng("mae_held")
+    cubic = (f"cubic terms for the fin's non-linearity (lift saturates towards the 0.17 rad stall) bring "
+             f"it to {mae_c[0]:.4f}–{mae_c[1]:.4f} rad.")
+    if has_prev:
+        paper, gain = rng("mae_paper"), rng("prev_gain")
+        prev = (f"- **Previous rudder**: the file's models carry it (Δψ = a·γ + a'·γ_prev + b; a' refitted on "
+                f"these samples {gain[0]:.3f}–{gain[1]:.3f} rad/rad at dt {dt:g}). Without it, the paper's model "
+                f"(a·γ + b, refitted) has an MAE of {paper[0]:.4f}–{paper[1]:.4f} rad; the file's models "
+                f"{mae[0]:.4f}–{mae[1]:.4f} rad ({held_mae[0]:.4f}–{held_mae[1]:.4f} on held-rudder steps), "
+                f"their mean residual after a 0.12 rad change of rudder at most {max(up):.3f} rad; " + cubic)
+    else:
+        prev = (f"- **Previous rudder** (the main miss): at dt {dt:g} a previous rudder 0.12 rad away from the "
+                f"command shifts the heading change by {min(up):.3f}–{max(up):.3f} rad (the servo and the yaw "
+                f"rate take seconds to follow), while with the rudder held the fit is unbiased (|mean residual| "
+                f"≤ {held:.3f} rad; MAE {held_mae[0]:.4f}–{held_mae[1]:.4f} rad on held-rudder steps: "
+                f"{'all' if held_mae[1] < 0.015 else 'not all'} under the 0.015 rad goal). Adding a'·γ_prev "
+                f"cuts the MAE from {mae[0]:.4f}–{mae[1]:.4f} to {mae_p[0]:.4f}–{mae_p[1]:.4f} rad; " + cubic)
+    out = [prev,
            f"- **Speed transients**: one speed law for all rudders leaves straight steps travelling "
            f"{100 * st[0]:+.1f} to {100 * st[1]:+.1f} % further than it predicts and hard turns "
            f"{100 * ht[0]:+.1f} to {100 * ht[1]:+.1f} %; a turn costs speed (start speed down to "
@@ -141,7 +156,8 @@ def main(argv=None) -> str:
                    help="coefficients file (default the shipped models/heading_models.json; a fit's own: "
                         "runs/surrogate_fit_<preset>/heading_models.json)")
     p.add_argument("--samples", default=None, help="samples .npz from `python -m surrogate_fit --samples`; "
-                                                   "without it, collect with --preset")
+                                                   "without it, collect with --preset by the file's own "
+                                                   "protocol")
     p.add_argument("--preset", default="reduced", choices=sorted(presets.PRESETS), help="collection preset when --samples is not given")
     p.add_argument("--drift-props", type=float, nargs="+", default=[5.0, 10.0, 20.0, 30.0])
     p.add_argument("--drift-dt", type=cli.positive_float, default=30.0)
@@ -161,12 +177,16 @@ def main(argv=None) -> str:
         world = World()
     except (hm.HeadingModelsError, ModelError) as e:
         p.error(str(e))
+    src = models["source"]
     if args.samples:
         samples = dict(np.load(args.samples))
-    else:
+    else:  # the samples the file was fitted on are of its protocol (a file without one: the mask's)
         cfg = presets.PRESETS[args.preset]
+        protocol = src.get("protocol", "mask")
         samples = collect.collect(world, cfg["props"], cfg["dts"], cfg["n"], collect.default_batch(None),
-                                  seed=args.seed)
+                                  seed=args.seed, protocol=protocol,
+                                  episode_steps=src.get("episode_steps", collect.EPISODE_STEPS),
+                                  read_lag=src.get("read_lag", 0.0) if protocol == "pylrauv" else 0.0)
     steady = {float(p): float(collect.steady_speed(world, np.float64(p))) for p in np.unique(samples["prop"])}
     rows = analysis.per_model(samples, models, steady)
     t0 = time.time()
@@ -178,16 +198,16 @@ def main(argv=None) -> str:
                        args.drift_episodes, seed=args.seed)
     drift_s = time.time() - t0
 
-    src = models["source"]
     speed = models["speed"]
+    has_prev = any("coef_prev" in m for table in models["heading"].values() for m in table.values())
     g_r2 = src.get("global_r2")
     md = ["## Surrogate heading models (surrogate_fit)", "",
           f"Fitted from the MJX world (`{src['command']}`, physics step {src['physics_dt']} s, model sha256 "
           f"`{src['model_sha256'][:12]}…`). Speed law v = {speed['coef']:.5f}·prop + {speed['intercept']:.5f} m/s. "
           + (f"Global R² (all models pooled) {g_r2:.5f}." if isinstance(g_r2, float) else ""), "",
           *models_table(models), "", *dt_summary(models), "",
-          "### What the linear model misses", "",
-          *findings(rows, dres, args.drift_dt), "",
+          "### What the models miss", "",
+          *findings(rows, dres, args.drift_dt, has_prev), "",
           f"From {samples['dpsi'].size} samples ({'file' if args.samples else 'collected with preset ' + args.preset}). "
           "All step lengths:", "", *misses_summary(rows), "", "Per model at dt 30:", "",
           *misses_tables([r for r in rows if r["dt"] == 30.0] or rows), "",

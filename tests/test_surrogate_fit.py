@@ -76,6 +76,7 @@ def test_analysis_finds_a_previous_rudder_term():
     rows = analysis.per_model(samples, models, steady={p: 0.0337 * p + 0.002 for _, p in TRUTH})
     for r in rows:
         assert r["mae"] > 0.01 and r["mae_with_prev"] < 1e-10  # the missing regressor explains it all
+        assert r["mae_paper"] > 0.01  # a refit of the paper's model cannot take it up either
         assert r["prev_gain"] == pytest.approx(0.4, abs=1e-9)
         assert r["speed_law_mae"] < 1e-10 and r["max_abs_dz"] == 0.0
 
@@ -92,6 +93,10 @@ def test_report_tables_from_synthetic_results():
                      + report.misses_tables(rows) + report.drift_table(result) + report.findings(rows, result))
     assert "dt_30/prop_30 | 6.8000" in text and "FAIL" not in text.split("dt_30/prop_30 | 6.8000")[1].split("\n")[0]
     assert "step 3" in text and "Drift (arc)" in text
+    assert "a·γ + b" in report.misses_summary(rows)[0] and "the file's model" in report.misses_tables(rows)[0]
+    carried = "\n".join(report.findings(rows, result, has_prev=True))  # a file with a', as shipped
+    assert "the file's models carry it" in carried and "the paper's model" in carried
+    assert "Adding a'" in "\n".join(report.findings(rows, result)) and "Adding a'" not in carried
 
 
 def test_inputs_follow_the_action_mask():
