@@ -21,8 +21,8 @@ def _f(x: float, digits: int = 4) -> str:
 
 
 def models_table(models: dict, dt_key: str = "dt_30") -> list[str]:
-    lines = ["| model | a (rad/rad) | a' (rad/rad; the paper's model: none) | b (rad) | MAE (rad) | MAE / (a·0.24) | R² | n "
-             "| goal (MAE < 0.015, R² ≥ 0.99) |",
+    lines = ["| model | a (rad/rad) | a' (rad/rad; the paper's model: none) | b (rad) | MAE (rad) | MAE / (a·0.24) "
+             "| R² | n | goal (MAE < 0.015, R² ≥ 0.99) |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     table = models["heading"].get(dt_key, {})
     for k in sorted(table, key=lambda k: float(k[5:])):
@@ -47,14 +47,16 @@ def dt_summary(models: dict) -> list[str]:
 
 
 def misses_summary(rows: list[dict]) -> list[str]:
-    lines = ["| step length | mean MAE a·γ + b | mean MAE, the file's models | mean MAE + prev | mean MAE + prev + cubic "
-             "| a' range (rad/rad) | max \\|depth slope\\| × 20 m (rad) | max \\|Δz\\| (m) | speed-law MAE range (m/s) |",
+    lines = ["| step length | mean MAE a·γ + b | mean MAE, the file's models | mean MAE + prev "
+             "| mean MAE + prev + cubic | a' range (rad/rad) | max \\|depth slope\\| × 20 m (rad) "
+             "| max \\|Δz\\| (m) | speed-law MAE range (m/s) |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for dt in sorted({r["dt"] for r in rows}):
         rs = [r for r in rows if r["dt"] == dt]
         mean = lambda k: float(np.mean([r[k] for r in rs]))  # noqa: E731
         gains = [r["prev_gain"] for r in rs]
-        lines.append(f"| dt_{dt:g} | {mean('mae_paper'):.4f} | {mean('mae'):.4f} | {mean('mae_with_prev'):.4f} | {mean('mae_with_prev_cubic'):.4f} | "
+        lines.append(f"| dt_{dt:g} | {mean('mae_paper'):.4f} | {mean('mae'):.4f} | {mean('mae_with_prev'):.4f} | "
+                     f"{mean('mae_with_prev_cubic'):.4f} | "
                      f"{min(gains):.3f} – {max(gains):.3f} | {max(abs(r['depth_slope']) for r in rs) * 20:.4f} | "
                      f"{max(r['max_abs_dz'] for r in rs):.3f} | {min(r['speed_law_mae'] for r in rs):.4f} – "
                      f"{max(r['speed_law_mae'] for r in rs):.4f} |")
@@ -63,18 +65,20 @@ def misses_summary(rows: list[dict]) -> list[str]:
 
 def misses_tables(rows: list[dict]) -> list[str]:
     lines = ["Heading residuals (residual = MJX − the file's model, rad) and the MAE of least-squares refits "
-             "(a·γ + b: the paper's model; + prev: Δψ = a·γ + a'·γ_prev + b; + cubic: also γ³ and γ_prev³), "
+             "(a·γ + b: the paper's model; + prev: Δψ = a·γ + a'·γ_prev + b; + cubic: also γ³ and "
+             "γ_prev³), "
              "per (dt, prop). "
              "`prev−cmd` column: mean residual of the discrete commands whose previous rudder was 0.12 "
              "below / equal / 0.12 above the command.", "",
-             "| model | MAE a·γ + b | MAE, the file's model | the same, rudder held | MAE + prev | MAE + prev + cubic "
-             "| a' (rad/rad) | res @ prev−cmd −0.12 / 0 / +0.12 | start speed min / steady "
+             "| model | MAE a·γ + b | MAE, the file's model | the same, rudder held | MAE + prev "
+             "| MAE + prev + cubic | a' (rad/rad) | res @ prev−cmd −0.12 / 0 / +0.12 | start speed min / steady "
              "| res by depth 0–5/5–10/10–15/15–20 m | max \\|Δz\\| (m) |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         b = r["res_by_prev_step"]
         lines.append(
-            f"| dt_{r['dt']:g}/prop_{r['prop']:g} | {_f(r['mae_paper'])} | {_f(r['mae'])} | {_f(r['mae_held'])} | {_f(r['mae_with_prev'])} | "
+            f"| dt_{r['dt']:g}/prop_{r['prop']:g} | {_f(r['mae_paper'])} | {_f(r['mae'])} | {_f(r['mae_held'])} | "
+            f"{_f(r['mae_with_prev'])} | "
             f"{_f(r['mae_with_prev_cubic'])} | {_f(r['prev_gain'], 3)} | {_f(b['-0.12'], 3)} / {_f(b['0'], 3)} / {_f(b['+0.12'], 3)} | "
             f"{_f(r['speed_start_min_ratio'], 3)} | " + " / ".join(_f(x, 4) for x in r["res_by_depth_quarter"])
             + f" | {_f(r['max_abs_dz'], 3)} |")
