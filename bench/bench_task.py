@@ -68,7 +68,7 @@ def make_filter_rollout(env: UTracking, params, n_envs: int, n_steps: int):
         received = acoustics.links(k_c, agents, 0.1, 1500.0)
         mask, missed = acoustics.heard(received, ok)
         silence = (missed, 0.1, 450.0) if env.filter.weigh_lost_pings else None  # as the env does
-        tracker_state, est, _ = env.tracker.update(k_t, tracker_state, agents, ranges, mask,
+        tracker_state, est, *_ = env.tracker.update(k_t, tracker_state, agents, ranges, mask,
                                                    target_z, cfg.step_s, silence, turn_gain=turn_gain)
         return tracker_state, est.mean()
 

@@ -32,7 +32,8 @@ unchanged in both worlds. Every step:
    the preferred or the safest choice. Ties go to the lower notch (starboard), so two agents
    meeting head-on turn to the same side of their own courses and pass apart.
 
-The other baseline, `random`, takes a uniformly random allowed action. `BASELINES[name]` builds the
+`info` (rl.info_planner) picks the plan whose ranges would tell it most about its target, under the
+same keep-clear rule. The other baseline, `random`, takes a uniformly random allowed action. `BASELINES[name]` builds the
 act function from the heading gain and the agents' speed (`heading_gain()`, `agent_speed()`: the
 fitted coefficients file's); `HIDDEN_DIMS[name]` is the hidden size it needs (zeros at the start of
 an episode). The circle is also the teacher that rl.imitate clones and the planner of eval's shield.
@@ -194,5 +195,12 @@ def agent_speed() -> float:
     return float(law["coef"] * TaskConfig.agent_prop + law["intercept"])
 
 
-BASELINES = {"circle": circle_act, "random": lambda heading_gain, speed: random_act}
-HIDDEN_DIMS = {"circle": HIDDEN_DIM, "random": 1}
+def _info_act(heading_gain: float, speed: float):
+    """rl.info_planner's planner (imported here on use: it builds on this module)."""
+    from rl.info_planner import info_act
+    return info_act(heading_gain, speed)
+
+
+INFO_HIDDEN_DIM = HIDDEN_DIM + 6  # rl.info_planner.HIDDEN_DIM (a test keeps them equal)
+BASELINES = {"circle": circle_act, "info": _info_act, "random": lambda heading_gain, speed: random_act}
+HIDDEN_DIMS = {"circle": HIDDEN_DIM, "info": INFO_HIDDEN_DIM, "random": 1}

@@ -3,8 +3,9 @@
     python -m rl.imitate --out runs/imitate --minutes 40          # the 2-core CPU preset
     python -m rl.imitate --out runs/imitate --set iterations=400   # any ImitateConfig field
 
-One TransfMAPPO actor (one weight set for every team size) imitates a teacher, the keep-clear
-circle planner, on the fitted surrogate over a mix of scenarios (1v1 to 5v5 and 3v1: the curriculum
+One TransfMAPPO actor (one weight set for every team size) imitates a teacher, a scripted planner
+of rl.baselines (`teacher`: the information-seeking `info` by default, or the keep-clear `circle`),
+on the fitted surrogate over a mix of scenarios (1v1 to 5v5 and 3v1: the curriculum
 presets' tasks and rewards, `rl.presets.STAGES`), on the states the learner itself visits: each
 iteration every scenario's envs run `num_steps` steps under the mixture that takes the teacher's
 action with probability beta and the student's sampled action otherwise (beta falls linearly from 1
@@ -49,6 +50,7 @@ from rl.train import NETWORK_FIELDS, parse_set
 
 CHECKPOINT = "checkpoint.msgpack"
 HISTORY = "history.jsonl"
+TEACHERS = ("info", "circle")  # the scripted planners worth imitating (rl.baselines)
 PANELS = (("agree", "agreement with the teacher"), ("reward", "reward per agent-step"),
           ("tracking_error", "tracking error (m)"), ("collision", "collision rate per step"))
 
@@ -80,6 +82,8 @@ class ImitateConfig:
     states where the planner keeps clear are rare, and a wrong action there is a collision."""
     near_distance: float = 60.0
     """m: how close a mate makes a state one of those."""
+    teacher: str = "info"
+    """The scripted planner imitated (rl.baselines.BASELINES): 'info' or 'circle'."""
     seed: int = 0
     """Seed of the parameters, spawns and sampling."""
     checkpoint_every_s: float = 120.0
@@ -93,6 +97,8 @@ class ImitateConfig:
         for name in ("num_envs", "num_steps", "iterations", "epochs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if self.teacher not in TEACHERS:
+            raise ValueError(f"unknown teacher {self.teacher!r}; valid: {', '.join(TEACHERS)}")
         if self.n_particles < 1 or self.lr <= 0 or self.dagger_iterations < 0 or self.near_weight < 0:
             raise ValueError("n_particles must be at least 1, lr positive, dagger_iterations and "
                              "near_weight at least 0")
@@ -353,7 +359,7 @@ def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: 
                 last_save = time.time()
     checkpoint_now()
     if plot and history:
-        plot_curves(plot, history, PANELS, f"rl.imitate: DAgger from the circle planner, {iteration} iterations "
+        plot_curves(plot, history, PANELS, f"rl.imitate: DAgger from the {config.teacher} planner, {iteration} iterations "
                     f"of {config.num_envs} envs x {config.num_steps} steps per scenario", group="scenario")
     say(f"imitate: iteration {iteration}, checkpoint {ckpt_path}" + (f", curves {plot}" if plot and history else ""))
     if stop.signal is not None:
@@ -361,11 +367,11 @@ def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: 
     return actor.params, history
 
 
-def circle_teacher():
-    """The keep-clear circle planner of rl.baselines, with the fitted heading model's gain and the
-    agents' speed (the teacher lives with the other baselines; imported here only to build it)."""
-    from rl.baselines import HIDDEN_DIM, agent_speed, circle_act, heading_gain
-    return circle_act(heading_gain(), agent_speed()), HIDDEN_DIM
+def make_teacher(name: str):
+    """(act_fn, hidden size) of the scripted planner `name` of rl.baselines, with the fitted heading
+    model's gain and the agents' speed (the teachers live with the other baselines)."""
+    from rl.baselines import BASELINES, HIDDEN_DIMS, agent_speed, heading_gain
+    return BASELINES[name](heading_gain(), agent_speed()), HIDDEN_DIMS[name]
 
 
 def main(argv=None):
@@ -382,7 +388,7 @@ def main(argv=None):
     except (ValueError, TypeError) as e:
         p.error(str(e))
     try:
-        teacher, teacher_hidden = circle_teacher()
+        teacher, teacher_hidden = make_teacher(config.teacher)
         imitate(config, args.out, teacher, teacher_hidden, args.minutes, args.plot or None, init=args.init)
     except (checkpoint.CheckpointError, heading_models.HeadingModelsError) as e:
         # a corrupt checkpoint, one of other settings, a coefficients file that cannot be used

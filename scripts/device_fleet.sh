@@ -8,6 +8,7 @@
 # is packed again into $OUT/fleet.tar every 100 s and at the end, with the log as $OUT/fleet.log. A step whose
 # results are in the folder is skipped, so the same command carries on where the last job stopped.
 #   circle   the circle baseline, MJX and surrogate, EPISODES (default 300) episodes, seeds 0 and 1, 3v1 3v3 5v5
+#   info     the same for the information-seeking planner (rl.info_planner)
 #   particles  the circle's 5v5 tracking on 200 surrogate episodes at 500, 1000, 2000 particles
 #   bench    bench/bench_train.py: TransfMAPPO 5v5 at several env counts and particle counts
 #   train    PPO from the imitation checkpoint INIT (default policies/warmstart_imitate.msgpack), the
@@ -40,13 +41,17 @@ in_lanes() {  # run the commands given one per line, LANES at a time, each with 
     XLA_PYTHON_CLIENT_MEM_FRACTION=$frac xargs -P "$lanes" -I{} bash -c '{}'
 }
 
-step_circle() {
+baseline() {  # a scripted planner (rl.baselines) in both worlds, every config and seed
+    local name=$1
     for cfg in ${CONFIGS:-3v1 3v3 5v5}; do for seed in ${SEEDS:-0 1}; do
-        d="$work/circle/${cfg}_s$seed"
-        [ -f "$d/results.json" ] || echo "python3 -m eval.gazebo_like --config $cfg --policy circle --world both --episodes $episodes --seed $seed --out $d > $d.log 2>&1; echo circle $cfg s$seed rc \$?"
-    done; done | (mkdir -p "$work/circle"; in_lanes) | tee -a "$log"
-    grep -H -E "^(mjx|surrogate) " "$work"/circle/*.log | tee -a "$log"
+        d="$work/$name/${cfg}_s$seed"
+        [ -f "$d/results.json" ] || echo "python3 -m eval.gazebo_like --config $cfg --policy $name --world both --episodes $episodes --seed $seed --out $d > $d.log 2>&1; echo $name $cfg s$seed rc \$?"
+    done; done | (mkdir -p "$work/$name"; in_lanes) | tee -a "$log"
+    grep -H -E "^(mjx|surrogate) " "$work/$name"/*.log | tee -a "$log"
 }
+
+step_circle() { baseline circle; }
+step_info() { baseline info; }
 
 step_particles() {
     mkdir -p "$work/particles"

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rl import checkpoint
-from rl.imitate import ImitateConfig, Imitation, _apply, circle_teacher, main
+from rl.imitate import ImitateConfig, Imitation, _apply, main, make_teacher
 from rl.mappo import MAPPO
 from rl.policy import Policy
 from rl.presets import get_preset, make_env
@@ -23,7 +23,7 @@ SMALL = dict(num_envs=2, num_steps=6, n_particles=16, iterations=2, epochs=2, da
 def run2v1():
     # 40 iterations of one gradient step: the learning rate's schedule spans the fitting test's 40 steps
     config = ImitateConfig(scenarios=("2v1",), **{**SMALL, "iterations": 40, "epochs": 1})
-    teacher, hidden = circle_teacher()
+    teacher, hidden = make_teacher("circle")
     run = Imitation(config, teacher, hidden)
     actor, critic, carries = run.init(jax.random.PRNGKey(0))
     return run, actor, critic, carries

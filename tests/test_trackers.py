@@ -51,7 +51,7 @@ def circling_errors(tracker_name, n_particles, target_speed, n_seeds, n_steps, n
             r, ok = acoustics.ranges(k_r, agents, target[None], 10.0, 0.1, 450.0)
             received = acoustics.links(k_c, agents, 0.1, 1500.0)
             mask = received[:, None, :] & ok.T[None, :, :]
-            state, est, est_ok = tracker.update(k_t, state, agents, r, mask,
+            state, est, est_ok, _ = tracker.update(k_t, state, agents, r, mask,
                                                 jnp.array([TARGET_Z]), STEP_S, turn_gain=turn_gain)
             change = turns & (countdown <= 1)
             side = jnp.where(jax.random.bernoulli(k_side), 1.0, -1.0)
@@ -177,6 +177,25 @@ def test_scheduled_manoeuvre_waits_for_the_clock():
 def test_least_squares_static_target():
     err = circling_errors("ls", 0, 0.0, n_seeds=8, n_steps=40)
     assert np.mean(err[:, 20:]) < 5.0, np.mean(err[:, 20:])
+
+
+def test_trackers_spread_hand_derived():
+    """The particle filter's spread is its cloud's covariance; the least-squares fix's is
+    sigma^2 (J'J)^-1: four observers due east, west, north and south of a still target at the
+    observers' depth have unit Jacobian rows along the axes, J'J = 2 I, so sigma^2 / 2 on each axis."""
+    from rl.task.trackers.least_squares import solve
+    from rl.task.trackers.particle_filter import cloud_spread
+    rng = np.random.default_rng(0)
+    x, y = rng.normal(size=4000) * 30.0, rng.normal(size=4000) * 10.0
+    y = y + 0.5 * x  # correlated: cov_xy = 0.5 * 900
+    got = np.asarray(jax.jit(cloud_spread)(jnp.asarray(x, jnp.float32), jnp.asarray(y, jnp.float32)))
+    c = np.cov(x, y, bias=True)
+    np.testing.assert_allclose(got, [c[0, 0], c[1, 1], c[0, 1]], rtol=1e-4)
+    obs = jnp.array([[100.0, 0.0, TARGET_Z], [-100.0, 0.0, TARGET_Z], [0.0, 100.0, TARGET_Z], [0.0, -100.0, TARGET_Z]])
+    est, ok, cov = jax.jit(solve)(obs, jnp.full(4, 100.0), jnp.ones(4, bool), jnp.float32(TARGET_Z), 10.0)
+    assert bool(ok)
+    np.testing.assert_allclose(est[:2], [0.0, 0.0], atol=1e-3)
+    np.testing.assert_allclose(cov, [50.0, 50.0, 0.0], rtol=1e-4, atol=1e-4)
 
 
 @pytest.mark.slow

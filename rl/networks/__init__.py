@@ -9,17 +9,18 @@ from rl.networks.layers import Actor, Critic
 from rl.networks.rnn import GRUBody
 from rl.networks.transformer import TransformerBody
 from rl.task.observations import CLEARANCE_CAP, KM
-from rl.task.spaces import CLEARANCE, TOKEN_DIM, WORLD_TOKEN_DIM
+from rl.task.spaces import CLEARANCE, SPREAD, TOKEN_DIM, WORLD_TOKEN_DIM
 
 NETWORKS = ("transformer", "rnn")
 
 # Positions arrive in km (rl.task.spaces); the networks see them in units of 100 m, so that the
 # distances that matter (10-500 m) are of order 1 like the other features (the clearances too).
 POSITION_SCALE = 10.0
-ACTOR_INPUT_SCALE = tuple(POSITION_SCALE if i in (0, 1, 2, 14) or i >= 16 else 1.0 for i in range(TOKEN_DIM))
+_IN_KM = (0, 1, 2, 14, *range(CLEARANCE.start, CLEARANCE.stop), SPREAD.start, SPREAD.start + 1)
+ACTOR_INPUT_SCALE = tuple(POSITION_SCALE if i in _IN_KM else 1.0 for i in range(TOKEN_DIM))
 # The own token's clearances enter as their distance below the cap, so that "no mate near" reads 0
 # (as in the other tokens, which have none), not a constant the body must learn to ignore.
-ACTOR_INPUT_SHIFT = tuple(-POSITION_SCALE * CLEARANCE_CAP * KM if i >= CLEARANCE.start else 0.0
+ACTOR_INPUT_SHIFT = tuple(-POSITION_SCALE * CLEARANCE_CAP * KM if CLEARANCE.start <= i < CLEARANCE.stop else 0.0
                           for i in range(TOKEN_DIM))
 WORLD_INPUT_SCALE = tuple(POSITION_SCALE if i in (0, 1, 2) else 1.0 for i in range(WORLD_TOKEN_DIM))
 

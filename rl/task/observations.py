@@ -12,6 +12,8 @@ from rl.task import spaces
 KM = 1e-3
 # m: the clearance features stop here (well above every keep-clear margin, so nothing is lost)
 CLEARANCE_CAP = 200.0
+# m: a track's spread features stop here (a cloud this wide is a ring: no track to speak of)
+SPREAD_CAP = 500.0
 
 
 def others_index(n_agents: int) -> np.ndarray:
@@ -44,12 +46,35 @@ def team_rank(n_agents: int, n_targets: int) -> np.ndarray:
     return np.arange(n_agents) // n_targets
 
 
+def spread_features(cov):
+    """A track's covariance [..., 3] ([var_x, var_y, cov_xy], m^2) as the token's spread features
+    [..., 4]: the standard deviations (km) along its major and minor axes, at most SPREAD_CAP, and
+    cos, sin of twice the major axis' angle (an axis and its opposite are one)."""
+    a, c, b = cov[..., 0], cov[..., 1], cov[..., 2]
+    half, mid = 0.5 * (a - c), 0.5 * (a + c)
+    root = jnp.sqrt(half * half + b * b)
+    major = jnp.sqrt(jnp.maximum(mid + root, 0.0))
+    minor = jnp.sqrt(jnp.maximum(mid - root, 0.0))
+    safe = jnp.maximum(root, 1e-6)  # a round cloud has no axis: angle 0
+    cos2, sin2 = jnp.where(root > 1e-6, half / safe, 1.0), jnp.where(root > 1e-6, b / safe, 0.0)
+    return jnp.stack([jnp.minimum(major, SPREAD_CAP) * KM, jnp.minimum(minor, SPREAD_CAP) * KM, cos2, sin2], -1)
+
+
+def spread_covariance(features):
+    """The covariance [..., 2, 2] (m^2) that `spread_features` [..., 4] encodes (capped axes)."""
+    major, minor = features[..., 0] / KM, features[..., 1] / KM
+    cos2, sin2 = features[..., 2], features[..., 3]
+    mid, half = 0.5 * (major**2 + minor**2), 0.5 * (major**2 - minor**2)
+    a, c, b = mid + half * cos2, mid - half * cos2, half * sin2
+    return jnp.stack([jnp.stack([a, b], -1), jnp.stack([b, c], -1)], -2)
+
+
 def actor_tokens(own_pos, heading, last_action, comm_pos, comm_heading, comm_ok, est, est_ok, target_z,
-                 clear):
+                 clear, est_spread):
     """own_pos [A,3], heading [A], last_action [A], comm_pos [A,A,3] and comm_heading [A,A] (position
     and heading of k as received by i), comm_ok [A,A], est [A,T,3], est_ok [A,T], target_z [T],
-    clear [A,2,N_ACTIONS] (m: worst-case and likeliest clearance of each action, rl.task.clearance) ->
-    tokens [A,E,D], mask [A,E]."""
+    clear [A,2,N_ACTIONS] (m: worst-case and likeliest clearance of each action, rl.task.clearance),
+    est_spread [A,T,3] (each track's covariance, m^2) -> tokens [A,E,D], mask [A,E]."""
     n_agents, n_targets = est_ok.shape
     d = spaces.TOKEN_DIM
     eye = jnp.eye(spaces.N_TYPES)
@@ -85,6 +110,8 @@ def actor_tokens(own_pos, heading, last_action, comm_pos, comm_heading, comm_ok,
     target_tok = target_tok.at[..., 6].set(est_ok.astype(jnp.float32))
     # The targets' depth is known to the agents even before there is a track.
     target_tok = target_tok.at[..., 14].set(jnp.broadcast_to(-target_z * KM, (n_agents, n_targets)))
+    target_tok = target_tok.at[..., spaces.SPREAD].set(
+        jnp.where(est_ok[..., None], spread_features(est_spread), 0.0))
 
     tokens = jnp.concatenate([self_tok, agent_tok, target_tok], axis=1).astype(jnp.float32)
     mask = jnp.concatenate([jnp.ones((n_agents, 1), bool), o_ok, est_ok], axis=1)

@@ -35,13 +35,18 @@ N_TYPES = 3
 #         actions now, with the best continuation after it (rl.task.clearance, from this agent's memory
 #         of its mates' broadcasts; self token only)
 #   21:26 the same for the mates' likeliest motion
-TOKEN_DIM = 26
+#   26:30 how uncertain this agent's own track of the entity is (targets only, 0 without a track):
+#         the standard deviations (km) of its particle cloud along its major and minor axes at the
+#         estimate's time, and cos, sin of twice the major axis' angle (an axis has no sign)
+#         (rl.task.observations.spread_features; the least-squares tracker gives its fix's covariance)
+TOKEN_DIM = 30
 CLEARANCE = slice(16, 26)  # the self token's clearance features, [worst-case x5, likeliest x5]
+SPREAD = slice(26, 30)  # a target token's track spread: [major std km, minor std km, cos 2a, sin 2a]
 # Older layouts, by their feature count: 15 before the broadcast heading and the rank, 16 before the
-# clearance. Their checkpoints load with zero weights for the features added since
-# (rl.checkpoint.upgrade_actor_params), i.e. unchanged behaviour.
+# clearance, 26 before the track spread. Their checkpoints load with zero weights for the features
+# added since (rl.checkpoint.upgrade_actor_params), i.e. unchanged behaviour.
 LEGACY_TOKEN_DIM = 15
-OLDER_TOKEN_DIMS = (15, 16)
+OLDER_TOKEN_DIMS = (15, 16, 26)
 
 # Critic (global state) token features, in order:
 #   0:3   true position (km)

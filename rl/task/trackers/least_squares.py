@@ -36,8 +36,10 @@ def _push(obs_buf, r_buf, valid_buf, head, obs, r, mask):
     return obs_buf, r_buf, valid_buf, (head + jnp.sum(mask)) % w
 
 
-def solve(obs, r, valid, target_z):
-    """Estimate [3] and ok [] from W (observer, range) pairs with known target height target_z."""
+def solve(obs, r, valid, target_z, sigma=10.0):
+    """Estimate [3], ok [] and the fix's covariance [var_x, var_y, cov_xy] (m^2: sigma^2 (J'J)^-1 at
+    the estimate, the Cramer-Rao bound of a still target) from W (observer, range) pairs with
+    known target height target_z and range noise sigma."""
     wt = valid.astype(jnp.float32)
     cnt = jnp.maximum(jnp.sum(wt), 1.0)
     rh2 = jnp.maximum(r**2 - (target_z - obs[:, 2]) ** 2, 0.0)  # squared horizontal ranges
@@ -71,7 +73,10 @@ def solve(obs, r, valid, target_z):
         return p - step, None
 
     p, _ = jax.lax.scan(gauss_newton, p, None, length=GAUSS_NEWTON_STEPS)
-    return jnp.concatenate([p, target_z[None]]), ok
+    diff = p[None, :] - o
+    jac = diff / jnp.maximum(jnp.linalg.norm(diff, axis=1), 1e-3)[:, None]
+    cov = sigma**2 * jnp.linalg.inv((jac * wt[:, None]).T @ jac + 1e-6 * jnp.eye(2))
+    return jnp.concatenate([p, target_z[None]]), ok, jnp.stack([cov[0, 0], cov[1, 1], cov[0, 1]])
 
 
 @dataclass(frozen=True)
@@ -89,12 +94,13 @@ class LeastSquaresTracker:
     def update(self, key, state: LSState, observer_pos, ranges, mask, target_z, step_s, silence=None,
                sigma=None, turn_gain=None):
         # deterministic; the target is treated as still; lost pings unused; equal-noise ranges, so
-        # the least-squares fix does not depend on their sigma
-        del key, step_s, silence, sigma, turn_gain
+        # the least-squares fix does not depend on their sigma (its covariance does)
+        del key, step_s, silence, turn_gain
+        sigma = 10.0 if sigma is None else sigma
         push = jax.vmap(jax.vmap(_push, in_axes=(0, 0, 0, 0, None, 1, 0)),
                         in_axes=(0, 0, 0, 0, None, None, 0))
         obs, r, valid, head = push(state.obs, state.r, state.valid, state.head, observer_pos,
                                    ranges, mask)
-        est, ok = jax.vmap(jax.vmap(solve, in_axes=(0, 0, 0, 0)), in_axes=(0, 0, 0, None))(
-            obs, r, valid, target_z)
-        return LSState(obs=obs, r=r, valid=valid, head=head), est, ok
+        est, ok, spread = jax.vmap(jax.vmap(solve, in_axes=(0, 0, 0, 0, None)), in_axes=(0, 0, 0, None, None))(
+            obs, r, valid, target_z, sigma)
+        return LSState(obs=obs, r=r, valid=valid, head=head), est, ok, spread

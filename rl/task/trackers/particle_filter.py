@@ -214,6 +214,13 @@ def spatial_median(x, y, iterations: int = MEDIAN_ITERATIONS):
     return point
 
 
+def cloud_spread(x, y):
+    """[var_x, var_y, cov_xy] (m^2) of equally weighted particles [N] (they are, after resampling):
+    how uncertain the track is, for the observation (rl.task.observations.spread_features)."""
+    dx, dy = x - jnp.mean(x), y - jnp.mean(y)
+    return jnp.stack([jnp.mean(dx * dx), jnp.mean(dy * dy), jnp.mean(dx * dy)])
+
+
 def _turns(m: MotionModel) -> bool:
     """Whether the motion model takes the vehicle's manoeuvre (and so needs the task's turn gain)."""
     return m.match_prob > 0.0 or bool(m.turn_interval)
@@ -361,4 +368,4 @@ class ParticleFilterTracker:
         per_agent = jax.vmap(per_target, in_axes=(0, 0, 0, None, None, 0, 0, None, 0))
         new, est = per_agent(state, seed, u, observer_pos, ranges, mask, jnp.arange(n_agents),
                              target_z, missed)
-        return new, est, new.ready
+        return new, est, new.ready, jax.vmap(jax.vmap(cloud_spread))(new.x, new.y)
