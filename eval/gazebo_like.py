@@ -70,30 +70,34 @@ def write_video(path: str, positions: dict, cfg, label: str, frames: int, fps: f
 def main(argv=None) -> dict:
     ap = cli.ArgumentParser(prog="python -m eval.gazebo_like", description=__doc__,
                             formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--config", default="5v5", help=f"evaluation scenario (rl/task/scenarios.py): one of {', '.join(SCENARIOS)}")
+    ap.add_argument("--config", default="5v5",
+                    help=f"evaluation scenario (rl/task/scenarios.py): one of {', '.join(SCENARIOS)} (default 5v5)")
     ap.add_argument("--episodes", type=cli.positive_int,
                     help=f"episodes per world (default {CPU_EPISODES} on CPU, {GPU_EPISODES} on GPU)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of spawns, target motion and sensor noise")
+    ap.add_argument("--seed", type=int, default=0, help="seed of spawns, target motion and sensor noise (default 0)")
     ap.add_argument("--policy", help="checkpoint path, or a baseline: " + ", ".join(policies.BASELINES)
                     + " (default: the shipped policy of the config)")
     ap.add_argument("--shield", action=argparse.BooleanOptionalAction, default=False,
                     help="run the checkpoint behind the keep-clear shield (eval/shield.py); default: without")
-    ap.add_argument("--world", default="both", choices=("mjx", "surrogate", "both"), help="which world(s)")
+    ap.add_argument("--world", default="both", choices=("mjx", "surrogate", "both"),
+                    help="which world(s) (default both)")
     ap.add_argument("--out", type=cli.folder, help="output folder (default out/<config> in the current folder)")
     ap.add_argument("--particles", type=cli.positive_int, help="particles per filter (default: the task's)")
     add_filter_args(ap)
-    ap.add_argument("--steps", type=cli.positive_int, help="override the config's episode length (quick checks)")
+    ap.add_argument("--steps", type=cli.positive_int,
+                    help="override the config's episode length (quick checks; default: the config's)")
     ap.add_argument("--video", metavar="PATH",
-                    help="also render episode 0 to PATH (.gif or .mp4), headless (EGL or OSMesa)")
+                    help="also render episode 0 to PATH (.gif or .mp4), headless (EGL or OSMesa; default: no video)")
     ap.add_argument("--video-frames", type=cli.positive_int, default=200, help="frames of the video (default 200)")
     ap.add_argument("--video-fps", type=cli.positive_float, default=20.0, help="frames per second (default 20)")
     ap.add_argument("--distributed", action="store_true",
                     help="join a multi-host run through jax.distributed.initialize() (also: "
-                         "LRAUV_DISTRIBUTED=1; see rl.sharding); process 0 writes the outputs")
+                         "LRAUV_DISTRIBUTED=1; see rl.sharding); process 0 writes the outputs (default: one process)")
     ap.add_argument("--compile-cache", metavar="DIR", default=cli.default_compile_cache(),
                     help="keep compiled programs in DIR, so the next run skips compiling them "
                          "(default %(default)s)")
-    ap.add_argument("--no-cache", action="store_true", help="compile everything afresh, keep nothing")
+    ap.add_argument("--no-cache", action="store_true",
+                    help="compile everything afresh, keep nothing (default: use --compile-cache)")
     args = ap.parse_args(argv)
     sharding.initialize_distributed(args.distributed or None)  # before any JAX computation
     cli.enable_compile_cache(None if args.no_cache else args.compile_cache)

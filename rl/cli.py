@@ -85,6 +85,24 @@ def folder(text: str) -> str:
     return text
 
 
+def output_file(text: str) -> str:
+    """A file to write (or append to), its folders created later where missing: refused now if it is
+    a folder, cannot be written, or its folder cannot be made (`folder`), so that a run of minutes
+    does not end on a traceback at its last line."""
+    path = os.path.abspath(text)
+    if os.path.isdir(path):
+        raise argparse.ArgumentTypeError(f"{text} is a folder; give a file to write")
+    if os.path.exists(path):
+        if not os.access(path, os.W_OK):
+            raise argparse.ArgumentTypeError(f"cannot write {text} (permission denied)")
+        return text
+    try:
+        folder(os.path.dirname(path))
+    except argparse.ArgumentTypeError as e:
+        raise argparse.ArgumentTypeError(f"cannot write {text}: {e}") from None
+    return text
+
+
 def add_size_args(parser: argparse.ArgumentParser) -> None:
     """--cpu / --full-size of the trainers: the presets are sized for a GPU (thousands of envs per
     update), which on a CPU runs for many minutes before the first update's line; so on a CPU they
@@ -94,7 +112,8 @@ def add_size_args(parser: argparse.ArgumentParser) -> None:
                        help="CPU-sized run (rl.presets.CPU_OVERRIDES), on any device; the default where "
                             "JAX has no GPU")
     group.add_argument("--full-size", action="store_true",
-                       help="the preset's own (GPU) sizes even where JAX has only a CPU")
+                       help="the preset's own (GPU) sizes even where JAX has only a CPU; the default "
+                            "where it has a GPU")
 
 
 def cpu_sized(args: argparse.Namespace, backend: str) -> tuple[bool, str | None]:

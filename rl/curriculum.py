@@ -112,14 +112,23 @@ def run(out: str, stages=ORDER, steps: dict | None = None, minutes: float | None
             break
         say(f"curriculum: {stage} <- {parent or 'scratch'}"
             f"{' (critic reset)' if reset_critic else ''}, {config.total_steps:,} env steps")
-        train(config, os.path.join(out, stage), left, init, reset_critic,
-              os.path.join(out, "results.jsonl"), eval_envs=eval_envs, quiet=quiet)
+        try:
+            train(config, os.path.join(out, stage), left, init, reset_critic,
+                  os.path.join(out, "results.jsonl"), eval_envs=eval_envs, quiet=quiet)
+        except SystemExit:  # stopped by a signal, its checkpoint written: the job ends with train's status
+            status[stage] = "partial"
+            write_status(out, status)
+            raise
         status[stage] = "trained" if stage_done(out, stage, config) else "partial"
         if status[stage] == "partial":
             break
+    write_status(out, status)
+    return status
+
+
+def write_status(out: str, status: dict) -> None:
     atomic.write_json(os.path.join(out, "curriculum.json"),
                       {"stages": latest_records(out), "status": status, "device": device_name()})
-    return status
 
 
 def export(out: str, dest: str, mapping: dict = EXPORT) -> list[str]:

@@ -10,7 +10,8 @@ SIGINT); running the same command again resumes from it
 exactly, so a long run can be split across time-limited jobs (--minutes bounds the training of one
 invocation; compiling counts, the final evaluation does not). Each invocation appends one JSON line
 (preset, seed, steps, wall time, device, final training metrics, whether the run is complete, and a
-greedy evaluation over one episode of --eval-envs envs) to --results.
+greedy evaluation over one episode of --eval-envs envs) to --results. A run stopped by SIGTERM or
+SIGINT skips that evaluation and exits with status 128 + the signal's number (143, 130).
 
 The env batch is split over every device JAX sees (`rl.sharding`: one GPU, N local GPUs, or the
 devices of several hosts after `--distributed`); --num-envs must be a multiple of the device count.
@@ -21,6 +22,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
+import sys
 import time
 
 import jax
@@ -108,7 +111,9 @@ def read_history(path: str, before_update: int) -> list[dict]:
 def train(config: TrainConfig, out: str, minutes: float | None = None, init: str | None = None,
           reset_critic: bool = False, results: str | None = None, env=None, env_params=None,
           quiet: bool = False, eval_envs: int = 0, plot: str | None = None):
-    """Run (or resume) the training in folder `out`. Returns (state, last training metrics).
+    """Run (or resume) the training in folder `out`. Returns (state, last training metrics); a run
+    ended by SIGTERM / SIGINT raises SystemExit(128 + the signal) once its checkpoint and record are
+    written, without the greedy evaluation.
     Each chunk's metrics go to out/history.jsonl; the learning curves to `plot` (default
     out/learning.png) at the end of every invocation.
 
@@ -142,13 +147,14 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
     say(f"{config.preset}: {config.num_updates} updates of {config.steps_per_update} env steps, "
         f"{config.network}, {config.num_envs} envs, on {device_name()}; starting at update "
         f"{int(state.update)}")
-    metrics, last_save, chunk_s = {}, time.time(), 0.0
+    metrics, last_save, chunk_s, stopped_by = {}, time.time(), 0.0, 0
     budget = None if minutes is None else start + 60.0 * minutes
     with cli.stop_on_signal() as signalled:  # SIGTERM / SIGINT: finish the chunk, checkpoint, return
         while int(state.update) < config.num_updates:
             # wall-time decisions are process 0's, so that every process runs the same programs
             late = budget is not None and time.time() + 1.5 * chunk_s > budget
-            if bool(sharding.agree(np.asarray(late or signalled.signal is not None))):
+            late, stopped_by = (int(v) for v in sharding.agree(np.asarray([late, signalled.signal or 0])))
+            if late or stopped_by:
                 break
             n = min(config.log_every, config.num_updates - int(state.update))
             t0 = time.time()
@@ -181,10 +187,13 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
         plot_curves(plot or os.path.join(out, "learning.png"), history, PANELS,
                     f"{config.preset}: {update} updates of {config.num_envs} envs x {config.num_steps} steps "
                     f"({meta.get('init') or 'from scratch'})")
-    evaluation = greedy_eval(config, state, env, env_params, eval_envs) if eval_envs else {}
+    # a stop request (a job's time limit, Ctrl-C) wants the process gone soon: the evaluation of
+    # a policy that is not finished would take that time, and a resumed run does it at its end
+    evaluation = greedy_eval(config, state, env, env_params, eval_envs) if eval_envs and not stopped_by else {}
     record = {"preset": config.preset, "seed": config.seed, "network": config.network,
               "steps": update * config.steps_per_update, "updates": update,
-              "complete": complete, "wall_s": round(wall, 2),
+              "complete": complete, "stopped_by": signal.Signals(stopped_by).name if stopped_by else None,
+              "wall_s": round(wall, 2),
               "total_wall_s": round(meta["wall_s"], 2), "device": device_name(),
               "out": out, "metrics": metrics, "greedy_eval": evaluation}
     if results and main:
@@ -192,6 +201,12 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
         with open(results, "a") as f:
             f.write(json.dumps(record) + "\n")
     say(json.dumps(record))
+    if stopped_by:  # after the checkpoint and the record: the exit status a shell gives a signalled process
+        if main:
+            print(f"{config.preset}: stopped by {signal.Signals(stopped_by).name} at update {update}/"
+                  f"{config.num_updates}; the checkpoint is written, the same command resumes",
+                  file=sys.stderr, flush=True)
+        raise SystemExit(128 + stopped_by)
     return state, metrics
 
 
@@ -232,30 +247,40 @@ def main(argv=None):
     curriculum = "; ".join(
         f"{name} <- {stage.parent}{' (--reset-critic)' if stage.reset_critic else ''}"
         for name, stage in STAGES.items() if stage.parent)
-    p = cli.ArgumentParser(prog="python -m rl.train", description=__doc__.split("\n")[0],
-                           epilog=f"curriculum (stage <- --init from): {curriculum}")
+    p = cli.ArgumentParser(
+        prog="python -m rl.train", description=__doc__.split("\n")[0],
+        epilog="Running the same command again resumes the run from its --out folder's checkpoint, exactly. "
+               "SIGTERM or SIGINT (a job's time limit, Ctrl-C) ends the run after the chunk in flight, "
+               "with its checkpoint and results line, no evaluation, and exit status 128 + the signal "
+               f"(143 for SIGTERM, 130 for SIGINT). Curriculum (stage <- --init from): {curriculum}")
     p.add_argument("--preset", required=True, choices=tuple(STAGES), metavar="NAME",
-                   help=f"curriculum stage (rl/presets.py): {', '.join(STAGES)}")
-    p.add_argument("--steps", type=cli.positive_int, help="total env steps (TrainConfig.total_steps)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", type=cli.folder, help="run folder (default runs/<preset>_s<seed>)")
-    p.add_argument("--init", help="start from this checkpoint's weights (another stage)")
-    p.add_argument("--reset-critic", action="store_true", help="with --init: fresh critic")
-    p.add_argument("--minutes", type=cli.positive_float, help="stop (with a checkpoint) after this wall time")
-    p.add_argument("--network", choices=NETWORKS)
-    p.add_argument("--num-envs", type=cli.positive_int)
+                   help=f"curriculum stage (rl/presets.py), required: {', '.join(STAGES)}")
+    p.add_argument("--steps", type=cli.positive_int,
+                   help="total env steps (TrainConfig.total_steps; default: the preset's)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the weights, envs and sampling (default 0)")
+    p.add_argument("--out", type=cli.folder,
+                   help="run folder, resumed if it holds a checkpoint (default runs/<preset>_s<seed>)")
+    p.add_argument("--init", help="start from this checkpoint's weights (another stage; default: fresh weights)")
+    p.add_argument("--reset-critic", action="store_true", help="with --init: fresh critic (default: --init's)")
+    p.add_argument("--minutes", type=cli.positive_float,
+                   help="stop (with a checkpoint) after this wall time (default: no limit)")
+    p.add_argument("--network", choices=NETWORKS, help=f"{' or '.join(NETWORKS)} (default: the preset's)")
+    p.add_argument("--num-envs", type=cli.positive_int,
+                   help="envs per update (default: the preset's, rl.presets.CPU_OVERRIDES's when CPU-sized)")
     cli.add_size_args(p)
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", type=set_item,
-                   help="any other TrainConfig field (rl/config.py), value as JSON")
-    p.add_argument("--results", default="runs/results.jsonl", help="results file (JSON lines)")
+                   help="any other TrainConfig field (rl/config.py), value as JSON (default: none)")
+    p.add_argument("--results", default="runs/results.jsonl", type=cli.output_file,
+                   help="append the run's record to this file, JSON lines (default %(default)s, under the "
+                        "current folder)")
     p.add_argument("--eval-envs", type=cli.nonnegative_int,
                    help="at the end, evaluate the greedy policy on this many envs (0: skip; default "
                         f"256, {CPU_EVAL_ENVS} CPU-sized)")
     p.add_argument("--distributed", action="store_true",
                    help="join a multi-host run through jax.distributed.initialize() (also: "
-                        f"{sharding.DISTRIBUTED_ENV}=1; see rl.sharding)")
+                        f"{sharding.DISTRIBUTED_ENV}=1; see rl.sharding; default: one process)")
     p.add_argument("--compile-cache", metavar="DIR",
-                   help="keep compiled programs in DIR, so resuming the run skips compiling")
+                   help="keep compiled programs in DIR, so resuming the run skips compiling (default: none)")
     p.add_argument("--plot", metavar="PNG", help="learning curves (default <out>/learning.png)")
     args = p.parse_args(argv)
     sharding.initialize_distributed(args.distributed or None)

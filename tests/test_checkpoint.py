@@ -227,7 +227,7 @@ def test_an_actor_before_the_clearance_features_acts_as_before():
 @pytest.mark.slow
 def test_sigterm_during_training_writes_a_checkpoint_and_returns(tmp_path):
     """A job's time limit (SIGTERM) ends the run after the chunk in flight, with its checkpoint
-    written and the handler given back."""
+    written, the handler given back and the exit status of a signalled process."""
     import signal
     import threading
     import time
@@ -244,8 +244,10 @@ def test_sigterm_during_training_writes_a_checkpoint_and_returns(tmp_path):
 
     sender = threading.Thread(target=send_once_the_run_listens, daemon=True)
     sender.start()
-    state, _ = train(config, str(tmp_path), env=env, env_params=params, quiet=True)
+    with pytest.raises(SystemExit) as e:
+        train(config, str(tmp_path), env=env, env_params=params, quiet=True)
     sender.join()
+    assert e.value.code == 128 + signal.SIGTERM
     assert signal.getsignal(signal.SIGTERM) is before
     ckpt = checkpoint.load(os.path.join(tmp_path, CHECKPOINT))
-    assert ckpt.update == int(state.update) < config.num_updates
+    assert ckpt.update < config.num_updates

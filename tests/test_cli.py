@@ -211,3 +211,138 @@ def test_surrogate_report_refuses_bad_settings(argv, flag, tmp_path, capsys):
     from surrogate_fit import report
     line = refused(report.main, ["--out", str(tmp_path / "r.md"), *argv], capsys)
     assert line.startswith("python -m surrogate_fit.report: error: argument " + flag)
+
+
+@pytest.mark.parametrize("where", ["a folder", "under a file"])
+def test_train_refuses_a_results_file_it_cannot_write_before_training(where, tmp_path, monkeypatch, capsys):
+    results = tmp_path if where == "a folder" else tmp_path / "file" / "r.jsonl"
+    (tmp_path / "file").write_text("")
+    monkeypatch.setattr(rl_train, "train", lambda *a, **k: pytest.fail("training started"))
+    line = refused(rl_train.main, ["--preset", "1v1slow", "--cpu", "--out", str(tmp_path / "run"),
+                                   "--results", str(results)], capsys)
+    assert line.startswith(f"python -m rl.train: error: argument --results: ") and str(results) in line
+    assert not (tmp_path / "run").exists()
+
+
+def test_the_results_check_takes_a_new_file_in_new_folders(tmp_path):
+    assert cli.output_file(str(tmp_path / "a" / "b" / "r.jsonl")) == str(tmp_path / "a" / "b" / "r.jsonl")
+    (tmp_path / "r.jsonl").write_text("{}\n")
+    assert cli.output_file(str(tmp_path / "r.jsonl")) == str(tmp_path / "r.jsonl")
+
+
+def help_of(main, capsys) -> tuple[dict, str]:
+    """({first flag: its help text on one line} of `main --help`, the whole text)."""
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
+    text = capsys.readouterr().out
+    options = text.split("\noptions:\n", 1)[1].split("\n\n", 1)[0]
+    entries, flag = {}, None
+    for line in options.splitlines():
+        if line.startswith("  -"):
+            flag = line.split()[0].rstrip(",")
+            entries[flag] = line
+        else:
+            entries[flag] += " " + line.strip()
+    return {f: " ".join(t.split()) for f, t in entries.items()}, " ".join(text.split())
+
+
+@pytest.mark.parametrize("main", [rl_train.main, gazebo_like.main], ids=["rl.train", "eval.gazebo_like"])
+def test_every_flag_says_its_default(main, capsys):
+    entries, _ = help_of(main, capsys)
+    assert len(entries) > 10
+    missing = [flag for flag, text in entries.items()
+               if flag != "-h" and "default" not in text and "required" not in text]
+    assert not missing, missing
+
+
+def test_help_says_the_defaults_users_ask_about_and_that_rerunning_resumes(capsys):
+    entries, text = help_of(rl_train.main, capsys)
+    assert "default 0" in entries["--seed"] and "default runs/results.jsonl" in entries["--results"]
+    assert "default: the preset's" in entries["--network"] and "default: the preset's" in entries["--num-envs"]
+    assert "default: none" in entries["--set"]
+    assert "Running the same command again resumes the run" in text
+    assert "exit status 128 + the signal (143 for SIGTERM, 130 for SIGINT)" in text
+    entries, _ = help_of(gazebo_like.main, capsys)
+    assert "(default 5v5)" in entries["--config"] and "(default 0)" in entries["--seed"]
+
+
+def test_a_run_stopped_by_sigterm_exits_143_without_its_evaluation(tmp_path, monkeypatch, capsys):
+    # the signal arrives before the first chunk: the run writes its checkpoint and record at update 0
+    # (only the weights' init is compiled), skips the evaluation and exits as a signalled process
+    import contextlib
+    import os
+    import signal
+
+    real = cli.stop_on_signal
+
+    @contextlib.contextmanager
+    def signalled_at_once():
+        with real() as stop:
+            os.kill(os.getpid(), signal.SIGTERM)  # through the real handler
+            yield stop
+
+    monkeypatch.setattr(cli, "stop_on_signal", signalled_at_once)
+    monkeypatch.setattr(rl_train, "greedy_eval", lambda *a, **k: pytest.fail("evaluated after SIGTERM"))
+    out, results = tmp_path / "run", tmp_path / "r.jsonl"
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(SystemExit) as e:
+        rl_train.main(["--preset", "1v1slow", "--cpu", "--eval-envs", "4", "--out", str(out),
+                       "--results", str(results)])
+    assert e.value.code == 128 + signal.SIGTERM == 143
+    assert signal.getsignal(signal.SIGTERM) is before
+    assert "stopped by SIGTERM at update 0/" in capsys.readouterr().err
+    assert (out / rl_train.CHECKPOINT).exists()
+    (record,) = [json.loads(line) for line in results.read_text().splitlines()]
+    assert record["stopped_by"] == "SIGTERM" and not record["complete"] and record["greedy_eval"] == {}
+
+
+def _bad_coefficients(tmp_path, monkeypatch) -> str:
+    from rl.task import heading_models as hm
+    from test_model_validation import _models_file
+    path = _models_file(tmp_path, lambda m: m["speed"].update(coef=float("nan")))
+    monkeypatch.setattr(hm, "DEFAULT_PATH", str(path))
+    return f"heading models {path}: speed.coef"
+
+
+def _bad_vehicle(tmp_path, monkeypatch) -> str:
+    # every command builds its MuJoCo model through sim.scene.build_scene with the shipped path:
+    # the same parse and checks, on a copy with an impossible mass
+    from sim import scene
+    from test_model_validation import model_copy
+    path = model_copy(tmp_path, 'mass="147.37"', 'mass="-147.37"')
+    build = scene.build_scene
+    monkeypatch.setattr(scene, "build_scene", lambda names, model_path=None, *a, **k: build(names, path, *a, **k))
+    return f"{path}: <inertial> of <body name=\"hull\"> mass"
+
+
+def _commands():
+    from rl import curriculum, imitate
+    from sim import demo
+    from surrogate_fit import report
+    return {
+        "eval.gazebo_like": (gazebo_like.main, ["--config", "1v1slow", "--episodes", "1", "--steps", "2"]),
+        "eval.sweep": (sweep.main, ["--vary", "current", "--config", "1v1slow", "--episodes", "1", "--steps", "2"]),
+        "rl.imitate": (imitate.main, ["--plot", ""]),
+        "rl.curriculum": (curriculum.main, ["--cpu", "--only", "1v1"]),
+        "surrogate_fit.report": (report.main, []),
+        "sim.demo": (demo.main, ["--seconds", "10"]),
+    }
+
+
+# rl.train's coefficients file and surrogate_fit's vehicle model: tests/test_model_validation.py
+@pytest.mark.parametrize("command, bad", [
+    ("eval.gazebo_like", "coefficients"), ("eval.gazebo_like", "vehicle"),
+    ("eval.sweep", "coefficients"), ("eval.sweep", "vehicle"),
+    ("rl.imitate", "coefficients"), ("rl.curriculum", "coefficients"),
+    ("surrogate_fit.report", "coefficients"), ("surrogate_fit.report", "vehicle"),
+    ("sim.demo", "vehicle"),
+])
+def test_every_command_refuses_a_bad_model_file_in_one_line(command, bad, tmp_path, monkeypatch, capsys):
+    expected = (_bad_coefficients if bad == "coefficients" else _bad_vehicle)(tmp_path, monkeypatch)
+    main, argv = _commands()[command]
+    out = tmp_path / "out"
+    outputs = {"surrogate_fit.report": ["--out", str(out / "r.md")], "sim.demo": []}.get(command, ["--out", str(out)])
+    line = refused(main, [*argv, *outputs], capsys)
+    assert line.startswith(f"python -m {command}: error: {expected}"), line
+    assert not out.exists() or not any(p.is_file() for p in out.rglob("*"))
