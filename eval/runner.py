@@ -20,7 +20,7 @@ import numpy as np
 
 from eval.configs import EvalConfig
 from rl import cli, sharding
-from rl.episodes import scan_episodes, start_episodes, step_episodes
+from rl.episodes import episode_step, start_episodes
 from rl.task import heading_models
 from rl.task.scenarios import build, make_dynamics
 from sim.scene import ModelError
@@ -65,11 +65,29 @@ PROGRESS_CHUNKS = 20  # a progress bar's updates per episode (the episode runs i
 
 def chunk_length(n_steps: int, chunks: int = PROGRESS_CHUNKS) -> int:
     """Steps per call of a rollout shown in about `chunks` parts: the largest divisor of n_steps
-    up to n_steps / chunks (so one program serves every call), else n_steps / chunks rounded up
-    (the remainder is one more, shorter program)."""
+    up to n_steps / chunks (equal parts), else n_steps / chunks rounded up (a shorter last part)."""
     target = max(1, -(-n_steps // chunks))
     best = max(d for d in range(1, target + 1) if n_steps % d == 0)
     return best if best * 2 > target else target
+
+
+def live_leaves(step, carry, x) -> list[bool]:
+    """Which leaves of the carry of a loop of `step(carry, x) -> (carry, outputs)` its outputs depend
+    on, after any number of steps (the rest is written by the loop and never read: MJX keeps much
+    of its data so); all of them where JAX's dead-code pass cannot be reached."""
+    try:
+        from jax._src.interpreters.partial_eval import dce_jaxpr
+    except ImportError:
+        return [True] * len(jax.tree.leaves(carry))
+    jaxpr = jax.make_jaxpr(step)(carry, x).jaxpr
+    n = len(jax.tree.leaves(carry))
+    live = [False] * n
+    while True:  # outputs, then what the carry they read was made of, to a fixed point
+        _, used = dce_jaxpr(jaxpr, live + [True] * (len(jaxpr.outvars) - n))
+        grown = [a or b for a, b in zip(live, used[:n])]
+        if grown == live:
+            return live
+        live = grown
 
 
 def rollout(env, params, act_fn, hidden_dim: int, n_episodes: int, n_steps: int, seed: int,
@@ -77,8 +95,8 @@ def rollout(env, params, act_fn, hidden_dim: int, n_episodes: int, n_steps: int,
     """(per-step infos [S, N, ...], the vehicles' positions at each step's start [S, N, V, 3],
     rewards [S, N, A]) as numpy arrays; the episodes run split over the devices of `mesh`
     (default `rl.sharding.env_mesh()`: all of them). With `progress` (its label), a progress bar
-    of steps x episodes on stderr where it is a terminal (or `show_progress`): the steps then run
-    in chunks (`chunk_length`) of the same keys, and the numbers are those of one whole scan."""
+    of steps x episodes on stderr where it is a terminal (or `show_progress`): the same program then
+    runs the steps in parts (`chunk_length`), so the numbers are the same with a bar or without."""
     mesh = sharding.env_mesh() if mesh is None else mesh
     n_run = sharding.padded_size(n_episodes, mesh)
     k_reset, k_run = seed_keys(seed)
@@ -92,32 +110,58 @@ def rollout(env, params, act_fn, hidden_dim: int, n_episodes: int, n_steps: int,
         k_act, k_env = jax.random.split(key)
         return k_act, episode_keys(k_env)
 
-    batch = sharding.batch_sharding(mesh, 1)
     step_keys = jax.random.split(k_run, n_steps)
+    start = partial(start_episodes, env, params, hidden_dim, mesh=mesh)
+    step = episode_step(env, params, act_fn, keys_of, mesh=mesh)
+
+    # One program for the whole rollout and for each part of it behind a progress bar: steps lo..hi-1
+    # into the loop's state (the envs, reset where lo is 0, and every step's outputs [S, N, ...]).
+    # A whole scan and a scan that hands its envs on to the next call compile to different loops
+    # (the first drops the state its outputs do not need, and XLA fuses the rest otherwise), whose
+    # last bits differ; MJX physics and the filter grow them into metres of tracking error (5v5:
+    # 17.0 / 15.0 m with a bar, 16.1 / 15.1 m without). A bound of the loop given at run time
+    # keeps it one compiled program, and one entry of the persistent cache.
+    def hand_on(carry):
+        """`carry` with the leaves no later step reads made zeros: XLA then drops them from the loop
+        and from the reset, as it does from a scan whose envs are not an output (on 5v5 MJX, an
+        eighth of the compiled program, and its run time back to the old whole scan's)."""
+        leaves, tree = jax.tree.flatten(carry)
+        return tree.unflatten([x if keep else jnp.zeros_like(x) for x, keep in zip(leaves, live)])
+
+    def run(state, k_reset, xs, lo, hi):
+        carry, out = state
+        carry = jax.lax.cond(lo == 0, lambda _: hand_on(start(episode_keys(k_reset))), lambda c: c, carry)
+
+        def body(i, state):
+            carry, out = state
+            carry, outputs = step(carry, xs[i])
+            return carry, jax.tree.map(lambda o, x: jax.lax.dynamic_update_index_in_dim(o, x, i, 0), out, outputs)
+
+        carry, out = jax.lax.fori_loop(lo, hi, body, (carry, sharding.constrain_batch(out, mesh, 1)))
+        return hand_on(carry), out
+
+    carry_shape = jax.eval_shape(lambda k: start(episode_keys(k)), k_reset)
+    out_shape = jax.eval_shape(step, carry_shape, step_keys[0])[1]
+    live = live_leaves(step, carry_shape, step_keys[0])
+    shardings = (sharding.batch_sharding(mesh, 0), sharding.batch_sharding(mesh, 1))
+    empty = jax.jit(lambda: (jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), carry_shape),
+                             jax.tree.map(lambda x: jnp.zeros((n_steps,) + x.shape, x.dtype), out_shape)),
+                    out_shardings=shardings)
+    run = jax.jit(run, donate_argnums=0, out_shardings=shardings)
+    state = empty()
     if progress is None or not (show_progress or sys.stderr.isatty()):  # no one to show a bar to
-        @partial(jax.jit, out_shardings=batch)
-        def run(k_reset, xs):
-            return scan_episodes(env, params, act_fn, hidden_dim, episode_keys(k_reset), xs, keys_of,
-                                 mesh=mesh)
+        state = run(state, k_reset, step_keys, np.int32(0), np.int32(n_steps))
+    else:
+        from tqdm import tqdm
 
-        out = sharding.to_host(run(k_reset, step_keys))
-        return jax.tree.map(lambda x: x[:, :n_episodes], out)
-
-    from tqdm import tqdm
-
-    start = jax.jit(lambda k: start_episodes(env, params, hidden_dim, episode_keys(k), mesh=mesh))
-    chunk = jax.jit(lambda carry, xs: step_episodes(env, params, act_fn, carry, xs, keys_of, mesh=mesh),
-                    donate_argnums=0)
-    length = chunk_length(n_steps)
-    carry, parts = start(k_reset), []
-    with tqdm(total=n_steps * n_episodes, desc=progress, unit=" env-steps", unit_scale=True,
-              leave=False) as bar:
-        for s in range(0, n_steps, length):
-            xs = step_keys[s:s + length]
-            carry, out = chunk(carry, xs)
-            parts.append(jax.tree.map(lambda x: x[:, :n_episodes], sharding.to_host(out)))
-            bar.update(len(xs) * n_episodes)
-    return jax.tree.map(lambda *xs: np.concatenate(xs), *parts)
+        length = chunk_length(n_steps)
+        with tqdm(total=n_steps * n_episodes, desc=progress, unit=" env-steps", unit_scale=True,
+                  leave=False) as bar:
+            for lo in range(0, n_steps, length):
+                hi = min(lo + length, n_steps)
+                state = jax.block_until_ready(run(state, k_reset, step_keys, np.int32(lo), np.int32(hi)))
+                bar.update((hi - lo) * n_episodes)
+    return jax.tree.map(lambda x: x[:, :n_episodes], sharding.to_host(state[1]))
 
 
 def summarise(infos) -> dict:

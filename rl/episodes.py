@@ -22,10 +22,10 @@ def start_episodes(env, params, hidden_dim: int, reset_keys, params_axis=None, m
     return sharding.constrain_batch((obs, state, hidden), mesh)
 
 
-def step_episodes(env, params, act_fn, carry, xs, keys_of, params_axis=None, mesh=None):
-    """One step of every env per entry of `xs`, from `carry` (`start_episodes`), with
-    `keys_of(x) -> (act key, env keys [N])`. Returns (carry, (infos, start positions, rewards)
-    [S, N, ...])."""
+def episode_step(env, params, act_fn, keys_of, params_axis=None, mesh=None):
+    """The loop's body, `step(carry, x) -> (carry, (infos, start positions, rewards))`: one step of
+    every env, with `keys_of(x) -> (act key, env keys [N])`; for a loop other than `step_episodes`'
+    scan (eval.runner.rollout's)."""
     def shard(tree, axis=0):
         return sharding.constrain_batch(tree, mesh, axis)
 
@@ -39,8 +39,16 @@ def step_episodes(env, params, act_fn, carry, xs, keys_of, params_axis=None, mes
         obs, state, reward, done, info = step_env(shard(k_env), state, action, params)
         return shard((obs, state, hidden)), (info, pos, reward)
 
-    carry, out = jax.lax.scan(step, shard(carry), xs)
-    return carry, shard(out, axis=1)
+    return step
+
+
+def step_episodes(env, params, act_fn, carry, xs, keys_of, params_axis=None, mesh=None):
+    """One step of every env per entry of `xs`, from `carry` (`start_episodes`), with
+    `keys_of(x) -> (act key, env keys [N])`. Returns (carry, (infos, start positions, rewards)
+    [S, N, ...])."""
+    step = episode_step(env, params, act_fn, keys_of, params_axis, mesh)
+    carry, out = jax.lax.scan(step, sharding.constrain_batch(carry, mesh), xs)
+    return carry, sharding.constrain_batch(out, mesh, 1)
 
 
 def scan_episodes(env, params, act_fn, hidden_dim: int, reset_keys, xs, keys_of, params_axis=None,

@@ -1,11 +1,13 @@
 """The eval's progress and failure paths: a rollout run in chunks for its progress bar gives the
-numbers of one whole scan, a world that goes non-finite is named with its episode and step while the
-other world's results are still written, and no results file ever holds a bare NaN."""
+numbers of one whole run (one compiled program) in both worlds, a world that goes non-finite is
+named with its episode and step while the other world's results are still written, and no results
+file ever holds a bare NaN."""
 from __future__ import annotations
 
 import dataclasses
 import json
 import math
+import pathlib
 
 import numpy as np
 import pytest
@@ -38,6 +40,67 @@ def test_chunked_rollout_is_the_whole_scan(capsys):
     assert whole[0].keys() == chunked[0].keys()
     for key in whole[0]:
         np.testing.assert_array_equal(whole[0][key], chunked[0][key], err_msg=key)
+
+
+@pytest.mark.slow
+def test_the_eval_gives_the_same_figures_on_a_terminal_or_not(tmp_path):
+    # The same command twice, as a user runs it: stderr a pipe (no bar, the rollout in one call),
+    # then a pseudo-terminal (the bar on, the rollout in parts), compiled programs kept in a fresh
+    # cache. Every figure of both worlds bit for bit, and the bar's run compiled no program the
+    # first did not (the cache holds as many): two programs of one loop can differ in their last
+    # bits, which MJX grows into metres over an episode (5v5: 17.0 against 16.1 m, issue 41).
+    import fcntl
+    import os
+    import pty
+    import struct
+    import subprocess
+    import sys
+    import termios
+
+    root = str(pathlib.Path(__file__).resolve().parents[1])
+    env = {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    cache = tmp_path / "cache"
+    runs, programs = {}, {}
+    for bar in (False, True):
+        out = tmp_path / ("bar" if bar else "pipe")
+        cmd = [sys.executable, "-m", "eval.gazebo_like", "--config", "1v1slow", "--world", "both",
+               "--episodes", "2", "--steps", "4", "--particles", "16", "--policy", "circle",
+               "--out", str(out), "--compile-cache", str(cache)]
+        leader, follower = pty.openpty() if bar else (None, subprocess.PIPE)
+        if bar:  # a terminal's size: tqdm draws nothing on one of 0 columns
+            fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+        try:
+            proc = subprocess.Popen(cmd, cwd=root, env=env, stdout=subprocess.PIPE, stderr=follower)
+            if bar:
+                os.close(follower)
+                err = b""
+                while True:  # drain the terminal, or the child blocks on a full one
+                    try:
+                        chunk = os.read(leader, 4096)
+                    except OSError:  # the child closed it
+                        break
+                    if not chunk:
+                        break
+                    err += chunk
+                stdout = proc.communicate(timeout=600)[0]
+            else:
+                stdout, err = proc.communicate(timeout=600)
+        finally:
+            if leader is not None:
+                os.close(leader)
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == 0, (stdout + err).decode(errors="replace")[-3000:]
+        assert (b"env-steps" in err) == bar  # the bar was drawn on the terminal only
+        runs[bar] = json.loads((out / "results.json").read_text())
+        programs[bar] = sorted(p.name for p in cache.iterdir() if p.name.endswith("-cache"))
+    assert programs[False] and programs[True] == programs[False]
+    for results in runs.values():
+        results.pop("wall_s_total")
+        for metrics in results["worlds"].values():
+            metrics.pop("wall_s")
+    assert set(runs[True]["worlds"]) == {"mjx", "surrogate"}
+    assert runs[True] == runs[False]
 
 
 def _infos(steps=6, episodes=4):
