@@ -306,9 +306,11 @@ def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: 
     elif init:
         ckpt = checkpoint.load(init)
         actor = actor.replace(params=checkpoint.restore_params(ckpt, "actor", actor.params))
-        critic = critic.replace(params=checkpoint.restore_params(ckpt, "critic", critic.params))
+        # a shipped actor-only file (policies/fleet.msgpack) starts a fresh critic, fitted on the way
+        if "critic" in ckpt.state:
+            critic = critic.replace(params=checkpoint.restore_params(ckpt, "critic", critic.params))
         meta["init"] = init
-        say(f"imitate: starting from the weights of {init}")
+        say(f"imitate: starting from the weights of {init}" + ("" if "critic" in ckpt.state else " (actor only: a fresh critic)"))
     wall0 = meta.get("wall_s", 0.0)
     say(f"imitate: {len(config.scenarios)} scenarios ({', '.join(config.scenarios)}) x {config.num_envs} envs x "
         f"{config.num_steps} steps per iteration, {config.iterations} iterations, teacher share 1 -> 0 "
