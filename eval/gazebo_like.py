@@ -1,7 +1,7 @@
 """The sim-to-sim transfer study: the same policy, task and seeds on the fitted surrogate (JaxLrauv)
 and on full MJX physics, side by side with the paper's Table II (JaxLrauv / Gazebo).
 
-    python -m eval.gazebo_like --config 5v5 [--episodes N] [--seed S] [--policy PATH|circle|random]
+    python -m eval.gazebo_like --config 5v5 [--episodes N] [--seed S] [--policy PATH|circle|info|random]
                                [--shield | --no-shield]
                                [--world mjx|surrogate|both] [--out DIR] [--steps N]
                                [--video PATH.gif|PATH.mp4 [--video-frames N] [--video-fps F]]
