@@ -1,6 +1,6 @@
 """The trained actor as a plain function for evaluation.
 
-    policy = Policy.load("policies/1v1slow.ckpt")
+    policy = Policy.load("policies/1v1slow.msgpack")
     hidden = policy.initial_hidden(n_agents)            # at every episode start
     action, hidden = policy.act(obs, hidden)            # argmax
     action, hidden = policy.act(obs, hidden, key)       # sampled

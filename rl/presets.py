@@ -97,10 +97,10 @@ IMITATION = "imitate"
 # The curriculum's env steps (whole updates of each preset), first sized for three 10-minute device
 # calls from two measured rates. Measured on one H200 (2026-12-13, BENCHMARKS.md): the stages to
 # 1v1_h1024 took 161 / 95 / 148 / 128 s (25-34 s of each compiling), 2v2 ~38k env steps/s, 3v3 ~19k,
-# 4v4 ~17k: the whole list is ~24 minutes of device time (1v1_near included), more than one
-# session's budget beside an eval. The team stages now take 8 minibatches (`_team_stage`): on an
-# H100, 3v3 at 640 envs measured 5.4 s per update against 4.2 s with 4, so they cost ~30 % more wall
-# time than these rates. 1v1_near: the shipped 1v1fast fine-tune (126 updates in 254 s on one H200,
+# 4v4 ~17k: the whole list is ~24 minutes of device time (1v1_near included), too long to run with
+# an eval within 30 minutes. The team stages now take 8 minibatches (`_team_stage`): on an H100, 3v3
+# at 640 envs measured 5.4 s per update against 4.2 s with 4, so they cost ~30 % more wall time than
+# these rates. 1v1_near: the shipped 1v1fast fine-tune (126 updates in 254 s on one H200,
 # 2026-12-16). The table's order is the curriculum's: every stage after its parent.
 STAGES: dict[str, Stage] = {
     "1v1": Stage(_stage(1, 1, "tracking", SPEED["fast"]), curriculum_steps=12_058_624),

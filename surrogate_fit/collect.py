@@ -42,7 +42,7 @@ DISCRETE_RUDDER = (-0.24, -0.12, 0.0, 0.12, 0.24)  # the task's five actions, ra
 RUDDER_RANGE = 0.24  # random commands are uniform in [-RUDDER_RANGE, RUDDER_RANGE]
 PREV_REACH = 0.12  # the action mask: from action i only i-1, i, i+1 (0.12 rad apart)
 DEPTH_RANGE = (0.0, 20.0)  # m
-CPU_MAX_BATCH = 1024  # vmapped MJX hangs on this 2-core CPU at batch >= 2048 (MJX-NOTES.md)
+CPU_MAX_BATCH = 1024  # vmapped MJX hung on a 2-core CPU at batch >= 2048
 # PyLrauv's LinearController (controllers/action.py): a turn of +-U(0.10, 0.26) rad for one step,
 # the next one numpy randint(2, 5) steps later, i.e. 2, 3 or 4 (the upper bound is excluded).
 TURN_RANGE = (0.10, 0.26)  # rad

@@ -14,7 +14,7 @@ def sha256_of(path: str | os.PathLike) -> str:
 
 
 def build(heading: dict, speed: dict, source: dict) -> dict:
-    """The file's object (schema of issue 3), validated: raises ValueError naming a bad key."""
+    """The file's object (schema: `rl.task.heading_models.validate`), validated: raises ValueError naming a bad key."""
     obj = {"speed": dict(speed), "heading": heading, "source": dict(source)}
     return heading_models.validate(obj)
 

@@ -48,7 +48,7 @@ def test_the_eval_gives_the_same_figures_on_a_terminal_or_not(tmp_path):
     # then a pseudo-terminal (the bar on, the rollout in parts), compiled programs kept in a fresh
     # cache. Every figure of both worlds bit for bit, and the bar's run compiled no program the
     # first did not (the cache holds as many): two programs of one loop can differ in their last
-    # bits, which MJX grows into metres over an episode (5v5: 17.0 against 16.1 m, issue 41).
+    # bits, which MJX grows into metres over an episode (5v5: 17.0 against 16.1 m, seen 2026-12-23).
     import fcntl
     import os
     import pty

@@ -1,6 +1,6 @@
 """The JaxLrauv heading models: load and validate the coefficients file, expose it as a pytree.
 
-The file (written by `python -m surrogate_fit`, schema in issue 3) holds a speed law
+The file (written by `python -m surrogate_fit`, schema checked by `validate`) holds a speed law
 v = c*prop + d and, per (step length, propeller speed), a linear heading model
 dpsi = a*rudder + a'*previous rudder + b (`coef`, `coef_prev`, `intercept`; a file without
 `coef_prev` means a' = 0, the paper's JaxLrauv). The previous step's rudder carries on turning the
