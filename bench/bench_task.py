@@ -59,17 +59,18 @@ def make_rollout(env: UTracking, params, n_envs: int, n_steps: int):
 def make_filter_rollout(env: UTracking, params, n_envs: int, n_steps: int):
     """Only the trackers' update, fed like in the env (ranges from spawn-like positions, links)."""
     cfg = env.config
-    turn_gain = env.target_turn_gain(params)
+    turn_gain, schedule = env.target_turn_gain(params), env.target_motion.schedule(params.motion)
 
     def one_step(tracker_state, key, pos, target_z):
         k_r, k_c, k_t = jax.random.split(key, 3)
         agents, tgts = pos[:cfg.n_agents], pos[cfg.n_agents:]
-        ranges, ok = acoustics.ranges(k_r, agents, tgts, 10.0, 0.1, 450.0)
-        received = acoustics.links(k_c, agents, 0.1, 1500.0)
+        ranges, ok = acoustics.ranges(k_r, agents, tgts, params.range_sigma, params.range_loss, params.range_max)
+        received = acoustics.links(k_c, agents, params.comm_loss, params.comm_max)
         mask, missed = acoustics.heard(received, ok)
-        silence = (missed, 0.1, 450.0) if env.filter.weigh_lost_pings else None  # as the env does
-        tracker_state, est, *_ = env.tracker.update(k_t, tracker_state, agents, ranges, mask,
-                                                   target_z, cfg.step_s, silence, turn_gain=turn_gain)
+        # as the env does
+        silence = (missed, params.range_loss, params.range_max) if env.filter.weigh_lost_pings else None
+        tracker_state, est, *_ = env.tracker.update(k_t, tracker_state, agents, ranges, mask, target_z, cfg.step_s,
+                                                   silence, params.range_sigma, turn_gain, schedule)
         return tracker_state, est.mean()
 
     def rollout(key, tracker_state, pos, target_z):

@@ -29,7 +29,7 @@ import numpy as np
 from rl import atomic
 from rl.task import PARAM_DEFAULTS, TaskConfig, heading_models  # the task's own defaults, as eval.sweep reads them
 from rl.task.scenarios import SCENARIOS as TABLE
-from rl.task.targets import SPEED_PRESETS
+from rl.task.targets import SPEED_PRESETS, TURNS
 
 
 def _task(name: str) -> float:
@@ -41,8 +41,8 @@ STEP_S = TaskConfig.step_s
 P_PING_LOST = _task("range_loss")
 P_LINK_LOST = _task("comm_loss")
 AGENT_SPEED = 0.99  # m/s at prop 30 rad/s (the paper)
-RUDDER_MIN, RUDDER_MAX = _task("target_rudder_min"), _task("target_rudder_max")
-TURN_EVERY = (int(_task("dirchange_min")), int(_task("dirchange_max")))  # steps, inclusive
+RUDDER_MIN, RUDDER_MAX = TURNS.rudder  # rad, the task's default targets' turns
+TURN_EVERY = TURNS.interval  # steps, inclusive
 DEPTH = 0.5 * (_task("depth_min") + _task("depth_max"))  # m, mid of the spawn's depths
 SCORED_FROM = 20  # steps: the first ones are the filter's convergence, as in docs/tracker.md
 
@@ -67,8 +67,8 @@ CASES = (
     Case("1a 0.3 turns, 50 m", 1, 0.3, 50.0),
     Case("3a 0.5 turns, 80 m", 3, 0.5, 80.0),
     Case("5a 0.5 turns, 80 m", 5, 0.5, 80.0),
-    # how much a policy's geometry alone could gain over the circle baseline's (issue: the fleet
-    # policies' tracking goal, 0.9x the circle's): the circle's own geometry beside the best
+    # how much a policy's geometry alone could gain over the circle baseline's (the fleet
+    # policies' tracking goal is 0.9x the circle's): the circle's own geometry beside the best
     # 3v1: three observers on its concentric orbits (80 / 120 / 160 m) against spread evenly at one radius
     Case("3v1 circle's orbits 80/120/160 m", 3, SPEED_PRESETS["very_fast"], 80.0, radii=(80.0, 120.0, 160.0)),
     Case("3v1 spread evenly, 80 m", 3, SPEED_PRESETS["very_fast"], 80.0),

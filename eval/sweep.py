@@ -18,8 +18,8 @@ Varied quantities (the rest of the scenario is `--config`'s, with `--steps` step
 Every grid value uses the same episode seeds (same spawns, target manoeuvres, noise, current
 directions), so the curves differ only by the varied quantity. Episodes are batched: for a traced
 quantity the (value, episode) pairs of the whole grid share one compiled rollout per world and
-policy, in batches of at most --batch vehicles (CPU default 1024: larger vmapped MJX batches hang
-there, see MJX-NOTES). Writes DIR/sweep.json and DIR/sweep.png.
+policy, in batches of at most --batch vehicles (CPU default 1024: vmapped MJX batches of 2048 and
+more hung on a 2-core CPU). Writes DIR/sweep.json and DIR/sweep.png.
 """
 from __future__ import annotations
 
@@ -74,8 +74,8 @@ def with_value(vary: str, params, value, key, world: str, current: CurrentSettin
     if vary == "target_speed":
         return params.replace(target_speed=jnp.asarray(value, jnp.float32))
     if vary == "dirchange_interval":
-        k = jnp.round(value).astype(jnp.int32)
-        return params.replace(dirchange_min=k, dirchange_max=k)
+        k = jnp.round(value).astype(jnp.int32)  # the turns' (TaskConfig.target_motion "turns")
+        return params.replace(motion=params.motion.replace(interval_min=k, interval_max=k))
     if vary == "current":
         from sim.current import CurrentField
         field = CurrentField.random(key, value, current.variation, current.swing, current.wavelength,
@@ -144,9 +144,9 @@ def run_world(cfg, world: str, dynamics, act_fn, hidden_dim: int, vary: str, gri
 def training_range(vary: str, policy_spec: str | None, policy_name: str, cfg) -> tuple[float, float, str]:
     """(low, high, what) of the varied quantity in the policy's training, from its checkpoint's
     config and the curriculum stages it descends from; for a baseline, the eval config's value."""
-    from rl.task import PARAM_DEFAULTS
+    from rl.task import PARAM_DEFAULTS, targets
 
-    dir_lo, dir_hi = PARAM_DEFAULTS["dirchange_min"][0], PARAM_DEFAULTS["dirchange_max"][0]
+    dir_lo, dir_hi = targets.TURNS.interval
     if policy_name in policies.BASELINES:
         values = {"target_speed": [cfg.target_speed], "dirchange_interval": [dir_lo, dir_hi],
                   "current": [0.0], "n_agents": [cfg.n_agents]}[vary]
@@ -164,8 +164,8 @@ def training_range(vary: str, policy_spec: str | None, policy_name: str, cfg) ->
         name = parent(name)
     values = {
         "target_speed": [float(c.task_params.get("target_speed", PARAM_DEFAULTS["target_speed"][0])) for c in chain],
-        "dirchange_interval": [v for c in chain for v in (c.task_params.get("dirchange_min", dir_lo),
-                                                          c.task_params.get("dirchange_max", dir_hi))],
+        "dirchange_interval": [v for c in chain for v in (c.task_params.get("interval_min", dir_lo),
+                                                          c.task_params.get("interval_max", dir_hi))],
         "current": [0.0],
         "n_agents": [c.n_agents for c in chain],
     }[vary]

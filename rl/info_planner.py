@@ -37,14 +37,14 @@ import jax.numpy as jnp
 
 from rl.baselines import (CIRCLE, HIDDEN_DIM as CIRCLE_HIDDEN, STEP_S, KeepClear, _own_move, _preferred_action,
                           check_team_size, keep_clear_action, update_mates)
-from rl.task import observations, spaces
+from rl.task import PARAM_DEFAULTS, observations, spaces
 from rl.task.clearance import MATE_FIELDS, arc, mate_forecast
 
 HORIZON = 3  # steps of look-ahead: pings at the start of each
-SIGMA = 10.0  # m: range noise (the task's default, TaskParams.range_sigma)
-P_HEARD = 0.9  # a ping's chance to arrive within range (the task's default range_loss 0.1)...
-P_LINK = 0.9  # ...and a mate's range's chance to reach this agent (comm_loss 0.1)
-RANGE_MAX = 450.0  # m: no ping arrives from further (TaskParams.range_max)
+SIGMA = float(PARAM_DEFAULTS["range_sigma"][0])  # m: range noise (the task's default)
+P_HEARD = 1.0 - float(PARAM_DEFAULTS["range_loss"][0])  # a ping's chance to arrive within range...
+P_LINK = 1.0 - float(PARAM_DEFAULTS["comm_loss"][0])  # ...and a mate's range's chance to reach this agent
+RANGE_MAX = float(PARAM_DEFAULTS["range_max"][0])  # m: no ping arrives from further
 VELOCITY_STD = 0.15  # m/s: prior uncertainty of the target velocity per axis (the memory's estimate)
 VELOCITY_MEMORY = 0.3  # weight of the newest step's motion in the velocity average
 FAR = 60.0  # m: beyond this predicted distance at the horizon's end...

@@ -57,3 +57,46 @@ def test_target_speed_fraction():
         np.testing.assert_allclose(speed[1:] / speed[0], fraction, rtol=1e-5)
     params = env.default_params()
     np.testing.assert_allclose(speed[0], params.speed_coef * 30.0 + params.speed_intercept, rtol=1e-5)
+
+
+def test_constant_turn_circles_at_the_fitted_rate():
+    """TaskConfig.target_motion "constant_turn": every target holds a rudder of +-r all episode. In
+    the surrogate a held rudder turns a vehicle by a*r + b on its first step and (a + a')*r + b on
+    every later one (the fitted heading models at the targets' propeller speed), along an arc, so
+    from the second step on a target runs on one circle of radius v*dt / dpsi: its heading grows by
+    dpsi a step and the circle's centre, a radius to its port (starboard for a negative turn), stays."""
+    from rl.task import heading_models
+
+    with pytest.raises(ValueError, match="target_motion.*turns, constant_turn"):
+        UTracking(TaskConfig(target_motion="zigzag"), SurrogateDynamics())
+    env = UTracking(TaskConfig(n_agents=1, n_targets=2, n_particles=16, target_motion="constant_turn"),
+                    SurrogateDynamics())
+    with pytest.raises(ValueError, match="interval_min"):  # the turns' parameter, not this motion's
+        env.default_params(interval_min=3)
+    r, n_steps = 0.08, 8
+    params = env.default_params(rudder=r)
+
+    @jax.jit
+    def run(params):
+        _, state = env.reset(jax.random.PRNGKey(3), params)
+
+        def step(state, key):
+            _, state, *_ = env.step(key, state, jnp.array([2]), params)
+            kin = env.dynamics.kinematics(state.dyn)
+            return state, (kin.pos[1:, :2], kin.heading[1:], state.est_ok)
+
+        return state.motion, jax.lax.scan(step, state, jax.random.split(jax.random.PRNGKey(4), n_steps))[1]
+
+    held, (pos, heading, est_ok) = jax.device_get(run(params))
+    np.testing.assert_allclose(np.abs(held), r)
+    a, a_prev, b = (float(c) for c in heading_models.lookup(params.dyn.heading, env._target_prop(params),
+                                                           env.config.step_s))
+    v = float(params.target_speed * env._agent_speed(params))
+    turn = np.diff(np.unwrap(heading, axis=0), axis=0)  # [n_steps - 1, T]: steps 2..n
+    dpsi = (a + a_prev) * held + b
+    np.testing.assert_allclose(turn, np.broadcast_to(dpsi, turn.shape), rtol=1e-4)
+    radius = v * env.config.step_s / dpsi  # signed: positive to port
+    centre = pos + radius[None, :, None] * np.stack([-np.sin(heading), np.cos(heading)], -1)
+    np.testing.assert_allclose(centre, np.broadcast_to(centre[0], centre.shape), atol=0.05)
+    assert np.all(np.abs(radius) < 200.0)  # a circle the agents can follow, not a straight line
+    assert est_ok[-1].all()  # the filter keeps a track of circling targets

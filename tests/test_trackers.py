@@ -10,12 +10,14 @@ import pytest
 
 from rl.task import acoustics, heading_models
 from rl.task.env import TaskConfig, UTracking
+from rl.task.targets import TURNS
 from rl.task.trackers import make_tracker
 from rl.task.trackers.particle_filter import CLOCKED, MOTION_PRESETS, PFState, filter_step
 from rl.task.worlds.surrogate import SurrogateDynamics
 
 TARGET_Z = -10.0
 STEP_S = 30.0
+SCHEDULE = TURNS.default_params()  # the task's default targets' turns, as the task tells the filter
 
 
 def fitted_turn(speed: float) -> float:
@@ -30,7 +32,8 @@ def circling_errors(tracker_name, n_particles, target_speed, n_seeds, n_steps, n
     """Tracking error [seeds, steps, agents] of each agent's tracker while the agents circle the
     (possibly moving) target at `radius`, 1 m/s, phases spread; ranges and links as in the task.
     `turns`: the target turns as the task's do (every 5-15 steps a constant-rate turn over one step
-    by +-fitted_turn(speed) * U(0.10, 0.25) rad; the filter is given that law per m/s as the task gives it)."""
+    by +-fitted_turn(speed) * U(0.10, 0.25) rad; the filter is given that law per m/s and that schedule
+    as the task gives them)."""
     tracker = make_tracker(tracker_name, n_particles, MOTION_PRESETS[motion])
     gain = fitted_turn(target_speed) if target_speed > 0 else 0.0
     turn_gain = jnp.float32(gain / target_speed if target_speed > 0 else fitted_turn(0.3) / 0.3)
@@ -52,7 +55,8 @@ def circling_errors(tracker_name, n_particles, target_speed, n_seeds, n_steps, n
             received = acoustics.links(k_c, agents, 0.1, 1500.0)
             mask = received[:, None, :] & ok.T[None, :, :]
             state, est, est_ok, _ = tracker.update(k_t, state, agents, r, mask,
-                                                jnp.array([TARGET_Z]), STEP_S, turn_gain=turn_gain)
+                                                jnp.array([TARGET_Z]), STEP_S, turn_gain=turn_gain,
+                                                schedule=SCHEDULE)
             change = turns & (countdown <= 1)
             side = jnp.where(jax.random.bernoulli(k_side), 1.0, -1.0)
             dpsi = jnp.where(change, side * gain * jax.random.uniform(k_size, minval=0.10, maxval=0.25), 0.0)
@@ -122,18 +126,16 @@ def test_manoeuvre_ends_on_the_arc():
     """With every particle taking the vehicle's manoeuvre and no other noise, each ends on the arc
     of a constant-rate turn whose size is within the targets' rudder range times gain times speed."""
     n, speed = 512, 0.5
-    # every particle takes the vehicle's manoeuvre this step (at a rate of 1, not on the clock)
-    motion = dataclasses.replace(CLOCKED, heading_noise=0.0, speed_noise=0.0, turn_prob=0.0, match_prob=1.0,
-                                 turn_interval=(), roughen=0.0, roughen_v=0.0)
+    motion = _still(CLOCKED)
     same = jnp.ones(n)
     p = PFState(x=100.0 * same, y=0.0 * same, heading=0.3 * same, speed=speed * same,
-                clock=jnp.full(n, 9, jnp.int32), ready=jnp.bool_(True))
+                clock=jnp.full(n, 1, jnp.int32), ready=jnp.bool_(True))  # every clock runs out this step
     obs = jnp.array([[0.0, 0.0, 0.0]])
     gain = 7.0
     new, _ = filter_step(p, jnp.uint32(7), jnp.float32(0.5), obs, jnp.array([100.5]), jnp.array([True]), 0,
-                         jnp.float32(0.0), STEP_S, motion, turn_gain=gain)
+                         jnp.float32(0.0), STEP_S, motion, turn_gain=gain, schedule=SCHEDULE)
     dpsi = np.asarray(new.heading) - 0.3
-    lo, hi = (gain * speed * r for r in CLOCKED.turn_rudder)
+    lo, hi = (gain * speed * r for r in TURNS.rudder)
     assert np.all((np.abs(dpsi) >= lo - 1e-5) & (np.abs(dpsi) <= hi + 1e-5))
     assert 0.3 < np.mean(dpsi > 0) < 0.7  # both ways
     chord = speed * STEP_S * np.sinc(dpsi / (2 * np.pi))
@@ -156,19 +158,19 @@ def test_scheduled_manoeuvre_waits_for_the_clock():
     gain = 6.0
     args = (jnp.uint32(11), jnp.float32(0.5), jnp.zeros((1, 3)), jnp.array([100.0]), jnp.array([True]), 0,
             jnp.float32(0.0), STEP_S, motion)
-    new, _ = filter_step(p, *args, turn_gain=gain)
+    new, _ = filter_step(p, *args, turn_gain=gain, schedule=SCHEDULE)
     turned = np.abs(np.asarray(new.heading) - 0.3) > 1e-6
     # equal weights (every particle at the same range): resampling keeps each particle's own slot
     due = np.asarray(clock) <= 1
     np.testing.assert_array_equal(turned, due)
-    lo, hi = (gain * speed * r for r in CLOCKED.turn_rudder)
+    lo, hi = (gain * speed * r for r in TURNS.rudder)
     assert np.all((np.abs(np.asarray(new.heading) - 0.3)[due] >= lo - 1e-5))
     assert np.all((np.abs(np.asarray(new.heading) - 0.3)[due] <= hi + 1e-5))
     fresh = np.asarray(new.clock)[due]
     assert fresh.min() == 5 and fresh.max() == 15
     np.testing.assert_array_equal(np.asarray(new.clock)[~due], np.asarray(clock)[~due] - 1)
     # a new track: ring clocks
-    ring, _ = filter_step(p.replace(ready=jnp.bool_(False)), *args, turn_gain=gain)
+    ring, _ = filter_step(p.replace(ready=jnp.bool_(False)), *args, turn_gain=gain, schedule=SCHEDULE)
     c = np.asarray(ring.clock)
     assert c.min() == 1 and c.max() == 15  # 1..15 at the ring, then counted down (or 5..15 after a turn)
     assert np.mean(c < 5) > np.mean(c >= 10)
@@ -228,8 +230,8 @@ def test_systematic_resampling_counts():
 
 def _still(motion=CLOCKED):
     """The motion model with no noise, manoeuvre or roughening: a particle moves only by its speed."""
-    return dataclasses.replace(motion, heading_noise=0.0, speed_noise=0.0, turn_prob=0.0, match_prob=0.0,
-                               roughen=0.0, roughen_v=0.0)
+    return dataclasses.replace(motion, heading_noise=0.0, speed_noise=0.0, turn_prob=0.0, roughen=0.0,
+                               roughen_v=0.0)
 
 
 def test_lost_ping_moves_the_belief_out_of_range():
@@ -243,7 +245,7 @@ def test_lost_ping_moves_the_belief_out_of_range():
                 clock=jnp.full(n, 9, jnp.int32), ready=jnp.bool_(True))
     obs, r, none = jnp.zeros((1, 3)), jnp.zeros(1), jnp.array([False])
     args = (p, jnp.uint32(3), jnp.float32(0.5), obs, r, none, 0, jnp.float32(0.0), STEP_S, _still())
-    gain = dict(turn_gain=7.0)  # the particles are still: no turn moves them
+    gain = dict(turn_gain=7.0, schedule=SCHEDULE)  # the particles are still: no turn moves them
     weighed, _ = filter_step(*args, silence=(jnp.array([True]), jnp.log(0.1), 450.0), **gain)
     ignored, _ = filter_step(*args, **gain)
     assert abs(float(np.mean(np.asarray(weighed.x) > 450.0)) - 1 / 1.1) < 0.005
@@ -308,21 +310,24 @@ def test_the_likelihood_takes_the_noise_it_is_given():
     np.testing.assert_allclose(ll, [-0.5 * 5.0 ** 2 / 400.0, -0.5 * 45.0 ** 2 / 400.0], rtol=1e-6)
 
 
-def test_the_task_gives_its_filter_its_own_range_noise_and_turn_law():
+def test_the_task_gives_its_filter_its_own_range_noise_turn_law_and_schedule():
     """A task of noisier ranges (TaskParams.range_sigma, say in a sweep) must not run a filter that
-    believes them 10 m good, nor one of slower targets a filter that turns them as fast ones: the task
-    hands the tracker its own sigma and its targets' turn law every step."""
+    believes them 10 m good, nor one of slower targets a filter that turns them as fast ones, nor one
+    whose targets turn every 3 steps (eval.sweep --vary dirchange_interval) a filter that expects
+    5-15: the task hands the tracker its own sigma, its targets' turn law and their motion's schedule
+    every step."""
     import inspect
 
     env = UTracking(TaskConfig(n_agents=1, n_targets=1, n_particles=32), dynamics=SurrogateDynamics())
-    params = env.default_params(dyn_params=env.dynamics.default_params()).replace(
-        range_sigma=jnp.float32(37.0), target_speed=jnp.float32(0.3))
+    params = env.default_params(dyn_params=env.dynamics.default_params(), interval_min=3, interval_max=3)
+    params = params.replace(range_sigma=jnp.float32(37.0), target_speed=jnp.float32(0.3))
     seen, update = [], env.tracker.update
     signature = inspect.signature(update)
 
     def spy(*args, **kwargs):  # traced: the values are read when the step runs
         bound = signature.bind(*args, **kwargs).arguments
-        jax.debug.callback(lambda s, g: seen.append((float(s), float(g))), bound["sigma"], bound["turn_gain"])
+        jax.debug.callback(lambda *v: seen.append(tuple(float(x) for x in v)), bound["sigma"], bound["turn_gain"],
+                           *jax.tree.leaves(bound["schedule"]))
         return update(*args, **kwargs)
 
     object.__setattr__(env.tracker, "update", spy)  # the tracker is a frozen dataclass
@@ -331,3 +336,13 @@ def test_the_task_gives_its_filter_its_own_range_noise_and_turn_law():
     v = 0.3 * float(params.speed_coef * env.config.agent_prop + params.speed_intercept)
     assert len(seen) == 1 and seen[0][0] == 37.0
     np.testing.assert_allclose(seen[0][1] * v, fitted_turn(v), rtol=1e-5)
+    np.testing.assert_allclose(seen[0][2:], [3, 3, *TURNS.rudder], rtol=1e-6)
+
+
+def test_a_scheduled_filter_needs_the_schedule():
+    p = PFState(x=jnp.zeros(8), y=jnp.zeros(8), heading=jnp.zeros(8), speed=jnp.zeros(8),
+                clock=jnp.ones(8, jnp.int32), ready=jnp.bool_(True))
+    args = (p, jnp.uint32(1), jnp.float32(0.5), jnp.zeros((1, 3)), jnp.ones(1), jnp.array([True]), 0,
+            jnp.float32(0.0), STEP_S, CLOCKED)
+    with pytest.raises(ValueError, match="schedule"):
+        filter_step(*args, turn_gain=7.0)

@@ -2,7 +2,8 @@
 
 Written once for every world: spawn, target motion, acoustics, trackers, observations, rewards
 and metrics live in `rl/task/`; the only world-specific call is `dynamics.init/kinematics/step`
-(`rl.task.worlds.surrogate.SurrogateDynamics`, or the MJX world `rl.task.worlds.mjx`). Pure JAX;
+(`rl.task.worlds.surrogate.SurrogateDynamics`, or the MJX world `rl.task.worlds.mjx`), and the
+targets' rudders come from a `rl.task.targets.TargetMotion` (TaskConfig.target_motion). Pure JAX;
 one environment per call, agents on the leading axis; vmap over environments.
 
 Timing of a step: agents ping the targets at the step's start (ranges from the start positions),
@@ -24,7 +25,7 @@ so that rollouts shorter than the horizon see every phase of an episode in every
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import jax
@@ -32,13 +33,16 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from rl.task import acoustics, clearance, heading_models, observations, rewards, spaces, targets
+from rl.task import acoustics, clearance, constant_turn, heading_models, observations, rewards, spaces, targets
+from rl.task.defaults import PARAM_DEFAULTS
 from rl.task.dynamics import Dynamics
 from rl.task.spawn import spawn
 from rl.task.trackers import make_tracker
 from rl.task.trackers.particle_filter import FILTERS
 
 REWARD_KINDS = {"tracking": rewards.TRACKING, "follow": rewards.FOLLOW}
+# How the targets move (TaskConfig.target_motion): each a `rl.task.targets.TargetMotion`.
+TARGET_MOTIONS = {"turns": targets.TURNS, "constant_turn": constant_turn.CONSTANT_TURN}
 TARGET_VIEWS = ("all", "assigned")
 
 
@@ -62,6 +66,7 @@ class TaskConfig:
     # i mod T for agent i; observations.visible_targets), so that n-vs-n teams need not learn to split
     # the targets among themselves. Trackers, critic and rewards are the same in both.
     target_view: str = "all"
+    target_motion: str = "turns"  # one of TARGET_MOTIONS
     step_s: float = 30.0
     agent_prop: float = 30.0  # rad/s
 
@@ -79,10 +84,7 @@ class TaskParams:
     turn_table: heading_models.HeadingTable
     horizon: jax.Array  # int32 steps per episode
     target_speed: jax.Array  # fraction of the agents' speed
-    dirchange_min: jax.Array  # int32 steps between target direction changes
-    dirchange_max: jax.Array
-    target_rudder_min: jax.Array  # rad
-    target_rudder_max: jax.Array
+    motion: Any  # the target motion's parameters (its default_params; overridden by their field names)
     reward_kind: jax.Array  # int32: rewards.TRACKING | rewards.FOLLOW
     follow_radius: jax.Array  # m (the paper: 50, or 100 for fast targets)
     d_safe: jax.Array  # m: a pair closer than this at any instant is a collision (the metric)
@@ -103,28 +105,11 @@ class TaskParams:
     depth_max: jax.Array
 
 
-PARAM_DEFAULTS = dict(horizon=(256, jnp.int32), target_speed=(0.6, jnp.float32),
-                      dirchange_min=(targets.TURNS.interval[0], jnp.int32),
-                      dirchange_max=(targets.TURNS.interval[1], jnp.int32),
-                      target_rudder_min=(targets.TURNS.rudder[0], jnp.float32),
-                      target_rudder_max=(targets.TURNS.rudder[1], jnp.float32),
-                      reward_kind=(rewards.TRACKING, jnp.int32), follow_radius=(50.0, jnp.float32),
-                      d_safe=(10.0, jnp.float32), keep_clear=(10.0, jnp.float32),
-                      collision_penalty=(1.0, jnp.float32), lost_distance=(50.0, jnp.float32),
-                      proximity_weight=(0.0, jnp.float32), proximity_near=(50.0, jnp.float32),
-                      proximity_far=(150.0, jnp.float32),
-                      range_sigma=(10.0, jnp.float32), range_loss=(0.1, jnp.float32),
-                      range_max=(450.0, jnp.float32), comm_loss=(0.1, jnp.float32),
-                      comm_max=(1500.0, jnp.float32), spawn_min=(50.0, jnp.float32),
-                      spawn_max=(200.0, jnp.float32), depth_min=(5.0, jnp.float32),
-                      depth_max=(20.0, jnp.float32))
-
-
 @struct.dataclass
 class TaskState:
     dyn: Any  # world state
     tracker: Any  # tracker state (big)
-    countdown: jax.Array  # [T] int32 steps to the next target direction change
+    motion: Any  # the target motion's state
     target_z: jax.Array  # [T] the targets' (known) height, -depth
     est: jax.Array  # [A, T, 3] each agent's estimate of each target
     est_ok: jax.Array  # [A, T] bool
@@ -141,16 +126,18 @@ class TaskState:
 
 
 class UTracking:
-    def __init__(self, config: TaskConfig, dynamics: Dynamics, target_motion: targets.TurnSchedule = targets.TURNS):
+    def __init__(self, config: TaskConfig, dynamics: Dynamics):
         if config.n_agents < 1 or config.n_targets < 1:
             raise ValueError("UTracking needs at least one agent and one target")
         if config.target_view not in TARGET_VIEWS:
             raise ValueError(f"unknown target_view {config.target_view!r}; valid: {', '.join(TARGET_VIEWS)}")
         if config.pf_filter not in FILTERS:
             raise ValueError(f"unknown pf_filter {config.pf_filter!r}; valid: {', '.join(FILTERS)}")
+        if config.target_motion not in TARGET_MOTIONS:
+            raise ValueError(f"unknown target_motion {config.target_motion!r}; valid: {', '.join(TARGET_MOTIONS)}")
         self.config = config
         self.dynamics = dynamics
-        self.target_motion = target_motion
+        self.target_motion = TARGET_MOTIONS[config.target_motion]
         self.filter = FILTERS[config.pf_filter]
         self.tracker = make_tracker(config.tracker, config.n_particles, self.filter.motion, self.filter.estimate)
 
@@ -161,18 +148,24 @@ class UTracking:
     def default_params(self, dyn_params: Any = None, models_path: str | None = None,
                        **overrides) -> TaskParams:
         """Paper defaults. `target_speed` may be a fraction or a preset name ('fast', ...);
-        `reward_kind` an int or 'tracking'/'follow'. The speed law comes from the coefficients file."""
+        `reward_kind` an int or 'tracking'/'follow'; the target motion's parameters by their own
+        names (e.g. `interval_min` of the turns). The speed law comes from the coefficients file."""
         if isinstance(overrides.get("target_speed"), str):
             overrides["target_speed"] = targets.SPEED_PRESETS[overrides["target_speed"]]
         if isinstance(overrides.get("reward_kind"), str):
             overrides["reward_kind"] = REWARD_KINDS[overrides["reward_kind"]]
-        unknown = set(overrides) - set(PARAM_DEFAULTS)
+        motion = self.target_motion.default_params()
+        motion_fields = {f.name for f in fields(motion)}
+        unknown = set(overrides) - set(PARAM_DEFAULTS) - motion_fields
         if unknown:
             raise ValueError(f"unknown TaskParams fields {sorted(unknown)}")
+        motion = motion.replace(**{k: jnp.asarray(overrides[k], getattr(motion, k).dtype)
+                                   for k in motion_fields & set(overrides)})
         models = heading_models.load(models_path)
         if dyn_params is None:
             dyn_params = self.dynamics.default_params()
         values = {k: jnp.asarray(overrides.get(k, v), dt) for k, (v, dt) in PARAM_DEFAULTS.items()}
+        values["motion"] = motion
         table = heading_models.table_for(heading_models.to_params(models), self.config.step_s)
         gain = heading_models.whole_turn(table, jnp.float32(self.config.agent_prop))  # a rudder held
         return TaskParams(dyn=dyn_params, speed_coef=jnp.float32(models["speed"]["coef"]),
@@ -242,20 +235,20 @@ class UTracking:
 
     def _fresh(self, key, params: TaskParams, tracker_state) -> TaskState:
         cfg = self.config
-        k_spawn, k_dyn, k_count, k_comm = jax.random.split(key, 4)
+        k_spawn, k_dyn, k_motion, k_comm = jax.random.split(key, 4)
         pos, heading = spawn(k_spawn, cfg.n_agents, cfg.n_targets, params.spawn_min,
                              params.spawn_max, params.depth_min, params.depth_max)
         v = params.speed_coef * self._props(params) + params.speed_intercept
         dyn = self.dynamics.init(k_dyn, pos, heading, v, params.dyn)
         kin = self.dynamics.kinematics(dyn)
-        countdown = self.target_motion.start(k_count, cfg.n_targets, params)
+        motion = self.target_motion.start(k_motion, cfg.n_targets, params.motion)
         # The start positions are broadcast once before the first step (with link losses).
         received = acoustics.links(k_comm, kin.pos[:cfg.n_agents], params.comm_loss, params.comm_max)
         est = jnp.zeros((cfg.n_agents, cfg.n_targets, 3))
         est_ok = jnp.zeros((cfg.n_agents, cfg.n_targets), bool)
         est_spread = jnp.zeros((cfg.n_agents, cfg.n_targets, 3))
         _, _, system_error = self._errors(kin.pos, est, est_ok)
-        return TaskState(dyn=dyn, tracker=tracker_state, countdown=countdown,
+        return TaskState(dyn=dyn, tracker=tracker_state, motion=motion,
                          target_z=kin.pos[cfg.n_agents:, 2], est=est, est_ok=est_ok,
                          est_spread=est_spread, comm_pos=jnp.where(received[..., None], kin.pos[None, :cfg.n_agents], 0.0),
                          comm_heading=jnp.where(received, kin.heading[None, :cfg.n_agents], 0.0),
@@ -305,7 +298,7 @@ class UTracking:
         actions = jnp.clip(jnp.asarray(actions, jnp.int32), state.last_action - 1,
                            state.last_action + 1)
         actions = jnp.clip(actions, 0, spaces.N_ACTIONS - 1)
-        target_rudder, countdown = self.target_motion.step(k_tgt, state.countdown, params)
+        target_rudder, motion = self.target_motion.step(k_tgt, state.motion, params.motion)
         rudder = jnp.concatenate([jnp.asarray(spaces.RUDDER_ACTIONS, jnp.float32)[actions],
                                   target_rudder])
 
@@ -320,7 +313,8 @@ class UTracking:
         silence = (missed, params.range_loss, params.range_max) if self.filter.weigh_lost_pings else None
         tracker_state, est, est_ok, est_spread = self.tracker.update(
             k_trk, state.tracker, start.pos[:n_agents], ranges, mask, state.target_z, cfg.step_s,
-            silence, params.range_sigma, self.target_turn_gain(params))
+            silence, params.range_sigma, self.target_turn_gain(params),
+            self.target_motion.schedule(params.motion))
 
         all_pairs, nearest, error = self._errors(end.pos, est, est_ok)
         follow = nearest <= params.follow_radius
@@ -335,7 +329,7 @@ class UTracking:
         t = state.t + 1
         done = t >= params.horizon
 
-        stepped = TaskState(dyn=dyn, tracker=tracker_state, countdown=countdown,
+        stepped = TaskState(dyn=dyn, tracker=tracker_state, motion=motion,
                             target_z=state.target_z, est=est, est_ok=est_ok, est_spread=est_spread,
                             comm_pos=jnp.where(received[..., None], end.pos[None, :n_agents], 0.0),
                             comm_heading=jnp.where(received, end.heading[None, :n_agents], 0.0),

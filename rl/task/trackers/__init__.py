@@ -3,8 +3,8 @@
 A tracker is a small object with
     init(n_agents, n_targets) -> state
     reset(state, done) -> state        # forget every track where done; O(A*T) work (big buffers kept)
-    update(key, state, observer_pos, ranges, mask, target_z, step_s, silence=None, sigma=..., turn_gain=None)
-        -> (state, est [A,T,3], ok [A,T], spread [A,T,3])
+    update(key, state, observer_pos, ranges, mask, target_z, step_s, silence=None, sigma=...,
+           turn_gain=None, schedule=None) -> (state, est [A,T,3], ok [A,T], spread [A,T,3])
 where observer_pos [A,3] are the agents' ping positions, ranges [A,T] the (noisy) range from each
 sender agent to each target, mask [A,T,A] (receiver, target, sender) says which ranges a receiver
 has this step (its own if the ping arrived, others' if the ping arrived and the link held),
@@ -14,8 +14,9 @@ step (the ranges are from its start), `ok` whether a track exists, `spread` how 
 (missed [A,T,A], p_loss, max_range): the pings a receiver knows were lost (its own, and a mate's
 that said so over a link that held), which the particle filter weighs as evidence that the target
 is beyond max_range (TaskConfig.pf_filter: ours does, the paper's does not). `sigma` is the ranges'
-noise and `turn_gain` the targets' turn law (rad of heading per rad of rudder per m/s over the step;
-ours predicts the targets' turns with it), both the task's own.
+noise, `turn_gain` the targets' turn law (rad of heading per rad of rudder per m/s over the step)
+and `schedule` when they turn and by how much rudder (a `rl.task.targets.Schedule`, from the task's
+target motion; ours predicts the targets' turns with both), all the task's own.
 """
 from rl.task.trackers.least_squares import LeastSquaresTracker
 from rl.task.trackers.particle_filter import ESTIMATES, FILTERS, MotionModel, ParticleFilterTracker

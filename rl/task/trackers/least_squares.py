@@ -14,6 +14,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from rl.task.defaults import RANGE_SIGMA
+
 GAUSS_NEWTON_STEPS = 3
 
 
@@ -36,7 +38,7 @@ def _push(obs_buf, r_buf, valid_buf, head, obs, r, mask):
     return obs_buf, r_buf, valid_buf, (head + jnp.sum(mask)) % w
 
 
-def solve(obs, r, valid, target_z, sigma=10.0):
+def solve(obs, r, valid, target_z, sigma=RANGE_SIGMA):
     """Estimate [3], ok [] and the fix's covariance [var_x, var_y, cov_xy] (m^2: sigma^2 (J'J)^-1 at
     the estimate, the Cramer-Rao bound of a still target) from W (observer, range) pairs with
     known target height target_z and range noise sigma."""
@@ -92,11 +94,10 @@ class LeastSquaresTracker:
         return state.replace(valid=state.valid & ~done)
 
     def update(self, key, state: LSState, observer_pos, ranges, mask, target_z, step_s, silence=None,
-               sigma=None, turn_gain=None):
+               sigma=RANGE_SIGMA, turn_gain=None, schedule=None):
         # deterministic; the target is treated as still; lost pings unused; equal-noise ranges, so
         # the least-squares fix does not depend on their sigma (its covariance does)
-        del key, step_s, silence, turn_gain
-        sigma = 10.0 if sigma is None else sigma
+        del key, step_s, silence, turn_gain, schedule
         push = jax.vmap(jax.vmap(_push, in_axes=(0, 0, 0, 0, None, 1, 0)),
                         in_axes=(0, 0, 0, 0, None, None, 0))
         obs, r, valid, head = push(state.obs, state.r, state.valid, state.head, observer_pos,

@@ -1,11 +1,11 @@
 """Bootstrap particle filter for range-only tracking of one target by one agent, batched over
 (agent, target) with vmap.
 
-Per step (docs/task.md): the particles hold the belief at the ping time (the step's start); weight them
-with a Gaussian range likelihood (the task's range noise, 10 m) of every range the agent has; if the effective sample
-size falls under 1% (or there is no track yet) replace them by a ring around an observer at its
-measured range (speed prior N(0.6, 0.4) m/s, uniform heading), weighted by the other ranges;
-systematic resampling; then predict to the step's end. The estimate is the particles' spatial
+Per step (docs/task.md): the particles hold the belief at the ping time (the step's start); weight
+them with a Gaussian range likelihood (the task's range noise, TaskParams.range_sigma) of every
+range the agent has; if the effective sample size falls under 1% (or there is no track yet)
+replace them by a ring around an observer at its measured range (speed prior N(0.6, 0.4) m/s,
+uniform heading), weighted by the other ranges; systematic resampling; then predict to the step's end. The estimate is the particles' spatial
 median (`estimate="median"`, the default: the eval's error is a distance, and with a split belief
 the median takes the heavier mode where the mean sits between them) or their mean (the paper's). The
 target's depth is known. A ping known to be lost can be weighed too (`silence`): it is always lost
@@ -13,11 +13,13 @@ beyond the sensor's range and with p_loss within it, so it moves the belief out 
 
 The motion model is a `MotionModel` (static). `PAPER` is the paper's (heading random walk U(+-0.5) rad,
 speed random walk U(+-0.05) m/s per step). `CLOCKED`, ours, is near-constant velocity (heading
-U(+-0.03) rad, speed U(+-0.005) m/s) with the targets' own manoeuvre on their schedule: each particle
-carries a clock (steps to its next turn, renewed on U{5..15} after each) and, when it runs out,
-turns as the task's targets do (a constant-rate turn of a held rudder, scaled by the particle's
-speed), so a particle that has just turned goes straight for at least four steps and one that has
-not turned for 15 must turn; 5 % of the particles turn instantly by U(+-1) rad each step, for what
+U(+-0.03) rad, speed U(+-0.005) m/s) with the targets' own manoeuvre on their schedule (the task's
+target motion's `rl.task.targets.Schedule`, traced): each particle carries a clock (steps to its
+next turn, renewed on U{interval} after each, 5..15 for the task's default targets) and, when it
+runs out, turns as the targets do (a constant-rate turn of a rudder in the schedule's range held
+over the step, scaled by the particle's speed), so a particle that has just turned goes straight
+for at least interval_min - 1 steps and one that has not turned for interval_max must turn; 5 % of
+the particles turn instantly by U(+-1) rad each step, for what
 the schedule does not cover; roughening after resampling (position and velocity jitter
 proportional to the weighted posterior spread, Gordon et al. 1993) keeps the cloud from collapsing
 onto a few ancestors with one 10 m range per step. `FILTERS` names the two whole filters the task
@@ -44,9 +46,9 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from rl.task.targets import TURNS
+from rl.task.defaults import RANGE_SIGMA
+from rl.task.targets import Schedule
 
-SIGMA = 10.0
 MEDIAN_ITERATIONS = 8
 ESTIMATES = ("mean", "median")  # the track's point estimate: the particles' mean or spatial median
 ESS_FRACTION = 0.01
@@ -62,16 +64,13 @@ class MotionModel:
     speed_noise: float = 0.05  # per-step speed random walk U(+-speed_noise) m/s
     turn_prob: float = 0.0  # per-step probability that a particle manoeuvres...
     turn_noise: float = 0.0  # ...by an extra heading change U(+-turn_noise) rad at the step's start
-    # per-step probability of a vehicle's manoeuvre instead: a rudder of +-U(turn_rudder) rad held
-    # over the step, a constant-rate turn by turn_gain * speed * rudder that ends on the arc, where
-    # turn_gain (rad of heading per rad of rudder per m/s over the step) is the task's: the fitted
-    # heading models at the targets' speed (UTracking.target_turn_gain), traced, not part of the model
-    match_prob: float = 0.0
-    turn_rudder: tuple = (0.10, 0.25)
-    # (k_min, k_max): the vehicle's manoeuvres come on a schedule, every k ~ U{k_min..k_max} steps
-    # (the task's targets); each particle carries a clock and takes the same matched manoeuvre when
-    # it runs out, so a particle that has just turned goes straight for k_min - 1 steps. () = no clock.
-    turn_interval: tuple = ()
+    # The targets' manoeuvres on their schedule (a `Schedule`, traced: the task's target motion's):
+    # each particle carries a clock and, when it runs out, turns as a target does, a rudder of random
+    # side and size in the schedule's range held over the step, a constant-rate turn by turn_gain *
+    # speed * rudder that ends on the arc, where turn_gain (rad of heading per rad of rudder per m/s
+    # over the step) is the task's too: the fitted heading models at the targets' speed
+    # (UTracking.target_turn_gain).
+    scheduled: bool = False
     roughen: float = 0.0  # position jitter after resampling: c * posterior std * N^(-1/4)
     roughen_v: float = 0.0  # velocity jitter after resampling: c * posterior velocity std * N^(-1/4)
 
@@ -79,14 +78,14 @@ class MotionModel:
 # The paper's filter exactly (heading random walk U(+-0.5) rad, speed U(+-0.05) m/s, no roughening).
 PAPER = MotionModel()
 # Ours (docs/tracker.md has the measurements): near-constant velocity, the targets' manoeuvre on
-# their schedule (a rudder of 0.10-0.25 rad held over one step every 5-15 steps, turning the vehicle
-# at a constant rate by the task's turn gain * speed * rudder, so more for a faster particle and
-# ending on the arc), 5 % instant turns of under 1 rad for what the schedule does not cover (a still target,
-# another schedule), roughening (half as much on the velocities: the scheduled turns renew them, and
-# more jitter costs the one-observer task, 1v1fast surrogate: 20.81 m at 0.5, 19.53 m at 0.25).
+# their schedule (the default targets': a rudder of 0.10-0.25 rad held over one step every 5-15
+# steps, turning the vehicle at a constant rate by the task's turn gain * speed * rudder, so more
+# for a faster particle and ending on the arc), 5 % instant turns of under 1 rad for what the
+# schedule does not cover (a still target), roughening (half as much on the velocities: the
+# scheduled turns renew them, and more jitter costs the one-observer task, 1v1fast surrogate:
+# 20.81 m at 0.5, 19.53 m at 0.25).
 CLOCKED = MotionModel(heading_noise=0.03, speed_noise=0.005, turn_prob=0.05, turn_noise=1.0,
-                      turn_rudder=TURNS.rudder, turn_interval=TURNS.interval,
-                      roughen=1.0, roughen_v=0.25)
+                      scheduled=True, roughen=1.0, roughen_v=0.25)
 MOTION_PRESETS = {"paper": PAPER, "clocked": CLOCKED}
 
 
@@ -130,7 +129,7 @@ def _unit(word: jax.Array) -> tuple[jax.Array, jax.Array]:
     return (hi + 0.5) * scale, (lo + 0.5) * scale
 
 
-def _log_likelihood(x, y, z, obs, r, mask, silence=None, sigma=SIGMA):
+def _log_likelihood(x, y, z, obs, r, mask, silence=None, sigma=RANGE_SIGMA):
     """Sum over the agent's ranges of log N(r; |p - obs|, sigma), up to a constant. x, y [N].
     `silence` (missed [M] bool, log_p_loss, max_range): a ping known to be lost says the target is
     beyond max_range (where a ping is always lost) or was unlucky (p_loss) within it."""
@@ -168,11 +167,11 @@ def _systematic_parents(w: jax.Array, u: jax.Array) -> jax.Array:
     return jnp.minimum(_prefix_sum(hist)[:n].astype(jnp.int32), n - 1)
 
 
-def _ring(index, seed, center, r_h, m: MotionModel, sigma=SIGMA):
+def _ring(index, seed, center, r_h, m: MotionModel, sigma=RANGE_SIGMA, schedule: Schedule | None = None):
     """Ring particles [N] at horizontal range r_h (+ N(0, sigma)) around center [3], uniform bearing
     and heading, speed ~ N(m.speed_mean, m.speed_std) >= 0, each a pure function of its index: so the
     resampled ring particles are recomputed at their parents instead of being stored and gathered.
-    Their manoeuvre clocks are a renewal process's residual: k ~ U{k_min..k_max}, then U{1..k}."""
+    Their manoeuvre clocks are a renewal process's residual: k ~ U{schedule's interval}, then U{1..k}."""
     w1 = _hash(_hash(index ^ seed) ^ jnp.uint32(0x9E3779B9))
     w2 = _hash(w1 ^ jnp.uint32(0x85EBCA6B))
     bearing, heading = _unit(w1)
@@ -180,8 +179,8 @@ def _ring(index, seed, center, r_h, m: MotionModel, sigma=SIGMA):
     rad = jnp.sqrt(-2.0 * jnp.log(g1))
     radial, speed_n = rad * jnp.cos(2 * jnp.pi * g2), rad * jnp.sin(2 * jnp.pi * g2)
     rho = r_h + sigma * radial
-    if m.turn_interval:
-        k_min, k_max = m.turn_interval
+    if m.scheduled:
+        k_min, k_max = schedule.interval_min, schedule.interval_max
         c1, c2 = _unit(_hash(w2 ^ jnp.uint32(0x27D4EB2F)))
         interval = k_min + jnp.floor(c1 * (k_max - k_min + 1))
         clock = (1 + jnp.floor(c2 * interval)).astype(jnp.int32)
@@ -191,11 +190,11 @@ def _ring(index, seed, center, r_h, m: MotionModel, sigma=SIGMA):
             2 * jnp.pi * heading, jnp.maximum(m.speed_mean + m.speed_std * speed_n, 0.0), clock)
 
 
-def _matched_turn(u, speed, turn_gain, m: MotionModel):
-    """The vehicle's manoeuvre from one uniform u: side from u < 0.5, rudder size on m.turn_rudder
-    from |2u - 1| (uniform on (0, 1) too); the heading change over the step is turn_gain * speed *
-    rudder (a held rudder turns at a constant rate, faster the faster the vehicle)."""
-    lo, hi = m.turn_rudder
+def _matched_turn(u, speed, turn_gain, schedule: Schedule):
+    """The vehicle's manoeuvre from one uniform u: side from u < 0.5, rudder size on the schedule's
+    range from |2u - 1| (uniform on (0, 1) too); the heading change over the step is turn_gain *
+    speed * rudder (a held rudder turns at a constant rate, faster the faster the vehicle)."""
+    lo, hi = schedule.rudder_min, schedule.rudder_max
     side = jnp.where(u < 0.5, -1.0, 1.0)
     size = lo + (hi - lo) * jnp.abs(2 * u - 1)
     return side * turn_gain * speed * size
@@ -221,24 +220,20 @@ def cloud_spread(x, y):
     return jnp.stack([jnp.mean(dx * dx), jnp.mean(dy * dy), jnp.mean(dx * dy)])
 
 
-def _turns(m: MotionModel) -> bool:
-    """Whether the motion model takes the vehicle's manoeuvre (and so needs the task's turn gain)."""
-    return m.match_prob > 0.0 or bool(m.turn_interval)
-
-
 def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_s,
                 motion: MotionModel | None = None, silence=None, estimate: str = "median",
-                sigma=SIGMA, turn_gain=None):
+                sigma=RANGE_SIGMA, turn_gain=None, schedule: Schedule | None = None):
     """One filter (one agent, one target). p fields [N]; seed uint32 []; obs [M,3]; r, mask [M];
     own: index of this agent's own range in the M ranges; silence: None, or (missed [M] bool: pings
     known to be lost, log of the loss probability within range, max_range) to weigh the particles
     by them too; sigma: the ranges' noise (m), the task's own; turn_gain: the vehicle's manoeuvre's
-    rad of heading per rad of rudder per m/s over this step (needed by a model that takes it).
+    rad of heading per rad of rudder per m/s over this step, and schedule: when the manoeuvres
+    come and how large their rudder is (both needed by a scheduled model: the task's).
     Returns (PFState, estimate [3])."""
     m = PAPER if motion is None else motion
-    if _turns(m) and turn_gain is None:
-        raise ValueError("this motion model takes the vehicle's manoeuvre: pass turn_gain (the task's, "
-                         "UTracking.target_turn_gain)")
+    if m.scheduled and (turn_gain is None or schedule is None):
+        raise ValueError("this motion model takes the targets' manoeuvres: pass turn_gain and schedule "
+                         "(the task's: UTracking.target_turn_gain, its target motion's schedule)")
     n = p.x.shape[0]
     index = jnp.arange(n, dtype=jnp.uint32)
     any_meas = jnp.any(mask)
@@ -249,7 +244,7 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
     m0 = jnp.where(mask[own], own, jnp.argmax(mask))
     dz = target_z - obs[m0, 2]
     r_h = jnp.sqrt(jnp.maximum(r[m0] ** 2 - dz**2, 1.0))
-    ring_x, ring_y, ring_h, ring_s, _ = _ring(index, seed, obs[m0], r_h, m, sigma)
+    ring_x, ring_y, ring_h, ring_s, _ = _ring(index, seed, obs[m0], r_h, m, sigma, schedule)
 
     # Weight the current particles; collapse (ESS < 1%) or no track yet -> use the ring instead,
     # weighted by the other ranges.
@@ -280,7 +275,7 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
         var_v = jnp.maximum((jnp.sum(w * ps * ps) / ws - mvx * mvx - mvy * mvy) / 2, 0.0)
 
     parent = _systematic_parents(w, u_resample)
-    ring = _ring(parent.astype(jnp.uint32), seed, obs[m0], r_h, m, sigma)
+    ring = _ring(parent.astype(jnp.uint32), seed, obs[m0], r_h, m, sigma, schedule)
     x, y, hd, sp, clock = (jnp.where(use_ring, a, b[parent])
                            for a, b in zip(ring, (p.x, p.y, p.heading, p.speed, p.clock)))
 
@@ -290,19 +285,16 @@ def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_
     hd = hd + m.heading_noise * (2 * dh - 1)
     sp = jnp.maximum(sp + m.speed_noise * (2 * ds - 1), 0.0)
     dpsi = jnp.zeros_like(hd)  # heading change along the step (an arc), on top of the instant one
-    if m.turn_prob > 0.0 or m.match_prob > 0.0:
+    if m.turn_prob > 0.0:
         # Manoeuvre mixture: a few particles take a large heading change this step.
         pick, turn = _unit(_hash(word ^ jnp.uint32(0x27D4EB2F)))
         hd = hd + jnp.where(pick < m.turn_prob, m.turn_noise * (2 * turn - 1), 0.0)
-        if m.match_prob > 0.0:
-            matched = (pick >= m.turn_prob) & (pick < m.turn_prob + m.match_prob)
-            dpsi = jnp.where(matched, _matched_turn(turn, sp, turn_gain, m), 0.0)
-    if m.turn_interval:
-        # Scheduled manoeuvres: the particle's clock ran out -> the matched turn, and a new interval.
-        k_min, k_max = m.turn_interval
+    if m.scheduled:
+        # Scheduled manoeuvres: the particle's clock ran out -> the targets' turn, and a new interval.
+        k_min, k_max = schedule.interval_min, schedule.interval_max
         c_turn, c_next = _unit(_hash(word ^ jnp.uint32(0x94D049BB)))
         due = clock <= 1
-        dpsi = dpsi + jnp.where(due, _matched_turn(c_turn, sp, turn_gain, m), 0.0)
+        dpsi = dpsi + jnp.where(due, _matched_turn(c_turn, sp, turn_gain, schedule), 0.0)
         interval = (k_min + jnp.floor(c_next * (k_max - k_min + 1))).astype(jnp.int32)
         clock = jnp.where(due, interval, clock - 1)
     # Roughening (Gordon et al. 1993): uniform jitter of std c * (posterior std) * N^(-1/4), d = 4.
@@ -345,12 +337,13 @@ class ParticleFilterTracker:
         return state.replace(ready=state.ready & ~done)
 
     def update(self, key, state: PFState, observer_pos, ranges, mask, target_z, step_s, silence=None,
-               sigma=SIGMA, turn_gain=None):
+               sigma=RANGE_SIGMA, turn_gain=None, schedule: Schedule | None = None):
         """`silence`: None (the paper's filter: a lost ping says nothing), or (missed [A,T,A] like mask:
         the receiver knows the sender's ping was lost, p_loss, max_range) to weigh by those too.
         `sigma`: the ranges' noise (m); the task passes its own (TaskParams.range_sigma), so a task
         of other noise gets a filter that knows it. `turn_gain`: the targets' turn law (rad of
-        heading per rad of rudder per m/s over the step), the task's own for the same reason."""
+        heading per rad of rudder per m/s over the step), and `schedule` (a `rl.task.targets.Schedule`:
+        when the targets turn and by how much rudder), the task's own for the same reason."""
         n_agents, n_targets = state.ready.shape
         k_seed, k_u = jax.random.split(key)
         seed = jax.random.bits(k_seed, (n_agents, n_targets), jnp.uint32)
@@ -361,7 +354,7 @@ class ParticleFilterTracker:
         def step(p, seed, u, obs, r, mask, own, z, missed):
             heard_lost = None if missed is None else (missed, log_p_loss, max_range)
             return filter_step(p, seed, u, obs, r, mask, own, z, step_s, self.motion, heard_lost,
-                               self.estimate, sigma, turn_gain)
+                               self.estimate, sigma, turn_gain, schedule)
 
         # None (no silence) is an empty pytree: vmap passes it through
         per_target = jax.vmap(step, in_axes=(0, 0, 0, None, 1, 0, None, 0, 0))
