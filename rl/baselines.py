@@ -201,6 +201,6 @@ def _info_act(heading_gain: float, speed: float):
     return info_act(heading_gain, speed)
 
 
-INFO_HIDDEN_DIM = HIDDEN_DIM + 6  # rl.info_planner.HIDDEN_DIM (a test keeps them equal)
+INFO_HIDDEN_DIM = HIDDEN_DIM  # rl.info_planner.HIDDEN_DIM (a test keeps them equal)
 BASELINES = {"circle": circle_act, "info": _info_act, "random": lambda heading_gain, speed: random_act}
 HIDDEN_DIMS = {"circle": HIDDEN_DIM, "info": INFO_HIDDEN_DIM, "random": 1}

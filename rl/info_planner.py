@@ -6,10 +6,9 @@ Pascoal & Aranda, Sensors 2013: log-det of the range-only Fisher information; Ho
 IEEE TAC 2010: mutual information of mobile range sensors). Every step, for each agent:
 
 1. Belief: its own tracker's estimate of its target (target i mod T, else the nearest tracked one,
-   as the circle) and the track's spread from the observation (rl.task.observations.spread_features)
-   as the position prior; the target's velocity from the agent's memory of its past estimates (an
-   average of their step-to-step motion, the agent's own move taken out) with `VELOCITY_STD` of
-   prior uncertainty per axis (the targets turn every 5-15 steps).
+   as the circle), the track's spread (rl.task.observations.spread_features) as the position prior
+   and the track's velocity, with `VELOCITY_STD` of prior uncertainty per axis (the targets turn
+   every 5-15 steps), all from the observation.
 2. Plans: each action the mask allows now, then any one-notch change held for the rest of
    `HORIZON` steps (rl.task.clearance's plans), flown with the fitted heading model; the pings come
    at each step's start, the first from where the agent is now.
@@ -35,7 +34,7 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from rl.baselines import (CIRCLE, HIDDEN_DIM as CIRCLE_HIDDEN, STEP_S, KeepClear, _own_move, _preferred_action,
+from rl.baselines import (CIRCLE, HIDDEN_DIM as CIRCLE_HIDDEN, STEP_S, KeepClear, _preferred_action,
                           check_team_size, keep_clear_action, update_mates)
 from rl.task import PARAM_DEFAULTS, observations, spaces
 from rl.task.clearance import MATE_FIELDS, arc, mate_forecast
@@ -45,14 +44,10 @@ SIGMA = float(PARAM_DEFAULTS["range_sigma"][0])  # m: range noise (the task's de
 P_HEARD = 1.0 - float(PARAM_DEFAULTS["range_loss"][0])  # a ping's chance to arrive within range...
 P_LINK = 1.0 - float(PARAM_DEFAULTS["comm_loss"][0])  # ...and a mate's range's chance to reach this agent
 RANGE_MAX = float(PARAM_DEFAULTS["range_max"][0])  # m: no ping arrives from further
-VELOCITY_STD = 0.15  # m/s: prior uncertainty of the target velocity per axis (the memory's estimate)
-VELOCITY_MEMORY = 0.3  # weight of the newest step's motion in the velocity average
+VELOCITY_STD = 0.15  # m/s: prior uncertainty of the track's velocity per axis
 FAR = 60.0  # m: beyond this predicted distance at the horizon's end...
 FAR_WEIGHT = 1.0  # ...a plan costs this much log-det per FAR further
-# the memory after the circle's: goal index + 1 (0 none), its estimate relative to the agent (m),
-# its velocity (m/s), the count of velocity samples
-MEMORY = 6
-HIDDEN_DIM = CIRCLE_HIDDEN + MEMORY
+HIDDEN_DIM = CIRCLE_HIDDEN  # the circle's memory of the mates, nothing more
 
 
 def _goal(tokens, mask, agent_index, n_agents):
@@ -64,19 +59,6 @@ def _goal(tokens, mask, agent_index, n_agents):
     nearest = jnp.argmin(jnp.where(tracked, jnp.linalg.norm(rel, axis=-1), jnp.inf))
     assigned = observations.assigned_target(agent_index, n_targets)
     return jnp.where(tracked[assigned], assigned, nearest), jnp.any(tracked)
-
-
-def _remember(memory, goal, rel, own_move):
-    """The target memory after this step: the goal's estimate now, and its velocity averaged over
-    the step-to-step motion of consecutive estimates of the same goal (own move taken out)."""
-    same = memory[0] == goal + 1.0
-    moved = (rel - (memory[1:3] - own_move)) / STEP_S
-    n = jnp.where(same, memory[5] + 1.0, 0.0)
-    weight = jnp.where(n > 1.5, VELOCITY_MEMORY, 1.0)
-    velocity = jnp.where(same, (1.0 - weight) * memory[3:5] + weight * moved, 0.0)
-    speed = jnp.linalg.norm(velocity)
-    velocity = velocity * jnp.minimum(1.0, 1.5 / jnp.maximum(speed, 1e-6))  # no vehicle is faster
-    return jnp.concatenate([jnp.stack([goal + 1.0]), rel, velocity, jnp.stack([n])])
 
 
 def _fisher(pings, times, heard, target, velocity, dz):
@@ -139,11 +121,9 @@ def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, head
     goal, tracked = _goal(tokens, mask, agent_index, n_agents)
     token = tokens[n_agents + goal]
     rel = token[0:2] * 1000.0
-    memory = _remember(hidden[CIRCLE_HIDDEN:], goal, rel, _own_move(hidden, heading, speed))
-    memory = jnp.where(tracked, memory, 0.0)
     mates = (update_mates(tokens, mask, hidden, n_agents, heading_gain, speed) if n_agents > 1
              else jnp.zeros((0, MATE_FIELDS)))
-    costs = plan_costs(heading, rel, observations.spread_covariance(token[spaces.SPREAD]), memory[3:5],
+    costs = plan_costs(heading, rel, observations.spread_covariance(token[spaces.SPREAD]), token[spaces.TRACK_VELOCITY],
                        token[14] * 1000.0, mates, heading_gain, speed)
     idx = jnp.arange(spaces.N_ACTIONS)
     reachable = jnp.abs(idx[:, None] - idx[None, :]) <= 1
@@ -154,11 +134,8 @@ def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, head
     rank = jnp.where(tracked, rank, jnp.abs(idx - fallback).astype(jnp.float32))  # no track: the circle's
     if n_agents == 1:
         action = jnp.argmin(jnp.where(action_mask, rank, jnp.inf)).astype(jnp.int32)
-        circle = hidden[:CIRCLE_HIDDEN].at[0].set(heading).at[1].set(1.0)
-    else:
-        action, circle = keep_clear_action(rank, tokens, mask, action_mask, hidden[:CIRCLE_HIDDEN],
-                                           n_agents, heading_gain, speed, rule)
-    return action, jnp.concatenate([circle, memory])
+        return action, hidden.at[0].set(heading).at[1].set(1.0)
+    return keep_clear_action(rank, tokens, mask, action_mask, hidden, n_agents, heading_gain, speed, rule)
 
 
 def info_act(heading_gain: float, speed: float, rule: KeepClear = CIRCLE):

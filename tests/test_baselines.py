@@ -35,7 +35,7 @@ def _observe(pos, heading, last_action, comm_ok):
     tokens, mask = observations.actor_tokens(
         pos3, heading, last_action, jnp.broadcast_to(pos3, (n, n, 3)), jnp.broadcast_to(heading, (n, n)), comm_ok,
         est3, est_ok, jnp.full(n_targets, -10.0), jnp.full((n, 2, spaces.N_ACTIONS), observations.CLEARANCE_CAP),
-        jnp.zeros((n, n_targets, 3)))
+        jnp.zeros((n, n_targets, 5)))
     return spaces.Observation(tokens=tokens[None], token_mask=mask[None],
                               action_mask=observations.action_mask(last_action)[None],
                               world_tokens=jnp.zeros(tokens.shape[:2] + (spaces.WORLD_TOKEN_DIM,))[None])

@@ -40,17 +40,19 @@ def test_fisher_information_by_hand():
     assert not np.asarray(far).any()
 
 
-def test_velocity_memory_takes_the_agents_own_move_out():
-    """The agent moved 30 m east over the step; its estimate of a target 100 m east is now 85 m
-    east: the target moved 15 m east in 30 s, 0.5 m/s. A first sight has no velocity yet."""
-    first = info_planner._remember(jnp.zeros(info_planner.MEMORY), 0, jnp.array([100.0, 0.0]), jnp.zeros(2))
-    np.testing.assert_allclose(first, [1.0, 100.0, 0.0, 0.0, 0.0, 0.0])
-    second = info_planner._remember(first, 0, jnp.array([85.0, 0.0]), jnp.array([30.0, 0.0]))
-    np.testing.assert_allclose(second[3:5], [0.5, 0.0], atol=1e-6)
-    assert float(second[5]) == 1.0
-    # another goal: the memory starts over
-    other = info_planner._remember(second, 1, jnp.array([85.0, 0.0]), jnp.array([30.0, 0.0]))
-    np.testing.assert_allclose(other[3:6], [0.0, 0.0, 0.0])
+def test_plan_costs_follow_the_tracks_velocity():
+    """A target 60 m ahead running north at 0.5 m/s with a spread long across the line of sight: the
+    costs move with the velocity the token gives (the predicted geometry), and mirror with it: a
+    target running south costs each plan what the northbound one costs its mirror image."""
+    spread = jnp.array([[100.0, 0.0], [0.0, 900.0]])
+    args = (jnp.float32(0.0), jnp.array([60.0, 0.0]), spread)
+    rest = (jnp.float32(10.0), jnp.zeros((0, MATE_FIELDS)), GAIN, SPEED)
+    plan = jax.jit(info_planner.plan_costs)
+    north = np.asarray(plan(*args, jnp.array([0.0, 0.5]), *rest))
+    south = np.asarray(plan(*args, jnp.array([0.0, -0.5]), *rest))
+    still = np.asarray(plan(*args, jnp.zeros(2), *rest))
+    np.testing.assert_allclose(north, south[::-1, ::-1], rtol=1e-4)
+    assert np.abs(north - still).max() > 0.1
 
 
 def test_plan_costs_are_mirror_symmetric_and_prefer_turning_across_the_line_of_sight():

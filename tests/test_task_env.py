@@ -64,14 +64,14 @@ def test_permuting_agents_permutes_observations():
                 last_action=rng.integers(0, 5, a), comm_pos=rng.normal(size=(a, a, 3)) * 100,
                 comm_heading=rng.normal(size=(a, a)), comm_ok=rng.random((a, a)) > 0.3, est=rng.normal(size=(a, t, 3)) * 100,
                 est_ok=rng.random((a, t)) > 0.3, target_z=-rng.random(t) * 20,
-                clear=rng.random((a, 2, spaces.N_ACTIONS)) * 300, est_spread=rng.random((a, t, 3)) * 400)
+                clear=rng.random((a, 2, spaces.N_ACTIONS)) * 300, est_track=rng.random((a, t, 5)) * 400)
     actor_tokens = jax.jit(observations.actor_tokens)  # op by op: 8 s of a CPU
     tok, mask = actor_tokens(**{k: jnp.asarray(v) for k, v in args.items()})
     perm = np.array([2, 0, 3, 1])
     p = dict(args, own_pos=args["own_pos"][perm], heading=args["heading"][perm],
              last_action=args["last_action"][perm], comm_pos=args["comm_pos"][perm][:, perm],
              comm_heading=args["comm_heading"][perm][:, perm], comm_ok=args["comm_ok"][perm][:, perm], est=args["est"][perm], est_ok=args["est_ok"][perm],
-             clear=args["clear"][perm], est_spread=args["est_spread"][perm])
+             clear=args["clear"][perm], est_track=args["est_track"][perm])
     tok_p, mask_p = actor_tokens(**{k: jnp.asarray(v) for k, v in p.items()})
     for i in range(a):  # agent i of the permuted world is agent perm[i] of the original
         j = perm[i]
@@ -243,14 +243,17 @@ def test_spread_features_hand_derived():
     assert float(observations.spread_features(jnp.array([1e8, 1.0, 0.0]))[0]) == observations.SPREAD_CAP * 1e-3
 
 
-def test_target_tokens_carry_the_tracks_spread(env23):
-    """After a step, each target token holds its own tracker's spread (zeros without a track)."""
+def test_target_tokens_carry_the_tracks_spread_and_velocity(env23):
+    """After a step, each target token holds its own tracker's spread and velocity (zeros without a
+    track)."""
     env, params, reset, step = env23
     obs, state = reset(jax.random.PRNGKey(0), params)
     assert not np.asarray(obs.tokens[..., spaces.SPREAD]).any()  # no track yet
     for k in range(3):
         obs, state, *_ = step(jax.random.PRNGKey(10 + k), state, jnp.array([2, 2]), params)
-    want = np.where(np.asarray(state.est_ok)[..., None],
-                    np.asarray(observations.spread_features(state.est_spread)), 0.0)
+    ok = np.asarray(state.est_ok)[..., None]
+    want = np.where(ok, np.asarray(observations.spread_features(state.est_track[..., :3])), 0.0)
     np.testing.assert_allclose(obs.tokens[:, 2:, spaces.SPREAD], want, rtol=1e-6)
+    np.testing.assert_allclose(obs.tokens[:, 2:, spaces.TRACK_VELOCITY], np.where(ok, state.est_track[..., 3:5], 0.0),
+                               rtol=1e-6)
     assert np.asarray(state.est_ok).any() and (np.asarray(obs.tokens[:, 2:, 26])[np.asarray(state.est_ok)] > 0).all()

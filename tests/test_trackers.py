@@ -182,17 +182,22 @@ def test_least_squares_static_target():
 
 
 def test_trackers_spread_hand_derived():
-    """The particle filter's spread is its cloud's covariance; the least-squares fix's is
+    """The particle filter's spread is its cloud's covariance and its velocity the particles' mean
+    one; the least-squares fix's spread is
     sigma^2 (J'J)^-1: four observers due east, west, north and south of a still target at the
     observers' depth have unit Jacobian rows along the axes, J'J = 2 I, so sigma^2 / 2 on each axis."""
     from rl.task.trackers.least_squares import solve
-    from rl.task.trackers.particle_filter import cloud_spread
+    from rl.task.trackers.particle_filter import cloud_summary
     rng = np.random.default_rng(0)
     x, y = rng.normal(size=4000) * 30.0, rng.normal(size=4000) * 10.0
     y = y + 0.5 * x  # correlated: cov_xy = 0.5 * 900
-    got = np.asarray(jax.jit(cloud_spread)(jnp.asarray(x, jnp.float32), jnp.asarray(y, jnp.float32)))
+    heading = np.where(rng.random(4000) < 0.75, 0.0, np.pi / 2)  # 3/4 east, 1/4 north at 0.4 m/s
+    f32 = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731
+    got = np.asarray(jax.jit(cloud_summary)(f32(x), f32(y), f32(heading), f32(np.full(4000, 0.4))))
     c = np.cov(x, y, bias=True)
-    np.testing.assert_allclose(got, [c[0, 0], c[1, 1], c[0, 1]], rtol=1e-4)
+    np.testing.assert_allclose(got[:3], [c[0, 0], c[1, 1], c[0, 1]], rtol=1e-4)
+    share = (heading == 0.0).mean()
+    np.testing.assert_allclose(got[3:], [0.4 * share, 0.4 * (1 - share)], rtol=1e-4, atol=1e-6)
     obs = jnp.array([[100.0, 0.0, TARGET_Z], [-100.0, 0.0, TARGET_Z], [0.0, 100.0, TARGET_Z], [0.0, -100.0, TARGET_Z]])
     est, ok, cov = jax.jit(solve)(obs, jnp.full(4, 100.0), jnp.ones(4, bool), jnp.float32(TARGET_Z), 10.0)
     assert bool(ok)

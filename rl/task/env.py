@@ -37,7 +37,7 @@ from rl.task import acoustics, clearance, constant_turn, heading_models, observa
 from rl.task.defaults import PARAM_DEFAULTS
 from rl.task.dynamics import Dynamics
 from rl.task.spawn import spawn
-from rl.task.trackers import make_tracker
+from rl.task.trackers import TRACK_FIELDS, make_tracker
 from rl.task.trackers.particle_filter import FILTERS
 
 REWARD_KINDS = {"tracking": rewards.TRACKING, "follow": rewards.FOLLOW}
@@ -113,7 +113,8 @@ class TaskState:
     target_z: jax.Array  # [T] the targets' (known) height, -depth
     est: jax.Array  # [A, T, 3] each agent's estimate of each target
     est_ok: jax.Array  # [A, T] bool
-    est_spread: jax.Array  # [A, T, 3] how uncertain each estimate is: [var_x, var_y, cov_xy] (m^2)
+    # [A, T, TRACK_FIELDS] each track beyond its point: [var_x, var_y, cov_xy] (m^2), [v_x, v_y] (m/s)
+    est_track: jax.Array
     comm_pos: jax.Array  # [A, A, 3] last received position of agent k at agent i
     comm_heading: jax.Array  # [A, A] last received heading of agent k at agent i (broadcast with the position)
     comm_ok: jax.Array  # [A, A] bool
@@ -246,11 +247,11 @@ class UTracking:
         received = acoustics.links(k_comm, kin.pos[:cfg.n_agents], params.comm_loss, params.comm_max)
         est = jnp.zeros((cfg.n_agents, cfg.n_targets, 3))
         est_ok = jnp.zeros((cfg.n_agents, cfg.n_targets), bool)
-        est_spread = jnp.zeros((cfg.n_agents, cfg.n_targets, 3))
+        est_track = jnp.zeros((cfg.n_agents, cfg.n_targets, TRACK_FIELDS))
         _, _, system_error = self._errors(kin.pos, est, est_ok)
         return TaskState(dyn=dyn, tracker=tracker_state, motion=motion,
                          target_z=kin.pos[cfg.n_agents:, 2], est=est, est_ok=est_ok,
-                         est_spread=est_spread, comm_pos=jnp.where(received[..., None], kin.pos[None, :cfg.n_agents], 0.0),
+                         est_track=est_track, comm_pos=jnp.where(received[..., None], kin.pos[None, :cfg.n_agents], 0.0),
                          comm_heading=jnp.where(received, kin.heading[None, :cfg.n_agents], 0.0),
                          comm_ok=received,
                          mates=self._remember(jnp.zeros((cfg.n_agents, cfg.n_agents, clearance.MATE_FIELDS)),
@@ -268,7 +269,7 @@ class UTracking:
         tokens, token_mask = observations.actor_tokens(
             kin.pos[:n_agents], kin.heading[:n_agents], state.last_action, state.comm_pos,
             state.comm_heading, state.comm_ok, state.est, shown, state.target_z,
-            self._clearance(state, kin, params), state.est_spread)
+            self._clearance(state, kin, params), state.est_track)
         time_left = 1.0 - state.t.astype(jnp.float32) / params.horizon.astype(jnp.float32)
         world = observations.world_tokens(kin.pos, kin.vel, kin.heading, n_agents,
                                           state.system_error, time_left)
@@ -311,7 +312,7 @@ class UTracking:
         received = acoustics.links(k_comm, end.pos[:n_agents], params.comm_loss, params.comm_max)
         mask, missed = acoustics.heard(received, range_ok)
         silence = (missed, params.range_loss, params.range_max) if self.filter.weigh_lost_pings else None
-        tracker_state, est, est_ok, est_spread = self.tracker.update(
+        tracker_state, est, est_ok, est_track = self.tracker.update(
             k_trk, state.tracker, start.pos[:n_agents], ranges, mask, state.target_z, cfg.step_s,
             silence, params.range_sigma, self.target_turn_gain(params),
             self.target_motion.schedule(params.motion))
@@ -330,7 +331,7 @@ class UTracking:
         done = t >= params.horizon
 
         stepped = TaskState(dyn=dyn, tracker=tracker_state, motion=motion,
-                            target_z=state.target_z, est=est, est_ok=est_ok, est_spread=est_spread,
+                            target_z=state.target_z, est=est, est_ok=est_ok, est_track=est_track,
                             comm_pos=jnp.where(received[..., None], end.pos[None, :n_agents], 0.0),
                             comm_heading=jnp.where(received, end.heading[None, :n_agents], 0.0),
                             comm_ok=received,

@@ -70,11 +70,11 @@ def spread_covariance(features):
 
 
 def actor_tokens(own_pos, heading, last_action, comm_pos, comm_heading, comm_ok, est, est_ok, target_z,
-                 clear, est_spread):
+                 clear, est_track):
     """own_pos [A,3], heading [A], last_action [A], comm_pos [A,A,3] and comm_heading [A,A] (position
     and heading of k as received by i), comm_ok [A,A], est [A,T,3], est_ok [A,T], target_z [T],
     clear [A,2,N_ACTIONS] (m: worst-case and likeliest clearance of each action, rl.task.clearance),
-    est_spread [A,T,3] (each track's covariance, m^2) -> tokens [A,E,D], mask [A,E]."""
+    est_track [A,T,5] (each track's covariance, m^2, and velocity, m/s) -> tokens [A,E,D], mask [A,E]."""
     n_agents, n_targets = est_ok.shape
     d = spaces.TOKEN_DIM
     eye = jnp.eye(spaces.N_TYPES)
@@ -111,7 +111,8 @@ def actor_tokens(own_pos, heading, last_action, comm_pos, comm_heading, comm_ok,
     # The targets' depth is known to the agents even before there is a track.
     target_tok = target_tok.at[..., 14].set(jnp.broadcast_to(-target_z * KM, (n_agents, n_targets)))
     target_tok = target_tok.at[..., spaces.SPREAD].set(
-        jnp.where(est_ok[..., None], spread_features(est_spread), 0.0))
+        jnp.where(est_ok[..., None], spread_features(est_track[..., :3]), 0.0))
+    target_tok = target_tok.at[..., spaces.TRACK_VELOCITY].set(jnp.where(est_ok[..., None], est_track[..., 3:5], 0.0))
 
     tokens = jnp.concatenate([self_tok, agent_tok, target_tok], axis=1).astype(jnp.float32)
     mask = jnp.concatenate([jnp.ones((n_agents, 1), bool), o_ok, est_ok], axis=1)

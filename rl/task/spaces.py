@@ -39,14 +39,17 @@ N_TYPES = 3
 #         the standard deviations (km) of its particle cloud along its major and minor axes at the
 #         estimate's time, and cos, sin of twice the major axis' angle (an axis has no sign)
 #         (rl.task.observations.spread_features; the least-squares tracker gives its fix's covariance)
-TOKEN_DIM = 30
+#   30:32 the track's velocity (m/s, world frame: the particles' mean; targets only, 0 without a
+#         track; the least-squares tracker takes its target to be still)
+TOKEN_DIM = 32
 CLEARANCE = slice(16, 26)  # the self token's clearance features, [worst-case x5, likeliest x5]
 SPREAD = slice(26, 30)  # a target token's track spread: [major std km, minor std km, cos 2a, sin 2a]
+TRACK_VELOCITY = slice(30, 32)  # a target token's track velocity, m/s
 # Older layouts, by their feature count: 15 before the broadcast heading and the rank, 16 before the
-# clearance, 26 before the track spread. Their checkpoints load with zero weights for the features
+# clearance, 26 before the track spread, 30 before the track velocity. Their checkpoints load with zero weights for the features
 # added since (rl.checkpoint.upgrade_actor_params), i.e. unchanged behaviour.
 LEGACY_TOKEN_DIM = 15
-OLDER_TOKEN_DIMS = (15, 16, 26)
+OLDER_TOKEN_DIMS = (15, 16, 26, 30)
 
 # Critic (global state) token features, in order:
 #   0:3   true position (km)

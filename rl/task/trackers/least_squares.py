@@ -104,4 +104,5 @@ class LeastSquaresTracker:
                                    ranges, mask)
         est, ok, spread = jax.vmap(jax.vmap(solve, in_axes=(0, 0, 0, 0, None)), in_axes=(0, 0, 0, None, None))(
             obs, r, valid, target_z, sigma)
-        return LSState(obs=obs, r=r, valid=valid, head=head), est, ok, spread
+        track = jnp.concatenate([spread, jnp.zeros(spread.shape[:-1] + (2,))], -1)  # a still target
+        return LSState(obs=obs, r=r, valid=valid, head=head), est, ok, track

@@ -213,11 +213,13 @@ def spatial_median(x, y, iterations: int = MEDIAN_ITERATIONS):
     return point
 
 
-def cloud_spread(x, y):
-    """[var_x, var_y, cov_xy] (m^2) of equally weighted particles [N] (they are, after resampling):
-    how uncertain the track is, for the observation (rl.task.observations.spread_features)."""
+def cloud_summary(x, y, heading, speed):
+    """[var_x, var_y, cov_xy (m^2), v_x, v_y (m/s)] of equally weighted particles [N] (they are,
+    after resampling): how uncertain the track is and where it is going, for the observation
+    (rl.task.observations)."""
     dx, dy = x - jnp.mean(x), y - jnp.mean(y)
-    return jnp.stack([jnp.mean(dx * dx), jnp.mean(dy * dy), jnp.mean(dx * dy)])
+    return jnp.stack([jnp.mean(dx * dx), jnp.mean(dy * dy), jnp.mean(dx * dy),
+                      jnp.mean(speed * jnp.cos(heading)), jnp.mean(speed * jnp.sin(heading))])
 
 
 def filter_step(p: PFState, seed, u_resample, obs, r, mask, own, target_z, step_s,
@@ -361,4 +363,4 @@ class ParticleFilterTracker:
         per_agent = jax.vmap(per_target, in_axes=(0, 0, 0, None, None, 0, 0, None, 0))
         new, est = per_agent(state, seed, u, observer_pos, ranges, mask, jnp.arange(n_agents),
                              target_z, missed)
-        return new, est, new.ready, jax.vmap(jax.vmap(cloud_spread))(new.x, new.y)
+        return new, est, new.ready, jax.vmap(jax.vmap(cloud_summary))(new.x, new.y, new.heading, new.speed)
