@@ -17,7 +17,8 @@
 #            each (default 2.5); a stage's run resumes from its checkpoint in the folder
 #   eval     each candidate (the imitation start and the fine-tunes) beside the circle, MJX, EPISODES
 #            episodes, seeds 0 and 1, both worlds
-# LANES (default 3) evaluations share the GPU at once; SEEDS (default "0 1") are the eval seeds,
+# The evaluation steps (circle, info, eval) of one job run as one pool after its other steps, LANES
+# (default 3) evaluations sharing the GPU at once; SEEDS (default "0 1") are the eval seeds,
 # CONFIGS (default "3v1 3v3 5v5") the rows the circle and eval steps run.
 set -uo pipefail
 out=${OUT:?set OUT to the folder this job leaves its results in}
@@ -41,17 +42,19 @@ in_lanes() {  # run the commands given one per line, LANES at a time, each with 
     XLA_PYTHON_CLIENT_MEM_FRACTION=$frac xargs -P "$lanes" -I{} bash -c '{}'
 }
 
+# The evaluation steps print their commands (one eval each, skipping those with results); a job runs
+# the commands of all its evaluation steps as one pool, LANES at a time, after its other steps.
 baseline() {  # a scripted planner (rl.baselines) in both worlds, every config and seed
     local name=$1
+    mkdir -p "$work/$name"
     for cfg in ${CONFIGS:-3v1 3v3 5v5}; do for seed in ${SEEDS:-0 1}; do
         d="$work/$name/${cfg}_s$seed"
         [ -f "$d/results.json" ] || echo "python3 -m eval.gazebo_like --config $cfg --policy $name --world both --episodes $episodes --seed $seed --out $d > $d.log 2>&1; echo $name $cfg s$seed rc \$?"
-    done; done | (mkdir -p "$work/$name"; in_lanes) | tee -a "$log"
-    grep -H -E "^(mjx|surrogate) " "$work/$name"/*.log | tee -a "$log"
+    done; done
 }
 
-step_circle() { baseline circle; }
-step_info() { baseline info; }
+evals_circle() { baseline circle; }
+evals_info() { baseline info; }
 
 step_particles() {
     mkdir -p "$work/particles"
@@ -81,7 +84,8 @@ step_train() {
     done
 }
 
-step_eval() {
+evals_eval() {
+    mkdir -p "$work/eval"
     for cfg in ${CONFIGS:-3v1 3v3 5v5}; do
         for cand in imitate "ppo_$cfg"; do
             if [ "$cand" = imitate ]; then ckpt=$init; else ckpt="$work/ppo/$cfg/checkpoint.msgpack"; fi
@@ -91,13 +95,22 @@ step_eval() {
                 [ -f "$d/results.json" ] || echo "mkdir -p $d; python3 -m eval.gazebo_like --config $cfg --policy $ckpt --no-shield --world both --episodes $episodes --seed $seed --out $d > $d.log 2>&1; echo $cand $cfg s$seed rc \$?"
             done
         done
-    done | (mkdir -p "$work/eval"; in_lanes) | tee -a "$log"
-    grep -H -E "^(mjx|surrogate) " "$work"/eval/*.log | tee -a "$log"
+    done
 }
 
+pool=()
 for step in "$@"; do
+    if declare -f "evals_$step" > /dev/null; then pool+=("$step"); continue; fi
     say "step $step"
     "step_$step"
     say "step $step done"
 done
+if [ ${#pool[@]} -gt 0 ]; then
+    say "evaluations ${pool[*]}, $lanes at once"
+    for step in "${pool[@]}"; do "evals_$step"; done | in_lanes | tee -a "$log"
+    for step in "${pool[@]}"; do
+        grep -H -E "^(mjx|surrogate) " "$work/$step"/*.log | tee -a "$log"
+    done
+    say "evaluations done"
+fi
 cp "$log" "$work/fleet.log"
