@@ -251,3 +251,28 @@ def test_sigterm_during_training_writes_a_checkpoint_and_returns(tmp_path):
     assert signal.getsignal(signal.SIGTERM) is before
     ckpt = checkpoint.load(os.path.join(tmp_path, CHECKPOINT))
     assert ckpt.update < config.num_updates
+
+
+def test_an_actor_before_the_track_features_acts_as_before():
+    """An actor of the 26-feature layout (before the track's spread and velocity: the fleet actor of
+    2026-12-18; here today's cut back to it) loads with zero rows for them: its logits do not
+    depend on what the tracks' spread and velocity say, where today's fleet actor's do."""
+    from flax import traverse_util
+
+    from rl.checkpoint import EMBEDDING, token_layout, upgrade_actor_params
+    from rl.task import spaces
+    fleet = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "fleet.msgpack"))
+    flat = traverse_util.flatten_dict(jax.tree.map(np.asarray, fleet.params), sep="/")
+    old = traverse_util.unflatten_dict({k: (v[:26] if k.endswith(EMBEDDING) else v) for k, v in flat.items()}, sep="/")
+    assert token_layout(old) == 26 and 26 in spaces.OLDER_TOKEN_DIMS
+    policy = Policy(fleet.config, jax.tree.map(np.asarray, upgrade_actor_params(old)))
+    rng = np.random.default_rng(2)
+    tokens = rng.normal(size=(3, 6, spaces.TOKEN_DIM)).astype(np.float32) * 0.1
+    obs = spaces.Observation(tokens=tokens, token_mask=np.ones((3, 6), bool),
+                             action_mask=np.ones((3, spaces.N_ACTIONS), bool),
+                             world_tokens=np.zeros((3, 6, spaces.WORLD_TOKEN_DIM), np.float32))
+    other = obs.replace(tokens=tokens.copy())
+    other.tokens[:, 3:, spaces.SPREAD.start:spaces.TRACK_VELOCITY.stop] += 0.7
+    h = policy.initial_hidden(3)
+    np.testing.assert_array_equal(policy.logits(obs, h)[0], policy.logits(other, h)[0])
+    assert np.abs(np.asarray(fleet.logits(obs, h)[0]) - np.asarray(fleet.logits(other, h)[0])).max() > 1e-4

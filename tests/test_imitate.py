@@ -93,10 +93,16 @@ def test_cli_checkpoint_history_curves_and_init(tmp_path, capsys):
     with pytest.raises(SystemExit) as err:
         main(["--out", str(out), "--plot", "", "--set", *sets, "iterations=3"])
     assert err.value.code == 2 and "another imitation config" in capsys.readouterr().err
+    # an actor-only file (the shipped fleet actor) starts a run with a fresh critic
+    fleet = os.path.join(os.path.dirname(__file__), "..", "policies", "fleet.msgpack")
+    main(["--out", str(tmp_path / "from_fleet"), "--plot", "", "--init", fleet, "--set", *sets])
+    assert "actor only: a fresh critic" in capsys.readouterr().out
+    assert Policy.load(str(tmp_path / "from_fleet" / "checkpoint.msgpack")).config.task["target_view"] == "assigned"
 
 
 @pytest.mark.parametrize("args", [["--set", "iterations=0"], ["--set", "bogus=1"],
-                                  ["--set", 'scenarios=["9v9"]'], ["--minutes", "-1"]])
+                                  ["--set", 'scenarios=["9v9"]'], ["--set", 'teacher="oracle"'],
+                                  ["--minutes", "-1"]])
 def test_cli_refuses_bad_settings(args, tmp_path, capsys):
     with pytest.raises(SystemExit) as err:
         main(["--out", str(tmp_path / "x"), *args])
