@@ -164,23 +164,30 @@ def check_team_size(n_agents: int, who: str) -> None:
         raise ValueError(f"{who} remembers at most {MAX_AGENTS} agents, got {n_agents}")
 
 
+def per_agent_act(agent_action, who: str, heading_gain: float, speed: float, rule: KeepClear):
+    """The `act_fn` of a planner that decides agent by agent, `agent_action(tokens, mask,
+    action_mask, hidden, agent_index, n_agents, heading_gain, speed, rule) -> (action, hidden)` on
+    one agent's observation and memory (HIDDEN_DIM wide, zeros at the episode start)."""
+
+    def act(obs, hidden, key):
+        del key
+        n_agents = obs.tokens.shape[-3]
+        check_team_size(n_agents, who)
+        if hidden.shape[-1] != HIDDEN_DIM:
+            raise ValueError(f"{who} needs a hidden state of {HIDDEN_DIM}, got {hidden.shape[-1]}")
+        per_env = jax.vmap(partial(agent_action, rule=rule), in_axes=(0, 0, 0, 0, 0, None, None, None))
+        fn = lambda t, m, a, h: per_env(t, m, a, h, jnp.arange(n_agents), n_agents, heading_gain, speed)  # noqa: E731
+        return jax.vmap(fn)(obs.tokens, obs.token_mask, obs.action_mask, hidden)
+
+    return act
+
+
 def circle_act(heading_gain: float, speed: float, rule: KeepClear = CIRCLE):
     """The circle baseline; `heading_gain` is the heading model's rad of turn per rad of rudder per
     step and `speed` the agents' speed (m/s) from the speed law, both of the fitted coefficients
     file; `rule` its keep-clear caution. The hidden state must be HIDDEN_DIM wide (zeros at the
     episode start)."""
-
-    def act(obs, hidden, key):
-        del key
-        n_agents = obs.tokens.shape[-3]
-        check_team_size(n_agents, "the circle baseline")
-        if hidden.shape[-1] != HIDDEN_DIM:
-            raise ValueError(f"the circle baseline needs a hidden state of {HIDDEN_DIM}, got {hidden.shape[-1]}")
-        per_env = jax.vmap(partial(_agent_action, rule=rule), in_axes=(0, 0, 0, 0, 0, None, None, None))
-        fn = lambda t, m, a, h: per_env(t, m, a, h, jnp.arange(n_agents), n_agents, heading_gain, speed)  # noqa: E731
-        return jax.vmap(fn)(obs.tokens, obs.token_mask, obs.action_mask, hidden)
-
-    return act
+    return per_agent_act(_agent_action, "the circle baseline", heading_gain, speed, rule)
 
 
 def heading_gain() -> float:
@@ -201,6 +208,5 @@ def _info_act(heading_gain: float, speed: float):
     return info_act(heading_gain, speed)
 
 
-INFO_HIDDEN_DIM = HIDDEN_DIM  # rl.info_planner.HIDDEN_DIM (a test keeps them equal)
 BASELINES = {"circle": circle_act, "info": _info_act, "random": lambda heading_gain, speed: random_act}
-HIDDEN_DIMS = {"circle": HIDDEN_DIM, "info": INFO_HIDDEN_DIM, "random": 1}
+HIDDEN_DIMS = {"circle": HIDDEN_DIM, "info": HIDDEN_DIM, "random": 1}  # info keeps the circle's memory

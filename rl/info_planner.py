@@ -29,13 +29,11 @@ against the circle in BENCHMARKS.md ("Scripted planners").
 """
 from __future__ import annotations
 
-from functools import partial
-
 import jax
 import jax.numpy as jnp
 
-from rl.baselines import (CIRCLE, HIDDEN_DIM as CIRCLE_HIDDEN, STEP_S, KeepClear, _preferred_action,
-                          check_team_size, keep_clear_action, update_mates)
+from rl.baselines import (CIRCLE, HIDDEN_DIM, STEP_S, KeepClear, _preferred_action, keep_clear_action,
+                          per_agent_act, update_mates)
 from rl.task import PARAM_DEFAULTS, observations, spaces
 from rl.task.clearance import MATE_FIELDS, arc, mate_forecast
 
@@ -47,7 +45,6 @@ RANGE_MAX = float(PARAM_DEFAULTS["range_max"][0])  # m: no ping arrives from fur
 VELOCITY_STD = 0.15  # m/s: prior uncertainty of the track's velocity per axis
 FAR = 60.0  # m: beyond this predicted distance at the horizon's end...
 FAR_WEIGHT = 1.0  # ...a plan costs this much log-det per FAR further
-HIDDEN_DIM = CIRCLE_HIDDEN  # the circle's memory of the mates, nothing more
 
 
 def _goal(tokens, mask, agent_index, n_agents):
@@ -140,16 +137,5 @@ def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, head
 
 def info_act(heading_gain: float, speed: float, rule: KeepClear = CIRCLE):
     """The info planner; `heading_gain` and `speed` as for rl.baselines.circle_act. The hidden state
-    must be HIDDEN_DIM wide (zeros at the episode start)."""
-
-    def act(obs, hidden, key):
-        del key
-        n_agents = obs.tokens.shape[-3]
-        check_team_size(n_agents, "the info planner")
-        if hidden.shape[-1] != HIDDEN_DIM:
-            raise ValueError(f"the info planner needs a hidden state of {HIDDEN_DIM}, got {hidden.shape[-1]}")
-        per_env = jax.vmap(partial(_agent_action, rule=rule), in_axes=(0, 0, 0, 0, 0, None, None, None))
-        fn = lambda t, m, a, h: per_env(t, m, a, h, jnp.arange(n_agents), n_agents, heading_gain, speed)  # noqa: E731
-        return jax.vmap(fn)(obs.tokens, obs.token_mask, obs.action_mask, hidden)
-
-    return act
+    must be HIDDEN_DIM wide (zeros at the episode start): the circle's memory of the mates."""
+    return per_agent_act(_agent_action, "the info planner", heading_gain, speed, rule)

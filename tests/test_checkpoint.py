@@ -183,9 +183,7 @@ def test_an_actor_of_the_older_token_layout_acts_as_before():
     tokens[:, 0, 3 + spaces.SELF] = tokens[:, 1:3, 3 + spaces.AGENT] = tokens[:, 3:, 3 + spaces.TARGET] = 1.0
     tokens[..., 0:2] = rng.normal(size=(3, 6, 2)) * 0.1
     tokens[:, 0, 7:9] = [1.0, 0.0]
-    obs = spaces.Observation(tokens=tokens, token_mask=np.ones((3, 6), bool),
-                             action_mask=np.ones((3, spaces.N_ACTIONS), bool),
-                             world_tokens=np.zeros((3, 6, spaces.WORLD_TOKEN_DIM), np.float32))
+    obs = _team_observation(tokens)
     heard = obs.replace(tokens=tokens.copy())
     heard.tokens[:, 1:3, 7:9] = [0.6, 0.8]  # the mates' broadcast headings
     h = team.initial_hidden(3)
@@ -194,6 +192,14 @@ def test_an_actor_of_the_older_token_layout_acts_as_before():
 
 
 @pytest.mark.slow
+def _team_observation(tokens):
+    """An Observation of one 3v3 env's agents from their tokens [3, 6, TOKEN_DIM], every action allowed."""
+    from rl.task import spaces
+    return spaces.Observation(tokens=tokens, token_mask=np.ones((3, 6), bool),
+                              action_mask=np.ones((3, spaces.N_ACTIONS), bool),
+                              world_tokens=np.zeros((3, 6, spaces.WORLD_TOKEN_DIM), np.float32))
+
+
 def test_an_actor_before_the_clearance_features_acts_as_before():
     """An actor of the 16-feature layout (no clearance features, no clearance term: here the fleet
     actor cut back to it) loads with zero rows and a zero term: its logits are those of its 16
@@ -215,9 +221,7 @@ def test_an_actor_before_the_clearance_features_acts_as_before():
     policy = Policy(fleet.config, jax.tree.map(np.asarray, upgraded))
     rng = np.random.default_rng(1)
     tokens = rng.normal(size=(3, 6, spaces.TOKEN_DIM)).astype(np.float32) * 0.1
-    obs = spaces.Observation(tokens=tokens, token_mask=np.ones((3, 6), bool),
-                             action_mask=np.ones((3, spaces.N_ACTIONS), bool),
-                             world_tokens=np.zeros((3, 6, spaces.WORLD_TOKEN_DIM), np.float32))
+    obs = _team_observation(tokens)
     close = obs.replace(tokens=tokens.copy())
     close.tokens[:, 0, spaces.CLEARANCE] = 0.005  # every action passes a mate at 5 m
     h = policy.initial_hidden(3)
@@ -268,9 +272,7 @@ def test_an_actor_before_the_track_features_acts_as_before():
     policy = Policy(fleet.config, jax.tree.map(np.asarray, upgrade_actor_params(old)))
     rng = np.random.default_rng(2)
     tokens = rng.normal(size=(3, 6, spaces.TOKEN_DIM)).astype(np.float32) * 0.1
-    obs = spaces.Observation(tokens=tokens, token_mask=np.ones((3, 6), bool),
-                             action_mask=np.ones((3, spaces.N_ACTIONS), bool),
-                             world_tokens=np.zeros((3, 6, spaces.WORLD_TOKEN_DIM), np.float32))
+    obs = _team_observation(tokens)
     other = obs.replace(tokens=tokens.copy())
     other.tokens[:, 3:, spaces.SPREAD.start:spaces.TRACK_VELOCITY.stop] += 0.7
     h = policy.initial_hidden(3)
