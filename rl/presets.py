@@ -65,8 +65,8 @@ def _near_stage():
 
 
 def _fine_tune_stage(n_agents, n_targets, speed, view):
-    """A fleet row fine-tuned by PPO from the imitation start (rl.imitate: the circle planner
-    cloned): the tracking reward whatever the row (the rows are judged on the tracking error), a
+    """A fleet row fine-tuned by PPO from the imitation start (rl.imitate: a scripted planner
+    cloned, policies/warmstart_imitate.msgpack): the tracking reward whatever the row (the rows are judged on the tracking error), a
     collision within the 25 m keep-clear margin at any instant of a step costs 3 (the policy runs
     without the shield), and a small constant learning rate so that the first updates, with a
     critic fitted to another reward, do not undo the cloned behaviour."""
