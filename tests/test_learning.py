@@ -2,12 +2,14 @@
 horizon and a small particle filter) must clearly beat the random valid policy within a few CPU
 minutes. Two seeds train at once (the run is one pure function of its key, vmapped) and are judged
 on their mean: one seed's 100k steps is a noisy draw (measured 2026-12-17, return trained / random
-1.03 and 1.66 on seeds 0 and 1), so they train 200k, with 2 PPO epochs per update instead of the
+1.03 and 1.66 on seeds 0 and 1), so they train 300k, with 2 PPO epochs per update instead of the
 preset's 4 and a smaller transformer than the presets' (one block of 32-wide embeddings, 4 heads,
 feed-forward 64: the network's passes are most of this CPU run's time). Measured 2026-12-18 on 2
 cores with the course-fitted heading models: return 1.23 and 1.43 x random (mean 1.33), tracking
 error 0.82 and 0.80 x, 123 s; the presets' network (2 blocks of 64, 8 heads, 128) 1.45 and 0.71 x
-in 225 s, 2 blocks of 32 1.35 and 0.78 x in 163 s."""
+in 225 s, 2 blocks of 32 1.35 and 0.78 x in 163 s (all at 200k). With the tracks' spread and velocity
+in the tokens (32 features, 2026-12-23) 200k gave 1.23 x in the mean, under the margin; 300k gives
+1.32 and 0.81 x (returns 11.15 and 11.25 against 8.47), 98 s on 2 cores with a warm cache."""
 import jax
 import numpy as np
 import pytest
@@ -20,7 +22,7 @@ from rl.presets import get_preset, make_env
 pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
 
 HORIZON = 64
-STEPS = 200_000
+STEPS = 300_000
 SEEDS = 2
 
 
