@@ -80,22 +80,29 @@ MAX_AGENTS = 16  # the hidden state has room for this many agents
 HIDDEN_DIM = 2 + MATE_FIELDS * (MAX_AGENTS - 1)  # previous heading, steps taken (to 2), mates
 
 
+def goal_target(tokens, mask, agent_index, n_agents):
+    """The token index of the target an agent plans for (its assigned one, i mod T, where it has a
+    track of it, else its nearest track) and whether it has any track (the circle's and info's)."""
+    dist = jnp.linalg.norm(tokens[:, 0:2] * 1000.0, axis=-1)  # km -> m
+    n_targets = tokens.shape[0] - n_agents
+    has_track = (jnp.arange(tokens.shape[0]) >= n_agents) & mask
+    assigned = n_agents + observations.assigned_target(agent_index, n_targets)
+    nearest = jnp.argmin(jnp.where(has_track, dist, jnp.inf))
+    return jnp.where(mask[assigned], assigned, nearest), jnp.any(has_track)
+
+
 def _preferred_action(tokens, mask, action_mask, agent_index, n_agents, heading_gain):
     """The orbit rule's action: the allowed rudder nearest to the one that turns onto the orbit."""
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
     rel = tokens[:, 0:2] * 1000.0  # km -> m
     dist = jnp.linalg.norm(rel, axis=-1)
     n_targets = tokens.shape[0] - n_agents
-    is_target = jnp.arange(tokens.shape[0]) >= n_agents
-    has_track = is_target & mask
-    assigned = n_agents + observations.assigned_target(agent_index, n_targets)
-    nearest = jnp.argmin(jnp.where(has_track, dist, jnp.inf))
-    goal = jnp.where(mask[assigned], assigned, nearest)
+    goal, any_track = goal_target(tokens, mask, agent_index, n_agents)
     bearing = jnp.arctan2(rel[goal, 1], rel[goal, 0])
     radius = ORBIT_RADIUS + ORBIT_SPACING * (agent_index // n_targets)  # its rank among the target's agents
     correction = jnp.clip(CORRECTION_GAIN * (dist[goal] - radius) / radius, -1.4, 1.4)
     desired = bearing - jnp.pi / 2 + correction
-    desired = jnp.where(jnp.any(has_track), desired, heading)  # no track yet: hold course
+    desired = jnp.where(any_track, desired, heading)  # no track yet: hold course
     rudder = _wrap(desired - heading) / heading_gain
     cost = jnp.abs(jnp.asarray(spaces.RUDDER_ACTIONS) - rudder)  # the mask keeps it to last +- 1
     return jnp.argmin(jnp.where(action_mask, cost, jnp.inf)).astype(jnp.int32)

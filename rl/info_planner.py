@@ -32,8 +32,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from rl.baselines import (CIRCLE, HIDDEN_DIM, STEP_S, KeepClear, _preferred_action, keep_clear_action,
-                          per_agent_act, update_mates)
+from rl.baselines import (CIRCLE, HIDDEN_DIM, STEP_S, KeepClear, _preferred_action, goal_target,
+                          keep_clear_action, per_agent_act, update_mates)
 from rl.task import PARAM_DEFAULTS, observations, spaces
 from rl.task.clearance import MATE_FIELDS, arc, mate_forecast
 
@@ -45,17 +45,6 @@ RANGE_MAX = float(PARAM_DEFAULTS["range_max"][0])  # m: no ping arrives from fur
 VELOCITY_STD = 0.15  # m/s: prior uncertainty of the track's velocity per axis
 FAR = 60.0  # m: beyond this predicted distance at the horizon's end...
 FAR_WEIGHT = 1.0  # ...a plan costs this much log-det per FAR further
-
-
-def _goal(tokens, mask, agent_index, n_agents):
-    """The target the agent plans for: its assigned one if tracked, else its nearest track; and
-    whether it has any."""
-    n_targets = tokens.shape[0] - n_agents
-    rel = tokens[n_agents:, 0:2] * 1000.0
-    tracked = mask[n_agents:]
-    nearest = jnp.argmin(jnp.where(tracked, jnp.linalg.norm(rel, axis=-1), jnp.inf))
-    assigned = observations.assigned_target(agent_index, n_targets)
-    return jnp.where(tracked[assigned], assigned, nearest), jnp.any(tracked)
 
 
 def _fisher(pings, times, heard, target, velocity, dz):
@@ -115,8 +104,8 @@ def _agent_action(tokens, mask, action_mask, hidden, agent_index, n_agents, head
     """One agent: tokens [E, D], mask [E], action_mask [N_ACTIONS], hidden [HIDDEN_DIM] ->
     (action index, new hidden)."""
     heading = jnp.arctan2(tokens[0, 8], tokens[0, 7])
-    goal, tracked = _goal(tokens, mask, agent_index, n_agents)
-    token = tokens[n_agents + goal]
+    goal, tracked = goal_target(tokens, mask, agent_index, n_agents)
+    token = tokens[goal]
     rel = token[0:2] * 1000.0
     mates = (update_mates(tokens, mask, hidden, n_agents, heading_gain, speed) if n_agents > 1
              else jnp.zeros((0, MATE_FIELDS)))
