@@ -366,3 +366,35 @@ def test_a_file_without_the_new_keys_still_loads(tmp_path):
     assert (hm.protocol_of(old), hm.measure_of(old)) == ("mask", "yaw")
     table = hm.to_params(old).tables["dt_30"]
     assert table.coef.shape == (14,) and np.all(np.asarray(table.coef_prev) == 0.0)
+
+
+def test_ablation_terms_change_only_what_they_name():
+    import mujoco
+    from lxml import etree
+
+    from sim import scene
+    from surrogate_fit import ablation
+
+    base = etree.fromstring(ablation.ablated_model("baseline", str(scene.MODEL_PATH))[0].encode())
+    for term in ablation.TERMS:
+        text, step = ablation.ablated_model(term, str(scene.MODEL_PATH))
+        mujoco.MjModel.from_xml_string(text)  # compiles
+        root = etree.fromstring(text.encode())
+        hull = float(root.find("./worldbody/body[@name='hull']/inertial").get("mass"))
+        rudder = root.find("./worldbody/body/body[@name='rudder']").get("pos")
+        assert (hull - 147.37 == pytest.approx(0.8)) == (term == "mass")
+        assert (rudder != "-1.05 0 0") == (term == "fin_arm")
+        assert (root.find("./default/position").get("kp") == "0.1") == (term == "servo")
+        assert (step == ablation.GZ_PHYSICS_STEP) == (term in ("servo", "baseline_step"))
+    assert etree.tostring(base) == etree.tostring(
+        etree.fromstring(ablation.ablated_model("baseline", str(scene.MODEL_PATH))[0].encode()))
+
+
+@pytest.mark.parametrize("argv, flag", [(["--n", "3"], "--n"), (["--props", "10"], "--props"),
+                                        (["--terms", "nope"], "--terms"), (["--model", "/nonexistent.xml"], "--model")])
+def test_ablation_refuses_bad_arguments(argv, flag, capsys):
+    from cli_checks import refused
+    from surrogate_fit import ablation
+
+    line = refused(ablation.main, argv, capsys)
+    assert line.startswith(f"python -m surrogate_fit.ablation: error: argument {flag}")
