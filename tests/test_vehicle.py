@@ -176,3 +176,47 @@ def test_closest_approach_is_tracked_along_the_step(world, advance):
     end = s["pos"]
     assert float(jnp.linalg.norm(end[0] - end[1])) > 25.0
     assert float(gap[0]) < 3.0 and float(gap[1]) < 3.0
+
+
+def hand_steady_turn(rudder, prop):
+    """(speed m/s, yaw rate rad/s) of the steady turn at a held rudder and prop, derived by hand from
+    Gazebo's vehicle (osrf/lrauv, docs/fidelity.md), not from sim/hydro.py: in the body frame at the
+    centre of mass (x forward, y to port), steady u, v, r balance
+      X: -m r v = T - Xuu u^2 + fin_x,   Y: m r u = -Yvv |v| v + fin_y,   N: 0 = -Nrr |r| r - x_f fin_y,
+    with T = 0.004312 rho D^4 prop^2 and the fin pair (LiftDrag, cp at the hinge x_f = 1.05 m aft)
+    moving at (u, v - x_f r): angle of attack -(rudder + atan2(v - x_f r, u)), lift 0.5 rho A cla
+    alpha V^2 across that flow, drag 0.5 rho A cda |alpha| V^2 along it. Added mass does nothing in
+    a steady turn (Coriolis off, as in Gazebo)."""
+    from scipy.optimize import fsolve
+
+    m, rho, area, cla, cda, x_f = 147.57, 1025.0, 0.0244, 4.13, 0.2, 1.05
+    xuu, yvv, nrr = 6.2282, 601.27, 632.698957
+    thrust = 0.004312328425753156 * rho * 0.2**4 * prop**2
+
+    def balance(s):
+        u, v, r = s
+        w = v - x_f * r
+        vel = math.hypot(u, w)
+        alpha = -(rudder + math.atan2(w, u))
+        q = 0.5 * rho * area * vel
+        fx, fy = q * (cla * alpha * -w - cda * abs(alpha) * u), q * (cla * alpha * u - cda * abs(alpha) * w)
+        return [thrust - xuu * u * u + fx + m * r * v, -yvv * abs(v) * v + fy - m * r * u, -nrr * abs(r) * r - x_f * fy]
+
+    u0 = math.sqrt(thrust / xuu)
+    u, v, r = fsolve(balance, [u0, -0.1 * u0, 0.037 * u0], xtol=1e-12)
+    return math.hypot(u, v), r
+
+
+def test_steady_turn_matches_the_hand_derived_balance(world, advance):
+    # osrf/lrauv's system-test style (rudder and prop held, the turn measured), against the balance
+    # above: every force is quadratic in speed, so the turn's curvature r / V is the same at every prop.
+    props = [10.0, 20.0, 30.0]
+    v0 = [math.sqrt(0.004312328425753156 * 1025 * 0.2**4 / 6.2282) * p for p in props]
+    _, s, _ = run(world, advance, start(world, speed=v0), [NINE_DEG] * 3, props, 300.0)
+    speeds = np.linalg.norm(np.asarray(s["vel"]), axis=-1)
+    for i, prop in enumerate(props):
+        speed, yaw_rate = hand_steady_turn(NINE_DEG, prop)
+        assert speeds[i] == pytest.approx(speed, rel=2e-3)
+        assert float(s["yaw_rate"][i]) == pytest.approx(yaw_rate, rel=2e-3)
+    assert hand_steady_turn(NINE_DEG, 30.0)[1] / hand_steady_turn(NINE_DEG, 30.0)[0] == pytest.approx(
+        hand_steady_turn(NINE_DEG, 10.0)[1] / hand_steady_turn(NINE_DEG, 10.0)[0], rel=1e-9)
