@@ -24,6 +24,7 @@ HEADING_OFFSETS = (-0.8, -0.4, 0.0, 0.4, 0.8)  # rad: hypotheses about a mate's 
 SPREAD_TURNING = 0.4  # rad: heading error of a mate fixed this step (the broadcast yaw is not the course it will fly)
 SPREAD_COURSE = 0.8  # rad: of one dead-reckoned since its last fix (half the largest turn in a step)
 MAX_AGE = 3  # steps: a mate not heard from for longer is forgotten
+CONTINUATIONS = (-1, 0, 1)  # notches: the changes of action the mask allows after the first step
 MATE_FIELDS = 6  # per mate: fix x, y (m), heading at the fix, turn, age (steps), status
 # status: 0 unknown, 2 position and heading, 3 position, heading and turn (two consecutive fixes)
 
@@ -79,10 +80,12 @@ def mate_forecast(mates, heading_gain, speed, step_s):
 
 
 def plan_clearance(heading, mates, heading_gain, speed, step_s):
-    """[N_ACTIONS, N_ACTIONS] smallest predicted distance to any known mate over the look-ahead
-    when taking action a0 now and a1 (held) afterwards, the worst over each mate's plausible
-    headings and rudders (inf where no mate is known), and the same for each mate's likeliest
-    motion. `mates` holds fixes relative to the agent now."""
+    """([N_ACTIONS, 3], [N_ACTIONS, 3]) smallest predicted distance to any known mate over the
+    look-ahead when taking action a0 now and a1 = a0 + `CONTINUATIONS`[j] (held) afterwards, the
+    worst over each mate's plausible headings and rudders (inf where no mate is known), and the same
+    for each mate's likeliest motion; an a1 out of range repeats the nearest valid one. Only the
+    continuations the action mask allows are scored: 15 plans, not all 25.
+    `mates` holds fixes relative to the agent now."""
     pos, head, plausible = mate_forecast(mates, heading_gain, speed, step_s)
     rudder = jnp.asarray(spaces.RUDDER_ACTIONS)
     n = rudder.shape[0]
@@ -99,21 +102,28 @@ def plan_clearance(heading, mates, heading_gain, speed, step_s):
         pts.append(points)
         own, psi = points[..., -1, :], psi + dpsi
     own_pts = jnp.concatenate(pts, axis=-2)  # [n, n, K*S, 2]
+    own_pts = own_pts[jnp.arange(n)[:, None], continuations(n)[0]]  # [n, 3, K*S, 2]
     gap = jnp.linalg.norm(own_pts[:, :, None, None, None] - mate_pts[None, None], axis=-1).min(-1)
     clear = jnp.where(plausible[None, None], gap, jnp.inf).min(axis=(-1, -2, -3))
     # the likeliest motion: the estimated heading, and the estimated turn (else straight on)
     status = mates[:, 5]
     notch = jnp.argmin(jnp.abs(mates[:, 3:4] / heading_gain - rudder[None, :]), axis=1)
-    likely = gap[:, :, jnp.arange(gap.shape[2]), len(HEADING_OFFSETS) // 2, notch]  # [n, n, M]
+    likely = gap[:, :, jnp.arange(gap.shape[2]), len(HEADING_OFFSETS) // 2, notch]  # [n, 3, M]
     likely = jnp.where((status > 1.5)[None, None], likely, jnp.inf).min(-1)
     return clear, likely
+
+
+def continuations(n: int):
+    """([n, 3] int: the action after a0, a0 + `CONTINUATIONS`, clipped to 0..n-1; [n, 3] bool: not
+    clipped), the one-notch changes the action mask allows."""
+    a1 = jnp.arange(n)[:, None] + jnp.asarray(CONTINUATIONS)[None, :]
+    return jnp.clip(a1, 0, n - 1), (a1 >= 0) & (a1 < n)
 
 
 def action_clearance(heading, mates, heading_gain, speed, step_s, cap=1e4):
     """(worst [N_ACTIONS], likeliest [N_ACTIONS]) clearance (m, at most `cap`) of each action now,
     with the best of the continuations the action mask then allows (one notch either way)."""
-    worst, likely = plan_clearance(heading, mates, heading_gain, speed, step_s)  # [a0, a1]
-    idx = jnp.arange(spaces.N_ACTIONS)
-    reachable = jnp.abs(idx[:, None] - idx[None, :]) <= 1
-    best = lambda c: jnp.minimum(jnp.where(reachable, c, -jnp.inf).max(axis=1), cap)  # noqa: E731
+    worst, likely = plan_clearance(heading, mates, heading_gain, speed, step_s)  # [a0, continuation]
+    _, valid = continuations(spaces.N_ACTIONS)
+    best = lambda c: jnp.minimum(jnp.where(valid, c, -jnp.inf).max(axis=1), cap)  # noqa: E731
     return best(worst), best(likely)
