@@ -20,12 +20,12 @@ import time
 import jax
 import jax.numpy as jnp
 
-from rl import atomic
-from rl.presets import TRAIN_PARTICLES
+from rl.learn.presets import TRAIN_PARTICLES
 from rl.task import TaskConfig, UTracking, acoustics
 from rl.task.scenarios import make_dynamics
 from rl.task.trackers.particle_filter import FILTERS
 from rl.task.worlds.surrogate import SurrogateDynamics
+from sim import atomic
 
 # Paper Table I (env steps/s, one H100): config -> {n_envs: value}.
 PAPER = {1: {1: 1289, 128: 68508, 1024: 81686}, 2: {1: 1068, 128: 19712, 1024: 21534},

@@ -17,10 +17,10 @@ import time
 
 import jax
 
-from rl import atomic
-from rl.mappo import MAPPO
-from rl.presets import get_preset, make_env
-from rl.train import device_name, parse_set
+from rl.learn.mappo import MAPPO
+from rl.learn.presets import get_preset, make_env
+from rl.learn.train import device_name, parse_set
+from sim import atomic
 
 
 def bench_case(network: str, preset: str, num_envs: int, updates: int, repeats: int, extra: dict):

@@ -14,8 +14,7 @@ import time
 import jax
 import jax.numpy as jnp
 
-from rl import atomic
-from sim import scene
+from sim import atomic, scene
 from sim.world import World
 
 GAZEBO_ENV_STEPS = {2: 2.7, 10: 0.2}  # paper Table I, one vehicle pair / five pairs

@@ -27,11 +27,11 @@ import numpy as np
 
 from eval.configs import get_config, get_team_config
 from eval.runner import make_env, seed_keys
-from rl import atomic
 from rl.baselines import agent_speed, heading_gain
 from rl.task import TaskConfig, spaces
 from rl.task.clearance import arc  # the keep-clear planner's own motion model
 from rl.task.worlds.surrogate import SurrogateDynamics
+from sim import atomic
 
 HORIZON = 3  # steps: by the third, full rudder is reachable (a collision within it under every plan
 # pair is unavoidable, so the floor is a lower bound whatever comes after)

@@ -20,7 +20,7 @@ from bench.tracking_floor import SCORED_FROM
 from eval import policies
 from eval.configs import get_config
 from eval.runner import load_worlds, make_env, rollout
-from rl import atomic, cli
+from sim import atomic, cli
 
 BINS = (0.0, 40.0, 60.0, 80.0, 100.0, 140.0, np.inf)  # m: the nearest agent's distance
 

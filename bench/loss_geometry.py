@@ -18,8 +18,8 @@ import numpy as np
 from bench.tracking_floor import SCORED_FROM  # the filter's convergence is left out, as there
 from eval import policies, runner
 from eval.configs import add_filter_args, filter_settings, get_config, with_filter_args
-from rl import atomic
 from rl.task.scenarios import make_dynamics
+from sim import atomic
 
 DISTANCE_BINS = (0, 80, 120, 160, 200, 500)  # m
 BEARING_BINS = (0, 60, 120, 180)  # degrees either side of the target's course

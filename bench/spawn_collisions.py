@@ -25,12 +25,11 @@ import time
 
 import numpy as np
 
-from rl.baselines import CIRCLE, HIDDEN_DIM, circle_act
 from eval.configs import get_config, get_team_config
-from rl.baselines import agent_speed, heading_gain
 from eval.runner import make_env, rollout, summarise
-from rl import atomic
+from rl.baselines import CIRCLE, HIDDEN_DIM, agent_speed, circle_act, heading_gain
 from rl.task.scenarios import WORLDS, make_dynamics
+from sim import atomic
 
 
 def spawn_collisions(config: str, world: str, episodes: int, steps: int, seed: int, particles: int,

@@ -26,10 +26,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from rl import atomic
 from rl.task import PARAM_DEFAULTS, TaskConfig, heading_models  # the task's own defaults, as eval.sweep reads them
 from rl.task.scenarios import SCENARIOS as TABLE
 from rl.task.targets import SPEED_PRESETS, TURNS
+from sim import atomic
 
 
 def _task(name: str) -> float:

@@ -25,8 +25,9 @@ from eval import policies
 from eval.configs import add_filter_args, filter_settings, get_config, with_filter_args
 from eval.plot import trajectories_png
 from eval.runner import WORLD_ERRORS, Diverged, evaluate_world, load_worlds, probability_mark
-from rl import atomic, cli, sharding
+from rl.learn import sharding
 from rl.task.scenarios import SCENARIOS, WORLDS
+from sim import atomic, cli
 
 CPU_EPISODES, GPU_EPISODES = 2, 50  # CPU: the default run fits in 3 minutes on 2 cores
 def print_table(config_name: str, results: dict, episodes: int) -> None:
@@ -92,7 +93,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--video-fps", type=cli.positive_float, default=20.0, help="frames per second (default 20)")
     ap.add_argument("--distributed", action="store_true",
                     help="join a multi-host run through jax.distributed.initialize() (also: "
-                         "LRAUV_DISTRIBUTED=1; see rl.sharding); process 0 writes the outputs (default: one process)")
+                         "LRAUV_DISTRIBUTED=1; see rl.learn.sharding); process 0 writes the outputs (default: one process)")
     ap.add_argument("--compile-cache", metavar="DIR", default=cli.default_compile_cache(),
                     help="keep compiled programs in DIR, so the next run skips compiling them "
                          "(default %(default)s)")

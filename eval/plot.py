@@ -7,7 +7,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from rl import atomic  # noqa: E402
+from sim import atomic  # noqa: E402
 
 
 def trajectories_png(path: str, positions: dict[str, np.ndarray], n_agents: int, title: str) -> None:

@@ -55,7 +55,7 @@ def scripted(name: str) -> Actor:
 
 def target_view_of(path: str) -> str:
     """The target view (rl.task.TaskConfig.target_view) a checkpoint was trained with."""
-    from rl.checkpoint import CheckpointError, load as load_checkpoint
+    from rl.learn.checkpoint import CheckpointError, load as load_checkpoint
     try:
         return load_checkpoint(path).config.task.get("target_view", "all")
     except CheckpointError as e:
@@ -71,9 +71,9 @@ def load(spec: str | None, scenario: str, shield: bool = False) -> Actor:
             raise PolicyError(f"the shield wraps a checkpoint; the {spec} baseline runs as it is "
                               "(the circle keeps clear by itself)")
         return scripted(spec)
-    from rl.checkpoint import CheckpointError
-    from rl.evaluate import policy_act
-    from rl.policy import Policy
+    from rl.learn.checkpoint import CheckpointError
+    from rl.learn.evaluate import policy_act
+    from rl.learn.policy import Policy
 
     path = checkpoint_path(spec, scenario)
     if path is None:

@@ -4,7 +4,7 @@ episodes, and reduce the per-step metrics to the Table II numbers.
 The same seed gives the same spawns, target manoeuvres and sensor noise in every world (the task
 draws them from the same keys), so the worlds differ only in how the vehicles move.
 
-The episodes are split over every device (`rl.sharding`); their count is padded up to a multiple of
+The episodes are split over every device (`rl.learn.sharding`); their count is padded up to a multiple of
 the device count with copies of the last episode's keys, which are dropped from the results, so any
 count gives the same numbers on 1 or N devices.
 """
@@ -19,10 +19,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from eval.configs import EvalConfig
-from rl import cli, sharding
-from rl.episodes import episode_step, start_episodes
+from rl.learn import sharding
+from rl.learn.episodes import episode_step, start_episodes
 from rl.task import heading_models
 from rl.task.scenarios import build, make_dynamics
+from sim import cli
 from sim.scene import ModelError
 
 # Per-episode probabilities from fewer episodes are flagged in the tables: with 19 episodes one
@@ -94,7 +95,7 @@ def rollout(env, params, act_fn, hidden_dim: int, n_episodes: int, n_steps: int,
             mesh=None, progress: str | None = None, show_progress: bool = False):
     """(per-step infos [S, N, ...], the vehicles' positions at each step's start [S, N, V, 3],
     rewards [S, N, A]) as numpy arrays; the episodes run split over the devices of `mesh`
-    (default `rl.sharding.env_mesh()`: all of them). With `progress` (its label), a progress bar
+    (default `rl.learn.sharding.env_mesh()`: all of them). With `progress` (its label), a progress bar
     of steps x episodes on stderr where it is a terminal (or `show_progress`): the same program then
     runs the steps in parts (`chunk_length`), so the numbers are the same with a bar or without."""
     mesh = sharding.env_mesh() if mesh is None else mesh

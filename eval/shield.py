@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 
 from rl import baselines
-from rl.policy import Policy
+from rl.learn.policy import Policy
 
 
 def shielded(policy: Policy, heading_gain: float, speed: float):

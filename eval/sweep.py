@@ -33,12 +33,12 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
-from eval.configs import add_filter_args, filter_settings, get_config, with_filter_args
 from eval import policies
+from eval.configs import add_filter_args, filter_settings, get_config, with_filter_args
 from eval.runner import WORLD_ERRORS, load_worlds, make_env, probability_mark, summarise
-from rl.episodes import scan_episodes
-from rl import atomic, cli
+from rl.learn.episodes import scan_episodes
 from rl.task.scenarios import SCENARIOS, WORLDS
+from sim import atomic, cli
 
 VARIES = {
     "target_speed": dict(grid=[0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0],
@@ -151,7 +151,7 @@ def training_range(vary: str, policy_spec: str | None, policy_name: str, cfg) ->
         values = {"target_speed": [cfg.target_speed], "dirchange_interval": [dir_lo, dir_hi],
                   "current": [0.0], "n_agents": [cfg.n_agents]}[vary]
         return float(min(values)), float(max(values)), "eval config"
-    from rl import checkpoint, presets
+    from rl.learn import checkpoint, presets
 
     path = policy_spec or str(policies.ROOT / cfg.policy)
     config = checkpoint.load(path).config

@@ -22,7 +22,7 @@ headless context itself (EGL, else OSMesa; or the one MUJOCO_GL names, if egl or
 the same mjv/mjr calls that mujoco.Renderer wraps. PyOpenGL serves one platform per process, so EGL
 is first tried in a short subprocess while OSMesa remains as the fallback.
 
-The file is written atomically, of the umask's mode (rl.atomic). GIF needs
+The file is written atomically, of the umask's mode (sim.atomic). GIF needs
 only imageio's pillow plugin; MP4 needs imageio's ffmpeg plugin (pip install imageio-ffmpeg).
 """
 from __future__ import annotations
@@ -36,7 +36,7 @@ import sys
 
 import numpy as np
 
-from rl import atomic
+from sim import atomic
 from sim import scene  # sets MUJOCO_GL=disable unless set
 
 import mujoco  # after sim.scene, which sets MUJOCO_GL (silences GLFW); the GL context is opened below

@@ -1,4 +1,4 @@
-"""Non-learned policies with the `act_fn(obs, hidden, key) -> (action, hidden)` form of rl.evaluate.
+"""Non-learned policies with the `act_fn(obs, hidden, key) -> (action, hidden)` form of rl.learn.evaluate.
 
 `circle`: each agent circles its current estimate of its target (target i mod n_targets, else the
 nearest one it has a track of) counter-clockwise at a fixed radius, and keeps clear of teammates.
@@ -36,7 +36,7 @@ unchanged in both worlds. Every step:
 same keep-clear rule. The other baseline, `random`, takes a uniformly random allowed action. `BASELINES[name]` builds the
 act function from the heading gain and the agents' speed (`heading_gain()`, `agent_speed()`: the
 fitted coefficients file's); `HIDDEN_DIMS[name]` is the hidden size it needs (zeros at the start of
-an episode). The circle is also the teacher that rl.imitate clones and the planner of eval's shield.
+an episode). The circle is also the teacher that rl.learn.imitate clones and the planner of eval's shield.
 """
 from __future__ import annotations
 
@@ -46,7 +46,6 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from rl.evaluate import random_act
 from rl.task import TaskConfig, clearance, heading_models, observations, spaces
 from rl.task.clearance import MATE_FIELDS, arc, wrap as _wrap
 
@@ -207,6 +206,12 @@ def agent_speed() -> float:
     """The agents' speed (m/s) at their propeller speed, from the coefficients file's speed law."""
     law = heading_models.load()["speed"]
     return float(law["coef"] * TaskConfig.agent_prop + law["intercept"])
+
+
+def random_act(obs, hidden, key):
+    """The random baseline: a uniformly random allowed action for every agent."""
+    logits = jnp.where(obs.action_mask, 0.0, -jnp.inf)
+    return jax.random.categorical(key, logits).astype(jnp.int32), hidden
 
 
 def _info_act(heading_gain: float, speed: float):

@@ -18,9 +18,9 @@ t0=$(date +%s)
 if [ "$minutes" = 0 ]; then  # no training: evaluate INIT as it is
     mkdir -p "$out/run" && cp "$init" "$out/run/checkpoint.msgpack"
 else
-    # the preset 1v1_near (rl/presets.py) with this weight; the 2026-12-16 run was 1v1_h1024 with the same
+    # the preset 1v1_near (rl/learn/presets.py) with this weight; the 2026-12-16 run was 1v1_h1024 with the same
     # learning-rate overrides, which that preset now holds
-    python3 -m rl.train --preset 1v1_near --init "$init" --out "$out/run" --minutes "$minutes" \
+    python3 -m rl.learn.train --preset 1v1_near --init "$init" --out "$out/run" --minutes "$minutes" \
         --steps 100000000 --eval-envs 0 --set checkpoint_env_state=false "task_params=$task" \
         > "$out/train.log" 2>&1
     echo "train: rc $? in $(( $(date +%s) - t0 )) s"; tail -4 "$out/train.log"

@@ -22,10 +22,10 @@ mkdir -p "$work/curriculum"
 if [ -f "$carried" ]; then tar -xf "$carried" -C "$work"; fi
 # (a tar is written even if training fails, so a partial stage's checkpoint is never lost)
 trap 'tar -cf "$out/curriculum.tar.part" -C "$work" . && mv "$out/curriculum.tar.part" "$out/curriculum.tar"' EXIT
-python3 -m rl.curriculum --out "$work/curriculum" --minutes "$minutes" --eval-envs 0 ${CURRICULUM_ARGS:-} \
+python3 -m rl.learn.curriculum --out "$work/curriculum" --minutes "$minutes" --eval-envs 0 ${CURRICULUM_ARGS:-} \
     2>&1 | tee -a "$out/curriculum.log"
-if python3 -m rl.curriculum --out "$work/curriculum" --export "$work/policies" > "$work/export.md" 2>&1; then
-    for policy in "$work"/policies/*.msgpack; do  # one per eval config (rl.curriculum.EXPORT)
+if python3 -m rl.learn.curriculum --out "$work/curriculum" --export "$work/policies" > "$work/export.md" 2>&1; then
+    for policy in "$work"/policies/*.msgpack; do  # one per eval config (rl.learn.curriculum.EXPORT)
         config=$(basename "$policy" .msgpack)
         python3 -m eval.gazebo_like --config "$config" --policy "$policy" \
             --episodes "$episodes" --out "$work/eval/$config" 2>&1 | tee -a "$out/curriculum.log"

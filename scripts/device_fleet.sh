@@ -12,7 +12,7 @@
 #   particles  the circle's 5v5 tracking on 200 surrogate episodes at 500, 1000, 2000 particles
 #   bench    bench/bench_train.py: TransfMAPPO 5v5 at several env counts and particle counts
 #   train    PPO from the imitation checkpoint INIT (default policies/warmstart_imitate.msgpack), the
-#            preset <row>_ft for each row of STAGES (default 5v5 3v1 3v3; rl.train --init, the
+#            preset <row>_ft for each row of STAGES (default 5v5 3v1 3v3; rl.learn.train --init, the
 #            critic kept), TRAIN_MINUTES
 #            each (default 2.5); a stage's run resumes from its checkpoint in the folder
 #   eval     each candidate (the imitation start and the fine-tunes) beside the circle, MJX, EPISODES
@@ -78,7 +78,7 @@ step_bench() {
 
 step_train() {
     for stage in ${STAGES:-5v5 3v1 3v3}; do
-        python3 -m rl.train --preset "${stage}_ft" --init "$init" --out "$work/ppo/$stage" --minutes "${TRAIN_MINUTES:-2.5}" \
+        python3 -m rl.learn.train --preset "${stage}_ft" --init "$init" --out "$work/ppo/$stage" --minutes "${TRAIN_MINUTES:-2.5}" \
             --eval-envs 0 --results "$work/ppo/results.jsonl" --plot "$work/ppo/learning_$stage.png" \
             --set checkpoint_env_state=false 2>&1 | tee -a "$log"
     done

@@ -21,7 +21,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 from test_eval import QUICK, WORLDS  # noqa: E402  (the settings are the tests')
 
 from eval import gazebo_like  # noqa: E402
-from rl import atomic  # noqa: E402
+from sim import atomic  # noqa: E402
 
 OUT = ROOT / "tests" / "data" / "eval_golden.json"
 KEEP = ("distance_all_pairs_mean", "distance_nearest_mean", "follow_rate", "min_agent_distance", "p_collision",

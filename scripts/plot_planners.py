@@ -19,7 +19,7 @@ from eval import policies
 from eval.configs import get_config
 from eval.plot import trajectories_png
 from eval.runner import load_worlds, make_env, rollout
-from rl import cli
+from sim import cli
 
 
 def main(argv=None) -> None:

@@ -2,27 +2,19 @@
 tests expect beside what this world gives.  python -m sim.demo [--prop 31.4] [--rudder-deg 9]"""
 from __future__ import annotations
 
-import argparse
 import math
 import time
 
 import jax
 import jax.numpy as jnp
 
+from sim import cli
 from sim.scene import ModelError
 from sim.world import World
 
 
-class _Parser(argparse.ArgumentParser):
-    """A usage error is one line and exit status 2 (sim/ is the physics alone: it shares no CLI code
-    with the task and the learner above it)."""
-
-    def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
 def main(argv=None) -> None:
-    ap = _Parser(prog="python -m sim.demo", description=__doc__)
+    ap = cli.ArgumentParser(prog="python -m sim.demo", description=__doc__)
     ap.add_argument("--prop", type=float, default=31.4, help="propeller speed, rad/s (Gazebo test: 300 rpm)")
     ap.add_argument("--rudder-deg", type=float, default=9.0, help="rudder angle in the turn, degrees")
     ap.add_argument("--seconds", type=float, default=200.0, help="length of each leg, s (multiple of 10)")

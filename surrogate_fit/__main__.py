@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from rl import cli
+from sim import cli
 from surrogate_fit import presets
 
 # rl.task.heading_models.PROTOCOLS / MEASURES and surrogate_fit.collect.EPISODE_STEPS / READ_LAG (a

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from rl import atomic, cli
+from sim import atomic, cli
 from surrogate_fit import presets
 
 

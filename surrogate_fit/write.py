@@ -4,8 +4,8 @@ from __future__ import annotations
 import hashlib
 import os
 
-from rl import atomic
 from rl.task import heading_models
+from sim import atomic
 
 
 def sha256_of(path: str | os.PathLike) -> str:

@@ -16,9 +16,9 @@ import pytest
 from flax import struct
 
 from fake_env import FakeEnv
-from rl.config import TrainConfig
-from rl.mappo import MAPPO, gae
-from rl.rollout import EnvCarry, flatten_agents, per_agent, replay, rollout, unflatten_agents
+from rl.learn.config import TrainConfig
+from rl.learn.mappo import MAPPO, gae
+from rl.learn.rollout import EnvCarry, flatten_agents, per_agent, replay, rollout, unflatten_agents
 from rl.task.spaces import N_ACTIONS, TOKEN_DIM, WORLD_TOKEN_DIM, Observation
 from test_gae_loss import python_gae
 

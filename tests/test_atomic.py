@@ -1,4 +1,4 @@
-"""rl/atomic.py: every output file (results, coefficients, checkpoints, figures, videos) gets the mode
+"""sim/atomic.py: every output file (results, coefficients, checkpoints, figures, videos) gets the mode
 the umask gives any new file, and a failed write leaves the old file and no temporary file."""
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from rl import atomic
+from sim import atomic
 
 
 @pytest.fixture(params=[0o022, 0o077, 0o002])
@@ -29,8 +29,8 @@ def _figure():
 
 
 def _checkpoint(path):
-    from rl import checkpoint
-    from rl.presets import get_preset
+    from rl.learn import checkpoint
+    from rl.learn.presets import get_preset
     state = SimpleNamespace(actor={}, critic={}, key=np.zeros(2, np.uint32), update=0)
     checkpoint.save(path, state, get_preset("1v1", cpu=True, checkpoint_env_state=False))
 

@@ -1,4 +1,4 @@
-"""Checkpoints: round trip, exact resume through `rl.train.train`, --init across stage sizes with a
+"""Checkpoints: round trip, exact resume through `rl.learn.train.train`, --init across stage sizes with a
 reset critic, and clear errors for missing, corrupt and mismatched files."""
 import json
 import os
@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from fake_env import FakeEnv
-from rl import checkpoint
-from rl.checkpoint import CheckpointError
-from rl.config import TrainConfig
-from rl.mappo import MAPPO
-from rl.policy import Policy
-from rl.train import CHECKPOINT, initial_state, train
+from rl.learn import checkpoint
+from rl.learn.checkpoint import CheckpointError
+from rl.learn.config import TrainConfig
+from rl.learn.mappo import MAPPO
+from rl.learn.policy import Policy
+from rl.learn.train import CHECKPOINT, initial_state, train
 
 # A constant learning rate: runs of other lengths then compile to the same program (a schedule's
 # length is a constant of it), so the fixture's run serves the SIGTERM test's too.
@@ -172,7 +172,7 @@ def test_an_actor_of_the_older_token_layout_acts_as_before():
     # a team actor of that layout (the shipped fleet actor cut back to 15 features)
     from flax import traverse_util
 
-    from rl import checkpoint as ckpt_lib
+    from rl.learn import checkpoint as ckpt_lib
     fleet = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "fleet.msgpack"))
     flat = traverse_util.flatten_dict(jax.tree.map(np.asarray, fleet.params), sep="/")
     cut = traverse_util.unflatten_dict({k: (v[:spaces.LEGACY_TOKEN_DIM] if k.endswith(ckpt_lib.EMBEDDING) else v)
@@ -206,8 +206,8 @@ def test_an_actor_before_the_clearance_features_acts_as_before():
     features, whatever the clearances say."""
     from flax import traverse_util
 
-    from rl.checkpoint import EMBEDDING, token_layout, upgrade_actor_params
-    from rl.networks.layers import CLEARANCE_HEAD
+    from rl.learn.checkpoint import EMBEDDING, token_layout, upgrade_actor_params
+    from rl.learn.networks.layers import CLEARANCE_HEAD
     from rl.task import spaces
     fleet = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "fleet.msgpack"))
     flat = traverse_util.flatten_dict(jax.tree.map(np.asarray, fleet.params), sep="/")
@@ -263,7 +263,7 @@ def test_an_actor_before_the_track_features_acts_as_before():
     depend on what the tracks' spread and velocity say, where today's fleet actor's do."""
     from flax import traverse_util
 
-    from rl.checkpoint import EMBEDDING, token_layout, upgrade_actor_params
+    from rl.learn.checkpoint import EMBEDDING, token_layout, upgrade_actor_params
     from rl.task import spaces
     fleet = Policy.load(os.path.join(os.path.dirname(__file__), "..", "policies", "fleet.msgpack"))
     flat = traverse_util.flatten_dict(jax.tree.map(np.asarray, fleet.params), sep="/")

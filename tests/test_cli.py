@@ -1,6 +1,6 @@
 """Every CLI as a new user meets it: a bad number, file or name is one line on stderr naming the flag
-and its valid range (exit status 2, nothing run; rl.train's bad checkpoints too), usage lines name
-`python -m ...` and rl.train's help every preset, the eval writes under the current folder, the
+and its valid range (exit status 2, nothing run; rl.learn.train's bad checkpoints too), usage lines name
+`python -m ...` and rl.learn.train's help every preset, the eval writes under the current folder, the
 PettingZoo adapter refuses an unknown world, and the printed table flags coarse probabilities."""
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ import pytest
 
 from cli_checks import refused
 from eval import gazebo_like, runner, sweep
-from rl import cli, train as rl_train
+from rl.learn import train as rl_train
+from sim import cli
 from surrogate_fit import __main__ as surrogate_fit
 
 
@@ -104,12 +105,12 @@ def test_surrogate_fit_refuses_bad_numbers(argv, flag, capsys):
 ])
 def test_train_refuses_bad_settings(argv, expected, tmp_path, capsys):
     line = refused(rl_train.main, ["--preset", "1v1slow", "--out", str(tmp_path / "run"), *argv], capsys)
-    assert line.startswith("python -m rl.train: error: ") and expected in line
+    assert line.startswith("python -m rl.learn.train: error: ") and expected in line
     assert not (tmp_path / "run").exists()
 
 
 def test_train_refuses_an_unknown_preset_listing_every_one(capsys):
-    from rl.presets import STAGES
+    from rl.learn.presets import STAGES
     line = refused(rl_train.main, ["--preset", "9v9"], capsys)
     assert "9v9" in line and all(repr(name) in line for name in STAGES)
 
@@ -123,8 +124,8 @@ def test_train_refuses_a_corrupt_init(tmp_path, capsys):
 
 
 def test_train_refuses_to_resume_a_run_of_other_settings(tmp_path, capsys):
-    from rl import checkpoint
-    from rl.presets import get_preset
+    from rl.learn import checkpoint
+    from rl.learn.presets import get_preset
     out = tmp_path / "run"
     state = SimpleNamespace(actor={}, critic={}, key=np.zeros(2, np.uint32), update=0)
     other = get_preset("1v1slow", cpu=True, num_envs=8, checkpoint_env_state=False)
@@ -135,11 +136,11 @@ def test_train_refuses_to_resume_a_run_of_other_settings(tmp_path, capsys):
 
 
 def test_train_help_lists_every_preset(capsys):
-    from rl.presets import STAGES
+    from rl.learn.presets import STAGES
     with pytest.raises(SystemExit) as e:
         rl_train.main(["--help"])
     out = capsys.readouterr().out
-    assert e.value.code == 0 and out.startswith("usage: python -m rl.train")
+    assert e.value.code == 0 and out.startswith("usage: python -m rl.learn.train")
     assert all(name in out for name in STAGES)
 
 
@@ -186,7 +187,7 @@ def test_eval_writes_under_the_current_folder_by_default(tmp_path, monkeypatch, 
 
 
 def test_train_config_names_a_field_of_the_wrong_kind():
-    from rl.config import TrainConfig
+    from rl.learn.config import TrainConfig
     with pytest.raises(ValueError, match="num_envs must be a whole number >= 1, got 'abc'"):
         TrainConfig(num_envs="abc")
     with pytest.raises(ValueError, match="anneal_lr must be true or false"):
@@ -198,9 +199,9 @@ def test_train_config_names_a_field_of_the_wrong_kind():
     (["--set", "num_envs=abc"], "--set"), (["--steps", "1v1=0"], "--steps"),
 ])
 def test_curriculum_refuses_bad_settings(argv, flag, tmp_path, capsys):
-    from rl import curriculum
+    from rl.learn import curriculum
     line = refused(curriculum.main, ["--out", str(tmp_path / "c"), *argv], capsys)
-    assert line.startswith("python -m rl.curriculum: error: ") and flag in line
+    assert line.startswith("python -m rl.learn.curriculum: error: ") and flag in line
 
 
 @pytest.mark.parametrize("argv, flag", [
@@ -220,7 +221,7 @@ def test_train_refuses_a_results_file_it_cannot_write_before_training(where, tmp
     monkeypatch.setattr(rl_train, "train", lambda *a, **k: pytest.fail("training started"))
     line = refused(rl_train.main, ["--preset", "1v1slow", "--cpu", "--out", str(tmp_path / "run"),
                                    "--results", str(results)], capsys)
-    assert line.startswith(f"python -m rl.train: error: argument --results: ") and str(results) in line
+    assert line.startswith(f"python -m rl.learn.train: error: argument --results: ") and str(results) in line
     assert not (tmp_path / "run").exists()
 
 
@@ -247,7 +248,7 @@ def help_of(main, capsys) -> tuple[dict, str]:
     return {f: " ".join(t.split()) for f, t in entries.items()}, " ".join(text.split())
 
 
-@pytest.mark.parametrize("main", [rl_train.main, gazebo_like.main], ids=["rl.train", "eval.gazebo_like"])
+@pytest.mark.parametrize("main", [rl_train.main, gazebo_like.main], ids=["rl.learn.train", "eval.gazebo_like"])
 def test_every_flag_says_its_default(main, capsys):
     entries, _ = help_of(main, capsys)
     assert len(entries) > 10
@@ -317,24 +318,24 @@ def _bad_vehicle(tmp_path, monkeypatch) -> str:
 
 
 def _commands():
-    from rl import curriculum, imitate
+    from rl.learn import curriculum, imitate
     from sim import demo
     from surrogate_fit import report
     return {
         "eval.gazebo_like": (gazebo_like.main, ["--config", "1v1slow", "--episodes", "1", "--steps", "2"]),
         "eval.sweep": (sweep.main, ["--vary", "current", "--config", "1v1slow", "--episodes", "1", "--steps", "2"]),
-        "rl.imitate": (imitate.main, ["--plot", ""]),
-        "rl.curriculum": (curriculum.main, ["--cpu", "--only", "1v1"]),
+        "rl.learn.imitate": (imitate.main, ["--plot", ""]),
+        "rl.learn.curriculum": (curriculum.main, ["--cpu", "--only", "1v1"]),
         "surrogate_fit.report": (report.main, []),
         "sim.demo": (demo.main, ["--seconds", "10"]),
     }
 
 
-# rl.train's coefficients file and surrogate_fit's vehicle model: tests/test_model_validation.py
+# rl.learn.train's coefficients file and surrogate_fit's vehicle model: tests/test_model_validation.py
 @pytest.mark.parametrize("command, bad", [
     ("eval.gazebo_like", "coefficients"), ("eval.gazebo_like", "vehicle"),
     ("eval.sweep", "coefficients"), ("eval.sweep", "vehicle"),
-    ("rl.imitate", "coefficients"), ("rl.curriculum", "coefficients"),
+    ("rl.learn.imitate", "coefficients"), ("rl.learn.curriculum", "coefficients"),
     ("surrogate_fit.report", "coefficients"), ("surrogate_fit.report", "vehicle"),
     ("sim.demo", "vehicle"),
 ])

@@ -6,11 +6,11 @@ import os
 
 import pytest
 
-from rl import curriculum
-from rl.checkpoint import CheckpointError
-from rl.policy import Policy
-from rl.presets import IMITATION, STAGES, get_preset
-from rl.train import CHECKPOINT
+from rl.learn import curriculum
+from rl.learn.checkpoint import CheckpointError
+from rl.learn.policy import Policy
+from rl.learn.presets import IMITATION, STAGES, get_preset
+from rl.learn.train import CHECKPOINT
 
 pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
 
@@ -46,7 +46,7 @@ def test_stages_in_order_from_the_parent(trained):
 
 
 def test_each_stage_writes_its_learning_curves(trained):
-    """rl.train keeps one history line per chunk (env steps, wall time, return, tracking error,
+    """rl.learn.train keeps one history line per chunk (env steps, wall time, return, tracking error,
     collisions) and draws them to the stage's learning.png."""
     out, _ = trained
     history = [json.loads(line) for line in lines(os.path.join(out, "1v1_h256", "history.jsonl"))]
@@ -119,7 +119,7 @@ def test_cli_with_a_compile_cache(tmp_path):
 
     tiny = [f"{k}={v}" for k, v in TINY.items()]
     cache = tmp_path / "cache"
-    cmd = [sys.executable, "-m", "rl.curriculum", "--out", str(tmp_path / "c"), "--cpu", "--only",
+    cmd = [sys.executable, "-m", "rl.learn.curriculum", "--out", str(tmp_path / "c"), "--cpu", "--only",
            "1v1", "--steps", "1v1=128", "--eval-envs", "0", "--compile-cache", str(cache),
            "--set", *tiny]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)

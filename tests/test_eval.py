@@ -211,8 +211,8 @@ def test_pettingzoo_parallel_api():
 def test_the_eval_world_takes_the_policys_target_view(tmp_path):
     from types import SimpleNamespace
 
-    from rl import checkpoint
-    from rl.presets import get_preset
+    from rl.learn import checkpoint
+    from rl.learn.presets import get_preset
 
     path = str(tmp_path / "assigned.msgpack")
     state = SimpleNamespace(actor={}, critic={}, key=np.zeros(2, np.uint32), update=0)

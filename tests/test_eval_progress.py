@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from eval import gazebo_like
-from rl.baselines import BASELINES, HIDDEN_DIMS
 from eval.configs import get_config
 from eval.runner import Diverged, check_finite, chunk_length, make_env, rollout
-from rl import atomic
+from rl.baselines import BASELINES, HIDDEN_DIMS
+from sim import atomic
 
 
 @pytest.mark.parametrize("steps, length", [(300, 15), (1000, 50), (997, 50), (23, 2), (7, 1), (1, 1)])
@@ -153,7 +153,7 @@ def test_results_files_never_hold_a_bare_nan(tmp_path):
 @pytest.mark.parametrize("flags, expected", [([], "default"), (["--no-cache"], None),
                                              (["--compile-cache", "elsewhere"], "elsewhere")])
 def test_the_eval_keeps_compiled_programs_by_default(flags, expected, monkeypatch, capsys):
-    from rl import cli
+    from sim import cli
     calls = []
     monkeypatch.setattr(cli, "enable_compile_cache", calls.append)
     with pytest.raises(SystemExit):  # an unknown config: refused after the cache is set up
@@ -164,7 +164,7 @@ def test_the_eval_keeps_compiled_programs_by_default(flags, expected, monkeypatc
 
 
 def test_the_default_cache_is_under_the_users_cache_folder(monkeypatch, tmp_path):
-    from rl import cli
+    from sim import cli
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     assert cli.default_compile_cache() == str(tmp_path / "lrauv-mjx" / "jax")
     monkeypatch.delenv("XDG_CACHE_HOME")

@@ -4,8 +4,8 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from rl import mappo
-from rl.mappo import gae
+from rl.learn import mappo
+from rl.learn.mappo import gae
 
 
 def python_gae(rewards, values, dones, last_value, gamma, lam):

@@ -1,5 +1,5 @@
-"""rl.imitate: the DAgger mixture executes the teacher's actions at beta 1 and the student's at 0,
-the actor fits the teacher's labels, and the CLI writes a checkpoint that rl.policy and rl.train
+"""rl.learn.imitate: the DAgger mixture executes the teacher's actions at beta 1 and the student's at 0,
+the actor fits the teacher's labels, and the CLI writes a checkpoint that rl.learn.policy and rl.learn.train
 --init read, its history and its curves, and refuses bad settings."""
 import json
 import os
@@ -8,11 +8,11 @@ import jax
 import numpy as np
 import pytest
 
-from rl import checkpoint
-from rl.imitate import ImitateConfig, Imitation, _apply, main, make_teacher
-from rl.mappo import MAPPO
-from rl.policy import Policy
-from rl.presets import get_preset, make_env
+from rl.learn import checkpoint
+from rl.learn.imitate import ImitateConfig, Imitation, _apply, main, make_teacher
+from rl.learn.mappo import MAPPO
+from rl.learn.policy import Policy
+from rl.learn.presets import get_preset, make_env
 
 pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
 
@@ -74,15 +74,15 @@ def test_cli_checkpoint_history_curves_and_init(tmp_path, capsys):
     assert png.stat().st_size > 1000
     policy = Policy.load(str(out / "checkpoint.msgpack"))
     assert policy.config.task["target_view"] == "assigned"
-    # a PPO stage starts from it (rl.train --init): actor and critic fit the curriculum's networks
+    # a PPO stage starts from it (rl.learn.train --init): actor and critic fit the curriculum's networks
     config = get_preset("2v1", cpu=True)
     env, params = make_env(config)
     fresh = jax.eval_shape(MAPPO(config, env, params).init, jax.random.PRNGKey(0))
     ckpt = checkpoint.load(str(out / "checkpoint.msgpack"))
     for name in ("actor", "critic"):
         checkpoint.restore_params(ckpt, name, getattr(fresh, name).params)
-    # so does its slim warm-start file (rl.export --critic: the parameters, no optimiser states)
-    from rl.export import export
+    # so does its slim warm-start file (rl.learn.export --critic: the parameters, no optimiser states)
+    from rl.learn.export import export
     export(str(out / "checkpoint.msgpack"), str(tmp_path / "warm.msgpack"), "test", critic=True)
     warm = checkpoint.load(str(tmp_path / "warm.msgpack"))
     for name in ("actor", "critic"):

@@ -14,10 +14,11 @@ import jax
 import numpy as np
 import pytest
 
-from rl.evaluate import evaluate, policy_act, random_act
-from rl.mappo import MAPPO
-from rl.policy import Policy
-from rl.presets import get_preset, make_env
+from rl.baselines import random_act
+from rl.learn.evaluate import evaluate, policy_act
+from rl.learn.mappo import MAPPO
+from rl.learn.policy import Policy
+from rl.learn.presets import get_preset, make_env
 
 pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
 

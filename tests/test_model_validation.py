@@ -158,10 +158,10 @@ def test_eval_refuses_a_bad_coefficient_file_in_one_line(tmp_path, monkeypatch, 
 
 
 def test_train_refuses_a_bad_coefficient_file_in_one_line(tmp_path, monkeypatch, capsys):
-    from rl import train
+    from rl.learn import train
     path = _models_file(tmp_path, lambda m: m["heading"]["dt_30"]["prop_30"].update(n=0))
     monkeypatch.setattr(hm, "DEFAULT_PATH", str(path))
     # one update at most, should the file be taken: the test then fails instead of training on
     line = refused(train.main, ["--preset", "1v1slow", "--cpu", "--steps", "1024", "--eval-envs", "0",
                                 "--out", str(tmp_path / "run"), "--results", str(tmp_path / "r.jsonl")], capsys)
-    assert line.startswith(f"python -m rl.train: error: heading models {path}: heading.dt_30.prop_30.n")
+    assert line.startswith(f"python -m rl.learn.train: error: heading models {path}: heading.dt_30.prop_30.n")

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from fake_env import FakeEnv
-from rl.config import TrainConfig
-from rl.networks import hidden_dim, make_networks
-from rl.policy import Policy
+from rl.learn.config import TrainConfig
+from rl.learn.networks import hidden_dim, make_networks
+from rl.learn.policy import Policy
 from rl.task.spaces import N_ACTIONS, TOKEN_DIM, WORLD_TOKEN_DIM
 
 SMALL = dict(embed_dim=32, n_heads=4, ff_dim=64, rnn_hidden_dim=32, rnn_mlp_features=(32,))
@@ -100,7 +100,7 @@ def test_clearance_term_adds_its_hinges_to_each_actions_logit():
     """The actor's clearance term, hand-derived: with weight w on the worst-case 30 m hinge, an
     action forecast to pass a mate at 12 m gets w * (1 - 12/30) added to its logit, one at 45 m
     nothing; with every clearance at its cap (no mates) the term is zero."""
-    from rl.networks.layers import CLEARANCE_HEAD, CLEARANCE_KNOTS, HINGE_SCALE
+    from rl.learn.networks.layers import CLEARANCE_HEAD, CLEARANCE_KNOTS, HINGE_SCALE
     from rl.task import observations, spaces
     config = TrainConfig(**SMALL)
     actor, params, _, _ = init_actor(config, 3)

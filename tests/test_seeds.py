@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from fake_env import FakeEnv
-from rl.config import TrainConfig
-from rl.mappo import MAPPO
+from rl.learn.config import TrainConfig
+from rl.learn.mappo import MAPPO
 
 pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
 

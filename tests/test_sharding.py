@@ -1,4 +1,4 @@
-"""Sharding the env batch over devices (rl.sharding): a tiny training and a tiny evaluation run in a
+"""Sharding the env batch over devices (rl.learn.sharding): a tiny training and a tiny evaluation run in a
 subprocess that sees 4 forced CPU devices give the one-device results of this process, with the env
 batch really split over the 4 devices and the networks replicated."""
 from __future__ import annotations
@@ -13,7 +13,7 @@ import jax
 import numpy as np
 import pytest
 
-from rl import sharding
+from rl.learn import sharding
 
 pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
 
@@ -30,7 +30,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 COMMON = textwrap.dedent("""
     import jax
     import numpy as np
-    from rl.presets import get_preset
+    from rl.learn.presets import get_preset
 
     CONFIG = get_preset("1v1slow", cpu=True, num_envs=8, num_steps=8, num_minibatches=2,
                         update_epochs=2, total_steps=2 * 8 * 8, log_every=2, embed_dim=16,
@@ -39,7 +39,7 @@ COMMON = textwrap.dedent("""
     EPISODES, STEPS = 6, 4
 
     def train_tiny(out):
-        from rl.train import train
+        from rl.learn.train import train
         state, metrics = train(CONFIG, out, quiet=True)
         return state, metrics
 
@@ -47,7 +47,7 @@ COMMON = textwrap.dedent("""
         import dataclasses
         from eval.configs import get_config
         from eval.runner import evaluate_world
-        from rl.evaluate import random_act
+        from rl.baselines import random_act
         from rl.task.worlds.surrogate import SurrogateDynamics
         cfg = dataclasses.replace(get_config("1v1slow"), steps=STEPS)
         metrics, pos = evaluate_world(cfg, SurrogateDynamics(), random_act, 1, EPISODES, seed=3,
@@ -62,11 +62,11 @@ COMMON = textwrap.dedent("""
 
 CHILD = COMMON + textwrap.dedent("""
     import json, sys
-    from rl import sharding
+    from rl.learn import sharding
     out = sys.argv[1]
     report = {"devices": jax.device_count()}
     try:
-        from rl.train import train
+        from rl.learn.train import train
         train(CONFIG.replace(num_envs=6), out + "/bad", quiet=True)
     except ValueError as e:
         report["indivisible_error"] = str(e)

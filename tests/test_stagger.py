@@ -6,9 +6,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rl.config import TrainConfig
-from rl.mappo import MAPPO
-from rl.rollout import rollout
+from rl.learn.config import TrainConfig
+from rl.learn.mappo import MAPPO
+from rl.learn.rollout import rollout
 from rl.task import TaskConfig, UTracking
 from rl.task.worlds.surrogate import SurrogateDynamics
 

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rl.presets import get_preset
+from rl.learn.presets import get_preset
 from rl.task import TaskConfig, UTracking, observations
 from rl.task.worlds.surrogate import SurrogateDynamics
 

@@ -1,4 +1,4 @@
-"""rl.train as the README gives it, on a machine without a GPU: the GPU-sized presets run CPU-sized
+"""rl.learn.train as the README gives it, on a machine without a GPU: the GPU-sized presets run CPU-sized
 unless --full-size is given (with a note saying so), a progress line follows the first update, the
 --minutes budget ends the run, and the checkpoint is written before it exits."""
 from __future__ import annotations
@@ -8,8 +8,9 @@ import json
 
 import pytest
 
-from rl import checkpoint, cli, train as rl_train
-from rl.presets import CPU_OVERRIDES
+from rl.learn import checkpoint, sizes, train as rl_train
+from rl.learn.presets import CPU_OVERRIDES
+from sim import cli
 
 
 @pytest.mark.parametrize("flags, backend, expected, noted", [
@@ -21,8 +22,8 @@ from rl.presets import CPU_OVERRIDES
 ])
 def test_the_run_size_follows_the_backend_unless_asked(flags, backend, expected, noted):
     parser = argparse.ArgumentParser()
-    cli.add_size_args(parser)
-    cpu, note = cli.cpu_sized(parser.parse_args(flags), backend)
+    sizes.add_size_args(parser)
+    cpu, note = sizes.cpu_sized(parser.parse_args(flags), backend)
     assert cpu is expected
     assert (note is not None) is noted
     if noted:
@@ -31,7 +32,7 @@ def test_the_run_size_follows_the_backend_unless_asked(flags, backend, expected,
 
 def test_cpu_and_full_size_exclude_each_other(capsys):
     parser = cli.ArgumentParser(prog="p")
-    cli.add_size_args(parser)
+    sizes.add_size_args(parser)
     with pytest.raises(SystemExit) as e:
         parser.parse_args(["--cpu", "--full-size"])
     assert e.value.code == 2 and "not allowed with" in capsys.readouterr().err
@@ -39,7 +40,7 @@ def test_cpu_and_full_size_exclude_each_other(capsys):
 
 @pytest.mark.slow
 def test_the_readme_training_command_on_a_cpu(tmp_path, capsys):
-    """`python -m rl.train --preset 1v1slow --out runs/1v1slow --minutes 2` (shortened): GPU-sized,
+    """`python -m rl.learn.train --preset 1v1slow --out runs/1v1slow --minutes 2` (shortened): GPU-sized,
     its first chunk (2048 envs x 128 steps) ran 7 minutes on 2 cores without a line."""
     out = tmp_path / "run"
     # a minute's budget and 4 updates: it ends by whichever comes first (setting up and compiling count;

@@ -52,7 +52,7 @@ class TaskConfig:
 
     n_agents: int = 1
     n_targets: int = 1
-    # The paper's 5000. Training runs 2000 (rl.presets.TRAIN_PARTICLES): as accurate on average
+    # The paper's 5000. Training runs 2000 (rl.learn.presets.TRAIN_PARTICLES): as accurate on average
     # (tests/test_trackers.py::test_particle_count), but the eval's lost targets are in the tails,
     # where 5000 lose fewer (3v3, 50 episodes: P(lose) 7.3 -> 2.7 % in MJX; BENCHMARKS.md, "Tracker").
     n_particles: int = 5000

@@ -47,7 +47,7 @@ SPREAD = slice(26, 30)  # a target token's track spread: [major std km, minor st
 TRACK_VELOCITY = slice(30, 32)  # a target token's track velocity, m/s
 # Older layouts, by their feature count: 15 before the broadcast heading and the rank, 16 before the
 # clearance, 26 before the track spread, 30 before the track velocity. Their checkpoints load with zero weights for the features
-# added since (rl.checkpoint.upgrade_actor_params), i.e. unchanged behaviour.
+# added since (rl.learn.checkpoint.upgrade_actor_params), i.e. unchanged behaviour.
 LEGACY_TOKEN_DIM = 15
 OLDER_TOKEN_DIMS = (15, 16, 26, 30)
 

@@ -9,13 +9,13 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from rl import sharding
+from rl.learn import sharding
 
 
 def start_episodes(env, params, hidden_dim: int, reset_keys, params_axis=None, mesh=None):
     """The episode loop's carry (call it inside jit): len(reset_keys) envs reset, zero hidden states.
     `params_axis=0` gives every env its own TaskParams (a batched pytree), None shares one. With a
-    `mesh` (`rl.sharding.env_mesh`), the envs are kept split over its devices."""
+    `mesh` (`rl.learn.sharding.env_mesh`), the envs are kept split over its devices."""
     obs, state = jax.vmap(env.reset, in_axes=(0, params_axis))(
         sharding.constrain_batch(reset_keys, mesh), params)
     hidden = jnp.zeros(obs.tokens.shape[:2] + (hidden_dim,))

@@ -14,9 +14,9 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from rl import checkpoint
-from rl.config import TrainConfig
-from rl.networks import hidden_dim, make_networks
+from rl.learn import checkpoint
+from rl.learn.config import TrainConfig
+from rl.learn.networks import hidden_dim, make_networks
 from rl.task.spaces import SELF, Observation
 
 

@@ -1,22 +1,22 @@
 """Behaviour cloning with DAgger: a warm start for the fleet policies that needs no GPU.
 
-    python -m rl.imitate --out runs/imitate --minutes 40          # the 2-core CPU preset
-    python -m rl.imitate --out runs/imitate --set iterations=400   # any ImitateConfig field
+    python -m rl.learn.imitate --out runs/imitate --minutes 40          # the 2-core CPU preset
+    python -m rl.learn.imitate --out runs/imitate --set iterations=400   # any ImitateConfig field
 
 One TransfMAPPO actor (one weight set for every team size) imitates a teacher, a scripted planner
 of rl.baselines (`teacher`: the information-seeking `info` by default, or the keep-clear `circle`),
 on the fitted surrogate over a mix of scenarios (1v1 to 5v5 and 3v1: the curriculum
-presets' tasks and rewards, `rl.presets.STAGES`), on the states the learner itself visits: each
+presets' tasks and rewards, `rl.learn.presets.STAGES`), on the states the learner itself visits: each
 iteration every scenario's envs run `num_steps` steps under the mixture that takes the teacher's
 action with probability beta and the student's sampled action otherwise (beta falls linearly from 1
 to 0 over `dagger_iterations`, DAgger's schedule, then the student drives alone); the teacher labels
 every visited state with its own action (its memory of the mates carried along the student's
 trajectory). The actor minimises the cross-entropy to those labels over whole recurrent sequences;
 the critic is fitted on the same rollouts to the GAE(lambda) value targets of the scenario's reward,
-so that a PPO stage started from the checkpoint (`rl.train --init`) has a value function from its
+so that a PPO stage started from the checkpoint (`rl.learn.train --init`) has a value function from its
 first update. The gradient of each step is the sum over scenarios (each the mean over its rows).
 
-The run folder holds `checkpoint.msgpack` (an `rl.checkpoint` file: actor and critic with their
+The run folder holds `checkpoint.msgpack` (an `rl.learn.checkpoint` file: actor and critic with their
 Adam states; written every `checkpoint_every_s`, at the end and on SIGTERM / SIGINT; the same
 command resumes it, with fresh episodes), `history.jsonl` (one line per iteration and scenario) and, at the end, the learning
 curves as a PNG (`--plot`, default docs/learning_imitate.png).
@@ -38,15 +38,16 @@ import optax
 from flax import struct
 from flax.training.train_state import TrainState
 
-from rl import atomic, checkpoint, cli
-from rl.config import TrainConfig
-from rl.curves import plot_curves
-from rl.mappo import gae, log_prob
-from rl.networks import hidden_dim, make_networks
-from rl.presets import BASE, STAGES, get_preset, make_env
-from rl.rollout import flat_obs, flatten_agents, per_agent, replay, unflatten_agents
+from rl.learn import checkpoint
+from rl.learn.config import TrainConfig
+from rl.learn.curves import plot_curves
+from rl.learn.mappo import gae, log_prob
+from rl.learn.networks import hidden_dim, make_networks
+from rl.learn.presets import BASE, STAGES, get_preset, make_env
+from rl.learn.rollout import flat_obs, flatten_agents, per_agent, replay, unflatten_agents
+from rl.learn.train import NETWORK_FIELDS, parse_set
 from rl.task import heading_models, observations, spaces
-from rl.train import NETWORK_FIELDS, parse_set
+from sim import atomic, cli
 
 CHECKPOINT = "checkpoint.msgpack"
 HISTORY = "history.jsonl"
@@ -60,7 +61,7 @@ class ImitateConfig:
     """Everything that defines an imitation run (sized for the 2-core CPU)."""
 
     scenarios: tuple = ("1v1slow", "1v1_h1024", "2v2", "3v3", "4v4", "5v5", "2v1", "3v1")
-    """Curriculum presets (rl.presets.STAGES) whose task and reward each scenario takes."""
+    """Curriculum presets (rl.learn.presets.STAGES) whose task and reward each scenario takes."""
     num_envs: int = 16
     """Environments per scenario, stepped in parallel."""
     num_steps: int = 32
@@ -144,7 +145,7 @@ class Carry:
 
 @struct.dataclass
 class Batch:
-    """One scenario's iteration, time-major [T, B, ...] (rows env-major, rl.rollout)."""
+    """One scenario's iteration, time-major [T, B, ...] (rows env-major, rl.learn.rollout)."""
 
     obs: Any
     reset: jax.Array
@@ -271,7 +272,7 @@ def _apply(actor: TrainState, critic: TrainState, g_actor, g_critic):
 
 
 def save(path: str, actor, critic, key, iteration: int, net_config: TrainConfig, meta: dict) -> None:
-    """An rl.checkpoint file (no env state) that rl.train --init and rl.policy.Policy read."""
+    """An rl.learn.checkpoint file (no env state) that rl.learn.train --init and rl.learn.policy.Policy read."""
     state = types.SimpleNamespace(actor=actor, critic=critic, key=key, update=jnp.asarray(iteration, jnp.int32))
     checkpoint.save(path, state, net_config, meta)
 
@@ -361,7 +362,7 @@ def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: 
                 last_save = time.time()
     checkpoint_now()
     if plot and history:
-        plot_curves(plot, history, PANELS, f"rl.imitate: DAgger from the {config.teacher} planner, {iteration} iterations "
+        plot_curves(plot, history, PANELS, f"rl.learn.imitate: DAgger from the {config.teacher} planner, {iteration} iterations "
                     f"of {config.num_envs} envs x {config.num_steps} steps per scenario", group="scenario")
     say(f"imitate: iteration {iteration}, checkpoint {ckpt_path}" + (f", curves {plot}" if plot and history else ""))
     if stop.signal is not None:
@@ -377,7 +378,7 @@ def make_teacher(name: str):
 
 
 def main(argv=None):
-    p = cli.ArgumentParser(prog="python -m rl.imitate", description=__doc__.split("\n")[0])
+    p = cli.ArgumentParser(prog="python -m rl.learn.imitate", description=__doc__.split("\n")[0])
     p.add_argument("--out", default="runs/imitate", type=cli.folder, help="run folder (resumed if it holds a checkpoint)")
     p.add_argument("--minutes", type=cli.positive_float, help="stop (with a checkpoint) after this wall time")
     p.add_argument("--init", help="start from this checkpoint's actor and critic (e.g. an earlier imitation)")

@@ -1,8 +1,8 @@
-"""Training CLI: `python -m rl.train --preset NAME [options]`.
+"""Training CLI: `python -m rl.learn.train --preset NAME [options]`.
 
-    python -m rl.train --preset 1v1slow --out runs/1v1slow --minutes 9
-    python -m rl.train --preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack --reset-critic
-    python -m rl.train --preset 1v1slow --cpu --steps 200000          # laptop-sized (the CPU default)
+    python -m rl.learn.train --preset 1v1slow --out runs/1v1slow --minutes 9
+    python -m rl.learn.train --preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack --reset-critic
+    python -m rl.learn.train --preset 1v1slow --cpu --steps 200000          # laptop-sized (the CPU default)
 
 A run lives in its --out folder: `checkpoint.msgpack` is written every `checkpoint_every_s` and at
 the end (also when the --minutes budget runs out, and after the chunk in flight on SIGTERM or
@@ -13,7 +13,7 @@ invocation; compiling counts, the final evaluation does not). Each invocation ap
 greedy evaluation over one episode of --eval-envs envs) to --results. A run stopped by SIGTERM or
 SIGINT skips that evaluation and exits with status 128 + the signal's number (143, 130).
 
-The env batch is split over every device JAX sees (`rl.sharding`: one GPU, N local GPUs, or the
+The env batch is split over every device JAX sees (`rl.learn.sharding`: one GPU, N local GPUs, or the
 devices of several hosts after `--distributed`); --num-envs must be a multiple of the device count.
 On several hosts, process 0 prints and writes the checkpoint and the results.
 """
@@ -29,15 +29,16 @@ import time
 import jax
 import numpy as np
 
-from rl import atomic, checkpoint, cli, sharding
-from rl.config import TrainConfig
-from rl.curves import plot_curves
-from rl.evaluate import evaluate, policy_act
-from rl.mappo import MAPPO
-from rl.networks import NETWORKS
-from rl.policy import Policy
-from rl.presets import CPU_EVAL_ENVS, STAGES, get_preset, make_env
+from rl.learn import checkpoint, sharding, sizes
+from rl.learn.config import TrainConfig
+from rl.learn.curves import plot_curves
+from rl.learn.evaluate import evaluate, policy_act
+from rl.learn.mappo import MAPPO
+from rl.learn.networks import NETWORKS
+from rl.learn.policy import Policy
+from rl.learn.presets import CPU_EVAL_ENVS, STAGES, get_preset, make_env
 from rl.task import heading_models
+from sim import atomic, cli
 
 CHECKPOINT = "checkpoint.msgpack"
 HISTORY = "history.jsonl"  # one line per chunk of updates: the learning curves' data
@@ -117,9 +118,9 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
     Each chunk's metrics go to out/history.jsonl; the learning curves to `plot` (default
     out/learning.png) at the end of every invocation.
 
-    `env`/`env_params` default to the task of `config` (`rl.presets.make_env`). With `eval_envs`,
+    `env`/`env_params` default to the task of `config` (`rl.learn.presets.make_env`). With `eval_envs`,
     the greedy policy is evaluated at the end over one episode of that many envs (in the record).
-    The envs are split over all devices (`rl.sharding.env_mesh`), the networks replicated."""
+    The envs are split over all devices (`rl.learn.sharding.env_mesh`), the networks replicated."""
     start = time.time()
     mesh = sharding.env_mesh()
     sharding.check_divisible(config.num_envs, mesh)
@@ -211,9 +212,9 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
 
 
 def run_size(args) -> tuple[bool, int]:
-    """(CPU-sized?, greedy evaluation envs) of a trainer's flags (`cli.add_size_args`, --eval-envs)
+    """(CPU-sized?, greedy evaluation envs) of a trainer's flags (`sizes.add_size_args`, --eval-envs)
     on this machine's JAX backend; says so when the CPU sizes were chosen for the user."""
-    cpu, note = cli.cpu_sized(args, jax.default_backend())
+    cpu, note = sizes.cpu_sized(args, jax.default_backend())
     if note:
         print(note, flush=True)
     return cpu, args.eval_envs if args.eval_envs is not None else (CPU_EVAL_ENVS if cpu else 256)
@@ -248,13 +249,13 @@ def main(argv=None):
         f"{name} <- {stage.parent}{' (--reset-critic)' if stage.reset_critic else ''}"
         for name, stage in STAGES.items() if stage.parent)
     p = cli.ArgumentParser(
-        prog="python -m rl.train", description=__doc__.split("\n")[0],
+        prog="python -m rl.learn.train", description=__doc__.split("\n")[0],
         epilog="Running the same command again resumes the run from its --out folder's checkpoint, exactly. "
                "SIGTERM or SIGINT (a job's time limit, Ctrl-C) ends the run after the chunk in flight, "
                "with its checkpoint and results line, no evaluation, and exit status 128 + the signal "
                f"(143 for SIGTERM, 130 for SIGINT). Curriculum (stage <- --init from): {curriculum}")
     p.add_argument("--preset", required=True, choices=tuple(STAGES), metavar="NAME",
-                   help=f"curriculum stage (rl/presets.py), required: {', '.join(STAGES)}")
+                   help=f"curriculum stage (rl/learn/presets.py), required: {', '.join(STAGES)}")
     p.add_argument("--steps", type=cli.positive_int,
                    help="total env steps (TrainConfig.total_steps; default: the preset's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the weights, envs and sampling (default 0)")
@@ -266,10 +267,10 @@ def main(argv=None):
                    help="stop (with a checkpoint) after this wall time (default: no limit)")
     p.add_argument("--network", choices=NETWORKS, help=f"{' or '.join(NETWORKS)} (default: the preset's)")
     p.add_argument("--num-envs", type=cli.positive_int,
-                   help="envs per update (default: the preset's, rl.presets.CPU_OVERRIDES's when CPU-sized)")
-    cli.add_size_args(p)
+                   help="envs per update (default: the preset's, rl.learn.presets.CPU_OVERRIDES's when CPU-sized)")
+    sizes.add_size_args(p)
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", type=set_item,
-                   help="any other TrainConfig field (rl/config.py), value as JSON (default: none)")
+                   help="any other TrainConfig field (rl/learn/config.py), value as JSON (default: none)")
     p.add_argument("--results", default="runs/results.jsonl", type=cli.output_file,
                    help="append the run's record to this file, JSON lines (default %(default)s, under the "
                         "current folder)")
@@ -278,7 +279,7 @@ def main(argv=None):
                         f"256, {CPU_EVAL_ENVS} CPU-sized)")
     p.add_argument("--distributed", action="store_true",
                    help="join a multi-host run through jax.distributed.initialize() (also: "
-                        f"{sharding.DISTRIBUTED_ENV}=1; see rl.sharding; default: one process)")
+                        f"{sharding.DISTRIBUTED_ENV}=1; see rl.learn.sharding; default: one process)")
     p.add_argument("--compile-cache", metavar="DIR",
                    help="keep compiled programs in DIR, so resuming the run skips compiling (default: none)")
     p.add_argument("--plot", metavar="PNG", help="learning curves (default <out>/learning.png)")

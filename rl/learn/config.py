@@ -138,7 +138,7 @@ class TrainConfig:
         elif isinstance(default, str):
             ok, what = isinstance(value, str), "a string"
             if ok and name == "network":
-                from rl.networks import NETWORKS  # imported here only: it brings flax
+                from rl.learn.networks import NETWORKS  # imported here only: it brings flax
                 ok, what = value in NETWORKS, f"one of {', '.join(NETWORKS)}"
         elif isinstance(default, tuple):
             ok, what = isinstance(value, (tuple, list)), "a list"

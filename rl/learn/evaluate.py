@@ -2,21 +2,14 @@
 error (system error, every step and target), collision and lost rates.
 
 `act_fn(obs [N, A, ...], hidden, key) -> (action [N, A], hidden)`; `Policy.act` has this form
-(greedy when given `key=None`, see `policy_act`), `random_act` is the uniform valid-action baseline.
+(greedy when given `key=None`, see `policy_act`), `rl.baselines.random_act` is the uniform valid-action baseline.
 """
 from __future__ import annotations
 
 import jax
-import jax.numpy as jnp
 
-from rl.episodes import scan_episodes
-from rl.policy import Policy
-
-
-def random_act(obs, hidden, key):
-    """A uniformly random allowed action for every agent."""
-    logits = jnp.where(obs.action_mask, 0.0, -jnp.inf)
-    return jax.random.categorical(key, logits).astype(jnp.int32), hidden
+from rl.learn.episodes import scan_episodes
+from rl.learn.policy import Policy
 
 
 def policy_act(policy: Policy, greedy: bool = True):
@@ -26,7 +19,7 @@ def policy_act(policy: Policy, greedy: bool = True):
 
 def evaluate(env, env_params, act_fn, n_envs: int, n_steps: int, key, hidden_dim: int = 1) -> dict:
     """Run `n_steps` steps (one episode: pass the horizon) of `n_envs` fresh envs, on the one
-    episode loop (rl.episodes)."""
+    episode loop (rl.learn.episodes)."""
     k_reset, k_run = jax.random.split(key)
 
     def keys_of(key):

@@ -9,7 +9,7 @@ action comes too close" as directly as the keep-clear planners compute it. It st
 is zero for an agent without mates (every clearance at its cap).
 
 A *body* is a module `body(hidden [B,H], tokens [B,E,F], token_mask [B,E]) -> (hidden, features)`;
-both families (`rl.networks.rnn`, `rl.networks.transformer`) provide one, and `Actor` / `Critic`
+both families (`rl.learn.networks.rnn`, `rl.learn.networks.transformer`) provide one, and `Actor` / `Critic`
 add what is common: the hidden-state reset at episode starts, the action mask, and the heads.
 """
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Learning curves as PNGs, written by the training code itself (rl.train per stage, rl.imitate).
+"""Learning curves as PNGs, written by the training code itself (rl.learn.train per stage, rl.learn.imitate).
 
 `history` is a list of dicts, one per logged chunk (and scenario, where a run has several), each with
 `env_steps` and `wall_s` and the plotted metrics; every metric gets a column, plotted against env
@@ -6,7 +6,7 @@ steps (top) and wall time (bottom), one line per value of `group` (e.g. the scen
 """
 from __future__ import annotations
 
-from rl import atomic
+from sim import atomic
 
 
 def plot_curves(path: str, history: list[dict], panels: tuple, title: str, group: str | None = None) -> None:

@@ -1,15 +1,15 @@
-"""Ship a policy: `python -m rl.export SRC DEST [--note TEXT]`.
+"""Ship a policy: `python -m rl.learn.export SRC DEST [--note TEXT]`.
 
-Writes the actor of the checkpoint SRC (an rl.train, rl.curriculum or rl.imitate run) to DEST as
-an actor-only file (`rl.checkpoint.save_actor`: no critic, optimiser state or envs; a third of the
-size; with `--critic` the critic's parameters too, a warm start for rl.train --init), with SRC's
+Writes the actor of the checkpoint SRC (an rl.learn.train, rl.learn.curriculum or rl.learn.imitate run) to DEST as
+an actor-only file (`rl.learn.checkpoint.save_actor`: no critic, optimiser state or envs; a third of the
+size; with `--critic` the critic's parameters too, a warm start for rl.learn.train --init), with SRC's
 config and its meta plus `lineage`: SRC's path, update count and the note.
 """
 from __future__ import annotations
 
 import argparse
 
-from rl import checkpoint
+from rl.learn import checkpoint
 
 
 def export(src: str, dest: str, note: str = "", critic: bool = False) -> dict:
@@ -27,12 +27,12 @@ def export(src: str, dest: str, note: str = "", critic: bool = False) -> dict:
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m rl.export", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="python -m rl.learn.export", description=__doc__.split("\n")[0])
     p.add_argument("src", help="checkpoint to take the actor from")
     p.add_argument("dest", help="policy file to write (e.g. policies/5v5.msgpack)")
     p.add_argument("--note", default="", help="a line of lineage kept in the file's meta")
     p.add_argument("--critic", action="store_true",
-                   help="keep the critic's parameters too (a warm start that rl.train --init reads)")
+                   help="keep the critic's parameters too (a warm start that rl.learn.train --init reads)")
     args = p.parse_args(argv)
     try:
         export(args.src, args.dest, args.note, args.critic)

@@ -5,11 +5,11 @@ Stages (`task` -> `rl.task.TaskConfig`, `task_params` -> `UTracking.default_para
 horizon extensions '1v1_h256', '1v1_h512', '1v1_h1024'; '1v1_near' (1v1_h1024 with the
 training-only proximity term: the 1v1fast policy); n-vs-n follow '2v2'..'5v5' (0.5x
 targets, as the 3v3 and 5v5 eval configs); n-vs-1 very fast (0.8x) tracking '2v1', '3v1'; the fleet rows fine-tuned from the imitation start
-(rl.imitate) '3v1_ft', '3v3_ft', '5v5_ft'.
+(rl.learn.imitate) '3v1_ft', '3v3_ft', '5v5_ft'.
 `STAGES[name]` is one row of the stage table: its TrainConfig over `BASE`, the stage whose checkpoint it
-starts from (`python -m rl.train --preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack
+starts from (`python -m rl.learn.train --preset 2v2 --init runs/1v1_h1024/checkpoint.msgpack
 --reset-critic`), whether the critic is reset there (where the paper resets it), its env steps in
-`python -m rl.curriculum` and the scenario its policy ships as.
+`python -m rl.learn.curriculum` and the scenario its policy ships as.
 Defaults are sized for one H100: TransfMAPPO 1v1 at 2048 envs trains at ~100k env steps/s there
 (BENCHMARKS.md), so '1v1slow' (30M env steps, 114 updates of 2048 envs x 128 steps) takes ~5 min
 and `--minutes 2` stops it after ~12M. One progress line (and a chance to stop) every 2 updates.
@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from rl.config import TrainConfig
+from rl.learn.config import TrainConfig
 from rl.task.scenarios import SCENARIOS
 from rl.task.targets import SPEED_PRESETS as SPEED
 
@@ -65,7 +65,7 @@ def _near_stage():
 
 
 def _fine_tune_stage(n_agents, n_targets, speed, view):
-    """A fleet row fine-tuned by PPO from the imitation start (rl.imitate: a scripted planner
+    """A fleet row fine-tuned by PPO from the imitation start (rl.learn.imitate: a scripted planner
     cloned, policies/warmstart_imitate.msgpack): the tracking reward whatever the row (the rows are judged on the tracking error), a
     collision within the 25 m keep-clear margin at any instant of a step costs 3 (the policy runs
     without the shield), and a small constant learning rate so that the first updates, with a
@@ -85,13 +85,13 @@ def _fleet_row(name: str) -> dict:
 @dataclass(frozen=True)
 class Stage:
     config: dict  # TrainConfig fields over BASE
-    parent: str | None = None  # the stage it starts from; IMITATION: an rl.imitate checkpoint
+    parent: str | None = None  # the stage it starts from; IMITATION: an rl.learn.imitate checkpoint
     reset_critic: bool = False  # the critic starts afresh (where the paper resets it)
-    curriculum_steps: int | None = None  # env steps in `python -m rl.curriculum`; None: not a stage of it
-    ships: str | None = None  # the eval scenario whose policy `rl.curriculum --export` makes of it
+    curriculum_steps: int | None = None  # env steps in `python -m rl.learn.curriculum`; None: not a stage of it
+    ships: str | None = None  # the eval scenario whose policy `rl.learn.curriculum --export` makes of it
 
 
-# The pseudo-parent of the fine-tune stages: the checkpoint of an rl.imitate run (rl/imitate.py).
+# The pseudo-parent of the fine-tune stages: the checkpoint of an rl.learn.imitate run (rl/learn/imitate.py).
 IMITATION = "imitate"
 
 # The curriculum's env steps (whole updates of each preset), first sized for three 10-minute device
@@ -127,7 +127,7 @@ STAGES: dict[str, Stage] = {
                  reset_critic=True, curriculum_steps=3_014_656),
     "3v1": Stage(_team_stage(3, 1, "tracking", SPEED["very_fast"], 1024, "all", num_envs=1024), "2v1",
                  curriculum_steps=3_014_656, ships="3v1"),
-    # the shipped fleet rows: PPO from `python -m rl.imitate`
+    # the shipped fleet rows: PPO from `python -m rl.learn.imitate`
     **{f"{name}_ft": Stage(_fleet_row(name), IMITATION) for name in ("3v1", "3v3", "5v5")},
 }
 

@@ -1,8 +1,9 @@
 """What every command-line tool of the project shares: a parser whose errors are one line, argparse
 `type=` checks for numbers and output folders (a bad value is refused before anything runs, with the
 flag and its valid range named), a stop request by SIGTERM / SIGINT for long runs, and counted
-nouns for printed summaries, the trainers' choice of GPU- or CPU-sized runs, and JAX's persistent
-compilation cache (compiling is most of a short run's time on a CPU)."""
+nouns for printed summaries, and JAX's persistent compilation cache (compiling is most of a short
+run's time on a CPU). It sits on the lowest floor (sim) because every command above, `python -m sim.demo`
+included, uses it."""
 from __future__ import annotations
 
 import argparse
@@ -101,30 +102,6 @@ def output_file(text: str) -> str:
     except argparse.ArgumentTypeError as e:
         raise argparse.ArgumentTypeError(f"cannot write {text}: {e}") from None
     return text
-
-
-def add_size_args(parser: argparse.ArgumentParser) -> None:
-    """--cpu / --full-size of the trainers: the presets are sized for a GPU (thousands of envs per
-    update), which on a CPU runs for many minutes before the first update's line; so on a CPU they
-    run CPU-sized (rl.presets.CPU_OVERRIDES) unless --full-size is given."""
-    group = parser.add_mutually_exclusive_group()
-    group.add_argument("--cpu", action="store_true",
-                       help="CPU-sized run (rl.presets.CPU_OVERRIDES), on any device; the default where "
-                            "JAX has no GPU")
-    group.add_argument("--full-size", action="store_true",
-                       help="the preset's own (GPU) sizes even where JAX has only a CPU; the default "
-                            "where it has a GPU")
-
-
-def cpu_sized(args: argparse.Namespace, backend: str) -> tuple[bool, str | None]:
-    """(run CPU-sized?, a note to print when that was chosen for the user) from the flags of
-    `add_size_args` and JAX's backend ('cpu', 'gpu', 'tpu')."""
-    if args.cpu or args.full_size:
-        return bool(args.cpu), None
-    if backend == "cpu":
-        return True, ("note: JAX sees no GPU, so the run is CPU-sized (rl.presets.CPU_OVERRIDES); "
-                      "--full-size keeps the preset's GPU sizes")
-    return False, None
 
 
 def default_compile_cache() -> str:

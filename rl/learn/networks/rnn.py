@@ -9,7 +9,7 @@ from typing import Sequence
 
 import flax.linen as nn
 
-from rl.networks.layers import MLP
+from rl.learn.networks.layers import MLP
 
 
 class GRUBody(nn.Module):

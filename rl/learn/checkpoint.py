@@ -18,10 +18,10 @@ import jax
 import numpy as np
 from flax import serialization, traverse_util
 
-from rl import atomic
-from rl.config import TrainConfig
-from rl.networks.layers import CLEARANCE_HEAD, CLEARANCE_KNOTS
+from rl.learn.config import TrainConfig
+from rl.learn.networks.layers import CLEARANCE_HEAD, CLEARANCE_KNOTS
 from rl.task import spaces
+from sim import atomic
 
 FORMAT = "lrauv-mappo-checkpoint"
 VERSION = 1
@@ -60,7 +60,7 @@ def _write(path: str, payload: dict, config: TrainConfig, update: int, has_env: 
 
 
 def save(path: str, state, config: TrainConfig, meta: dict | None = None) -> None:
-    """Write `state` (a single-seed `rl.mappo.RunnerState`), `config` and a small JSON-able `meta`
+    """Write `state` (a single-seed `rl.learn.mappo.RunnerState`), `config` and a small JSON-able `meta`
     dict (e.g. accumulated wall time) to `path` atomically."""
     _write(path, _payload(state, config.checkpoint_env_state), config, state.update,
            config.checkpoint_env_state, meta or {})
@@ -70,7 +70,7 @@ def save_actor(path: str, actor_params, config: TrainConfig, update: int, meta: 
                critic_params=None) -> None:
     """A policy file: the actor's parameters only (no optimiser states or envs; the critic's
     parameters too where given, for a warm start), with the config and `meta` (e.g. the lineage);
-    `rl.policy.Policy.load` reads it, `rl.train --init` too where it holds the critic."""
+    `rl.learn.policy.Policy.load` reads it, `rl.learn.train --init` too where it holds the critic."""
     parts = {"actor": {"params": actor_params}}
     if critic_params is not None:
         parts["critic"] = {"params": critic_params}
@@ -157,7 +157,7 @@ def upgrade_actor_params(params: dict) -> dict:
     """Actor parameters of an older layout made to fit today's: the token embedding's kernel gets
     zero rows for the features added since (the mates' broadcast heading went into slots that were
     zero for mates; the rank and the clearances are new), and an actor without the clearance term
-    (rl.networks.layers.CLEARANCE_HEAD) gets it at zero; rl.policy.Policy also zeroes the mates'
+    (rl.learn.networks.layers.CLEARANCE_HEAD) gets it at zero; rl.learn.policy.Policy also zeroes the mates'
     heading slots for an actor of `spaces.LEGACY_TOKEN_DIM`, so it acts exactly as it did."""
     rows = token_layout(params)
     if rows != spaces.TOKEN_DIM and rows not in spaces.OLDER_TOKEN_DIMS:

@@ -1,13 +1,13 @@
 """The two network families of MAPPO, behind one constructor.
 
 `make_networks(config)` returns `(actor, critic)` flax modules with the calling conventions of
-`rl.networks.layers.Actor` / `Critic`; the family is `config.network` ('transformer' or 'rnn').
+`rl.learn.networks.layers.Actor` / `Critic`; the family is `config.network` ('transformer' or 'rnn').
 """
 from __future__ import annotations
 
-from rl.networks.layers import Actor, Critic
-from rl.networks.rnn import GRUBody
-from rl.networks.transformer import TransformerBody
+from rl.learn.networks.layers import Actor, Critic
+from rl.learn.networks.rnn import GRUBody
+from rl.learn.networks.transformer import TransformerBody
 from rl.task.observations import CLEARANCE_CAP, KM
 from rl.task.spaces import CLEARANCE, SPREAD, TOKEN_DIM, WORLD_TOKEN_DIM
 

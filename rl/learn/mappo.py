@@ -2,14 +2,14 @@
 GAE, PPO epochs over minibatches of whole (env, agent) sequences, separate actor and critic
 optimisers), and whole runs as `lax.scan`.
 
-`MAPPO(config, env, env_params)` is network-agnostic: the family comes from `rl.networks`.
+`MAPPO(config, env, env_params)` is network-agnostic: the family comes from `rl.learn.networks`.
 `train(key)` is one pure function of the key, so `jax.jit(jax.vmap(algo.train))(keys)` trains
 several seeds at once; `run(state, n)` advances a `RunnerState` by n updates (checkpointed runs).
 
-With a `mesh` (`rl.sharding.env_mesh()`), the env carry, the rollout's transitions and each
+With a `mesh` (`rl.learn.sharding.env_mesh()`), the env carry, the rollout's transitions and each
 shuffled minibatch are kept split over the devices along their env / (env, agent) axis by sharding
 constraints; the maths is unchanged, so the result is the one-device result up to the order of
-float sums (`rl.train` places the state: env batch sharded, networks replicated).
+float sums (`rl.learn.train` places the state: env batch sharded, networks replicated).
 """
 from __future__ import annotations
 
@@ -22,10 +22,10 @@ import optax
 from flax import struct
 from flax.training.train_state import TrainState
 
-from rl.config import TrainConfig
-from rl.networks import hidden_dim, make_networks
-from rl.rollout import EnvCarry, flat_obs, replay, rollout
-from rl.sharding import constrain_batch
+from rl.learn.config import TrainConfig
+from rl.learn.networks import hidden_dim, make_networks
+from rl.learn.rollout import EnvCarry, flat_obs, replay, rollout
+from rl.learn.sharding import constrain_batch
 
 # -- the maths: generalised advantage estimation and PPO's clipped losses (pure functions) --------
 
@@ -106,7 +106,7 @@ class MAPPO:
                              f"{type(env).__name__} has none: give it one or set "
                              f"stagger_episodes=false")
         self.config = config
-        self.mesh = mesh  # a 1-D `rl.sharding.env_mesh()` to split the env batch over, or None
+        self.mesh = mesh  # a 1-D `rl.learn.sharding.env_mesh()` to split the env batch over, or None
         self.env = env
         self.env_params = env_params
         self.actor, self.critic = make_networks(config)

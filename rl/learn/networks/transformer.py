@@ -11,7 +11,7 @@ from __future__ import annotations
 import flax.linen as nn
 import jax.numpy as jnp
 
-from rl.networks.layers import TransformerBlock
+from rl.learn.networks.layers import TransformerBlock
 
 
 class TransformerBody(nn.Module):

@@ -1,15 +1,15 @@
-"""The whole curriculum (docs/task.md, "How the agents learn") as one resumable job: `python -m rl.curriculum --out DIR`.
+"""The whole curriculum (docs/task.md, "How the agents learn") as one resumable job: `python -m rl.learn.curriculum --out DIR`.
 
-    python -m rl.curriculum --out runs/curriculum --minutes 9     # one device call; run it again to go on
-    python -m rl.curriculum --out runs/curriculum --export policies   # ship the finished stages
-    python -m rl.curriculum --out runs/c --cpu --only 1v1 1v1_h256 --steps 1v1=2048 1v1_h256=2048
+    python -m rl.learn.curriculum --out runs/curriculum --minutes 9     # one device call; run it again to go on
+    python -m rl.learn.curriculum --out runs/curriculum --export policies   # ship the finished stages
+    python -m rl.learn.curriculum --out runs/c --cpu --only 1v1 1v1_h256 --steps 1v1=2048 1v1_h256=2048
 
-Every stage of `ORDER` trains in DIR/<stage>/ (an `rl.train` run folder) from its parent's final
-checkpoint (the stage table `rl.presets.STAGES`: parent, critic reset, env steps, export name). A finished stage is skipped and an unfinished one resumes, so a sequence of
+Every stage of `ORDER` trains in DIR/<stage>/ (an `rl.learn.train` run folder) from its parent's final
+checkpoint (the stage table `rl.learn.presets.STAGES`: parent, critic reset, env steps, export name). A finished stage is skipped and an unfinished one resumes, so a sequence of
 time-limited jobs (--minutes bounds each one over all its stages) runs the curriculum once.
-Each stage appends its record to DIR/results.jsonl (see rl.train); DIR/curriculum.json keeps the
+Each stage appends its record to DIR/results.jsonl (see rl.learn.train); DIR/curriculum.json keeps the
 latest record of every stage. `--export DEST` copies the checkpoint of the stage behind each eval
-config (`EXPORT`) to DEST/<config>.msgpack, actor only (rl.export), and prints its row for
+config (`EXPORT`) to DEST/<config>.msgpack, actor only (rl.learn.export), and prints its row for
 policies/README.md.
 """
 from __future__ import annotations
@@ -19,14 +19,15 @@ import json
 import os
 import time
 
-from rl import atomic, checkpoint, cli
-from rl.export import export as export_actor
-from rl.presets import CPU_EVAL_ENVS, STAGES, get_preset
+from rl.learn import checkpoint, sizes
+from rl.learn.export import export as export_actor
+from rl.learn.presets import CPU_EVAL_ENVS, STAGES, get_preset
+from rl.learn.train import CHECKPOINT, device_name, run_size, set_item, train
 from rl.task import TaskConfig, heading_models
-from rl.train import CHECKPOINT, device_name, run_size, set_item, train
+from sim import atomic, cli
 
 # Both branches of the paper's curriculum in an order where every stage comes after its parent,
-# each for its env steps (rl.presets.STAGES, the one table of stages).
+# each for its env steps (rl.learn.presets.STAGES, the one table of stages).
 ORDER = tuple(name for name, stage in STAGES.items() if stage.curriculum_steps)
 STEPS = {name: STAGES[name].curriculum_steps for name in ORDER}
 
@@ -141,7 +142,7 @@ def export(out: str, dest: str, mapping: dict = EXPORT) -> list[str]:
         if ckpt.update < ckpt.config.num_updates:
             raise CurriculumError(f"stage {stage} ({path}) is not finished: update {ckpt.update} "
                                   f"of {ckpt.config.num_updates}; run the curriculum on first")
-        export_actor(path, os.path.join(dest, f"{config_name}.msgpack"), f"rl.curriculum stage {stage}")
+        export_actor(path, os.path.join(dest, f"{config_name}.msgpack"), f"rl.learn.curriculum stage {stage}")
         record = records.get(stage, {})
         greedy = record.get("greedy_eval") or {}
         evaluation = (f"greedy tracking error {greedy['tracking_error']:.2f} m, collisions "
@@ -154,14 +155,14 @@ def export(out: str, dest: str, mapping: dict = EXPORT) -> list[str]:
 
 
 def main(argv=None):
-    p = cli.ArgumentParser(prog="python -m rl.curriculum", description=__doc__.split("\n")[0])
-    p.add_argument("--out", type=cli.folder, required=True, help="curriculum folder (one rl.train run per stage)")
+    p = cli.ArgumentParser(prog="python -m rl.learn.curriculum", description=__doc__.split("\n")[0])
+    p.add_argument("--out", type=cli.folder, required=True, help="curriculum folder (one rl.learn.train run per stage)")
     p.add_argument("--only", nargs="+", choices=ORDER, metavar="STAGE",
                    help=f"train only these stages, in curriculum order (default all: {' '.join(ORDER)})")
     p.add_argument("--steps", nargs="+", default=[], metavar="STAGE=N",
-                   help="env steps of a stage instead of rl.curriculum.STEPS")
+                   help="env steps of a stage instead of rl.learn.curriculum.STEPS")
     p.add_argument("--minutes", type=cli.positive_float, help="wall-time budget of this job over all its stages")
-    cli.add_size_args(p)
+    sizes.add_size_args(p)
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", type=set_item,
                    help="TrainConfig fields for every stage, value as JSON")
     p.add_argument("--eval-envs", type=cli.nonnegative_int,
@@ -178,7 +179,7 @@ def main(argv=None):
         try:
             rows = export(args.out, args.export)
         except (CurriculumError, checkpoint.CheckpointError) as e:
-            raise SystemExit(f"rl.curriculum --export: {e}") from None
+            raise SystemExit(f"rl.learn.curriculum --export: {e}") from None
         print("\n".join(rows))
         return
     cli.enable_compile_cache(args.compile_cache)
@@ -193,7 +194,7 @@ def main(argv=None):
     try:
         status = run(args.out, stages, steps, args.minutes, cpu, dict(args.set), eval_envs)
     except (CurriculumError, checkpoint.CheckpointError) as e:  # an unfinished parent, a bad file
-        raise SystemExit(f"rl.curriculum: {e}") from None
+        raise SystemExit(f"rl.learn.curriculum: {e}") from None
     except heading_models.HeadingModelsError as e:  # a coefficients file that cannot be used
         p.error(str(e))
     print("curriculum:", ", ".join(f"{s} {v}" for s, v in status.items()))

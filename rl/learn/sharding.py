@@ -16,7 +16,7 @@ minibatches, means over envs) is computed by the partitioner exactly as written,
 gives the one-device result up to the order of floating-point sums.
 
 Several hosts: call `initialize_distributed()` first thing in the process (before any JAX
-computation; `python -m rl.train --distributed` does), on every host. It calls
+computation; `python -m rl.learn.train --distributed` does), on every host. It calls
 `jax.distributed.initialize()`, which finds the coordinator, process count and rank by itself on
 SLURM, Open MPI and Kubernetes; elsewhere set JAX_COORDINATOR_ADDRESS (host:port of process 0)
 and LRAUV_NUM_PROCESSES / LRAUV_PROCESS_ID. Afterwards `jax.devices()` lists every host's devices
@@ -100,7 +100,7 @@ def batch_shardings(tree, mesh: Mesh, axis: int = 0):
 
 
 def runner_shardings(state, mesh: Mesh):
-    """Shardings of an `rl.mappo.RunnerState` (or its `jax.eval_shape`): the env carry split on its
+    """Shardings of an `rl.learn.mappo.RunnerState` (or its `jax.eval_shape`): the env carry split on its
     env axis 0 (envs [N] and (env, agent) rows [B = N*A], env-major), the rest replicated."""
     rep = replicated(mesh)
     return state.replace(actor=jax.tree.map(lambda _: rep, state.actor),
