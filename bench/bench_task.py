@@ -22,7 +22,7 @@ import jax.numpy as jnp
 
 from rl.learn.presets import TRAIN_PARTICLES
 from rl.task import TaskConfig, UTracking, acoustics
-from rl.task.scenarios import make_dynamics
+from rl.task.scenarios import make
 from rl.task.trackers.particle_filter import FILTERS
 from rl.task.worlds.surrogate import SurrogateDynamics
 from sim import atomic
@@ -106,9 +106,8 @@ def filter_settings(args) -> dict:
 
 
 def bench_filter(n: int, n_envs: int, particles: int, args) -> dict:
-    env = UTracking(TaskConfig(n_agents=n, n_targets=n, n_particles=particles, **filter_settings(args)),
-                    SurrogateDynamics())
-    params = env.default_params()
+    env, params = make(None, SurrogateDynamics(), n_agents=n, n_targets=n, n_particles=particles,
+                       **filter_settings(args))
     obs, state = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(
         jax.random.split(jax.random.PRNGKey(0), n_envs), params)
     pos = jax.vmap(env.dynamics.kinematics)(state.dyn).pos
@@ -122,10 +121,8 @@ def bench_filter(n: int, n_envs: int, particles: int, args) -> dict:
 
 
 def bench_one(n: int, n_envs: int, particles: int, args) -> dict:
-    cfg = TaskConfig(n_agents=n, n_targets=n, n_particles=particles, tracker=args.tracker,
-                     **filter_settings(args))
-    env = UTracking(cfg, make_dynamics(args.world))
-    params = env.default_params(horizon=256)
+    env, params = make(None, args.world, {"horizon": 256}, n_agents=n, n_targets=n, n_particles=particles,
+                       tracker=args.tracker, **filter_settings(args))
     key = jax.random.PRNGKey(0)
     obs, state = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(jax.random.split(key, n_envs), params)
     rollout = make_rollout(env, params, n_envs, args.steps)

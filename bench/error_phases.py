@@ -61,7 +61,7 @@ def main(argv=None) -> list:
     for actor in actors:
         env, params = make_env(actor.on(cfg), dynamics)
         t0 = time.perf_counter()
-        infos, _, _ = rollout(env, params, actor.act, actor.hidden_dim, args.episodes, cfg.steps, args.seed)
+        infos, _, _ = rollout(env, params, actor, args.episodes, cfg.steps, args.seed)
         records.append({"config": args.config, "policy": actor.name, "world": args.world, "episodes": args.episodes,
                         "seed": args.seed, "wall_s": round(time.perf_counter() - t0, 1), **phases(infos)})
     print(f"\n{args.config}, {args.world}, {args.episodes} episodes, seed {args.seed} (steady: steps {SCORED_FROM}+)")

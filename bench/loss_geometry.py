@@ -57,9 +57,9 @@ def main(argv=None) -> dict:
     if (cfg.n_agents, cfg.n_targets) != (1, 1):
         raise ValueError(f"{args.config} has {cfg.n_agents} agents and {cfg.n_targets} targets; "
                          "this benchmark reads one agent's geometry to one target (1v1slow, 1v1fast)")
-    act_fn, hidden_dim, name = actor.act, actor.hidden_dim, actor.name
+    name = actor.name
     env, params = runner.make_env(cfg, make_dynamics(args.world))
-    infos, pos, _ = runner.rollout(env, params, act_fn, hidden_dim, args.episodes, cfg.steps, args.seed)
+    infos, pos, _ = runner.rollout(env, params, actor, args.episodes, cfg.steps, args.seed)
     err = np.asarray(infos["tracking_error"])[:, :, 0]  # [S, N]
     lost = np.asarray(infos["lost"])[:, :, 0]  # the task's own lost-target metric
     summary = runner.summarise(infos)

@@ -28,6 +28,7 @@ import numpy as np
 from eval.configs import get_config, get_team_config
 from eval.runner import make_env, rollout, summarise
 from rl.baselines import CIRCLE, HIDDEN_DIM, agent_speed, circle_act, heading_gain
+from rl.learn.actor import Actor
 from rl.task.scenarios import WORLDS, make_dynamics
 from sim import atomic
 
@@ -39,9 +40,9 @@ def spawn_collisions(config: str, world: str, episodes: int, steps: int, seed: i
     cfg = get_config(config)
     env, params = make_env(cfg, make_dynamics(world), n_particles=particles)
     rule = dataclasses.replace(CIRCLE, margin=margin)
-    act = circle_act(heading_gain(), agent_speed(), rule)
+    actor = Actor(circle_act(heading_gain(), agent_speed(), rule), HIDDEN_DIM, f"circle, {margin:g} m clear", "all")
     t0 = time.perf_counter()
-    infos, pos, _ = rollout(env, params, act, HIDDEN_DIM, episodes, steps, seed)
+    infos, pos, _ = rollout(env, params, actor, episodes, steps, seed)
     tracking = summarise(infos)
     collided = np.asarray(infos["collision"])  # [S, N]
     hit = collided.any(axis=0)

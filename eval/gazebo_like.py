@@ -130,7 +130,7 @@ def main(argv=None) -> dict:
         policies.check_layout(actor, cfg)
     except policies.PolicyError as e:
         ap.error(str(e))
-    act_fn, hidden_dim, policy_name = actor.act, actor.hidden_dim, actor.name
+    policy_name = actor.name
     print(f"{args.config}: policy {policy_name} (target view {cfg.target_view}), {cli.count(episodes, 'episode')} "
           f"x {cli.count(cfg.steps, 'step')} per world on {jax.default_backend()} (seed {args.seed})", flush=True)
     results = {"config": args.config, "episodes": episodes, "steps": cfg.steps, "seed": args.seed,
@@ -140,7 +140,7 @@ def main(argv=None) -> dict:
     t0 = time.perf_counter()
     for world in worlds:
         try:
-            metrics, pos = evaluate_world(cfg, dynamics[world], act_fn, hidden_dim, episodes,
+            metrics, pos = evaluate_world(cfg, dynamics[world], actor, episodes,
                                           args.seed, args.particles, progress=world)
         except Diverged as e:  # the other world's results still count, and are written
             failed[world] = f"the {world} world diverged: {e}"

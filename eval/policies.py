@@ -2,37 +2,23 @@
 scenario's shipped one by default), a checkpoint behind the keep-clear shield, or a scripted
 baseline. Every evaluating command (the eval, the sweeps, the benches) loads its policy here.
 
-    actor = policies.load(spec, scenario, shield=False)   # Actor(act, hidden_dim, name, target_view)
+    actor = policies.load(spec, scenario, shield=False)   # rl.learn.actor.Actor(act, hidden_dim, name, target_view)
     policies.check_layout(actor, cfg)                       # fails clearly on another token layout
 """
 from __future__ import annotations
 
-import dataclasses
 import os
 import pathlib
 import sys
-from dataclasses import dataclass
-from typing import Callable
 
 import jax
 import numpy as np
 
 from rl.baselines import BASELINES, HIDDEN_DIMS, agent_speed, heading_gain
+from rl.learn.actor import Actor, policy_actor
 from rl.task.scenarios import get as get_scenario
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-
-
-@dataclass(frozen=True)
-class Actor:
-    act: Callable  # act_fn(obs, hidden, key) -> (action, hidden), agents on the axis after the envs'
-    hidden_dim: int  # width of the hidden state it carries (zeros at an episode's start)
-    name: str  # as printed and written to results.json
-    target_view: str  # rl.task.TaskConfig.target_view it was trained with ('all' for the scripted ones)
-
-    def on(self, cfg):
-        """An eval config with this actor's target view."""
-        return dataclasses.replace(cfg, target_view=self.target_view)
 
 
 class PolicyError(ValueError):
@@ -72,7 +58,6 @@ def load(spec: str | None, scenario: str, shield: bool = False) -> Actor:
                               "(the circle keeps clear by itself)")
         return scripted(spec)
     from rl.learn.checkpoint import CheckpointError
-    from rl.learn.evaluate import policy_act
     from rl.learn.policy import Policy
 
     path = checkpoint_path(spec, scenario)
@@ -90,9 +75,8 @@ def load(spec: str | None, scenario: str, shield: bool = False) -> Actor:
     name = os.path.relpath(path, ROOT) if path.startswith(str(ROOT)) else path
     if shield:
         from eval.shield import shielded
-        act_fn, hidden_dim = shielded(policy, heading_gain(), agent_speed())
-        return Actor(act_fn, hidden_dim, f"{name} + shield", view)
-    return Actor(policy_act(policy), policy.hidden_dim, name, view)
+        return shielded(policy, heading_gain(), agent_speed(), name, view)
+    return policy_actor(policy, name, view)
 
 
 def check_layout(actor: Actor, cfg) -> None:

@@ -1,4 +1,4 @@
-"""Run one acting function for whole episodes of the UTracking task in a given world, batched over
+"""Run one actor (rl.learn.actor.Actor) for whole episodes of the UTracking task in a given world, batched over
 episodes, and reduce the per-step metrics to the Table II numbers.
 
 The same seed gives the same spawns, target manoeuvres and sensor noise in every world (the task
@@ -22,7 +22,7 @@ from eval.configs import EvalConfig
 from rl.learn import sharding
 from rl.learn.episodes import episode_step, start_episodes
 from rl.task import heading_models
-from rl.task.scenarios import build, make_dynamics
+from rl.task.scenarios import make, make_dynamics
 from sim import cli
 from sim.scene import ModelError
 
@@ -35,8 +35,8 @@ WORLD_ERRORS = (heading_models.HeadingModelsError, ModelError)
 
 
 def make_env(cfg: EvalConfig, dynamics, n_particles: int | None = None):
-    """(env, params) of an eval config in the world of `dynamics` (rl.task.scenarios.build)."""
-    return build(cfg, dynamics, **cfg.task_fields(), **({} if n_particles is None else {"n_particles": n_particles}))
+    """(env, params) of an eval config in the world of `dynamics` (rl.task.scenarios.make)."""
+    return make(cfg, dynamics, **cfg.task_fields(), **({} if n_particles is None else {"n_particles": n_particles}))
 
 
 def load_worlds(worlds) -> dict:
@@ -91,7 +91,7 @@ def live_leaves(step, carry, x) -> list[bool]:
         live = grown
 
 
-def rollout(env, params, act_fn, hidden_dim: int, n_episodes: int, n_steps: int, seed: int,
+def rollout(env, params, actor, n_episodes: int, n_steps: int, seed: int,
             mesh=None, progress: str | None = None, show_progress: bool = False):
     """(per-step infos [S, N, ...], the vehicles' positions at each step's start [S, N, V, 3],
     rewards [S, N, A]) as numpy arrays; the episodes run split over the devices of `mesh`
@@ -112,8 +112,8 @@ def rollout(env, params, act_fn, hidden_dim: int, n_episodes: int, n_steps: int,
         return k_act, episode_keys(k_env)
 
     step_keys = jax.random.split(k_run, n_steps)
-    start = partial(start_episodes, env, params, hidden_dim, mesh=mesh)
-    step = episode_step(env, params, act_fn, keys_of, mesh=mesh)
+    start = partial(start_episodes, env, params, actor, mesh=mesh)
+    step = episode_step(env, params, actor, keys_of, mesh=mesh)
 
     # One program for the whole rollout and for each part of it behind a progress bar: steps lo..hi-1
     # into the loop's state (the envs, reset where lo is 0, and every step's outputs [S, N, ...]).
@@ -217,13 +217,13 @@ def _finite_or_none(x) -> float | None:
     return float(x) if np.isfinite(x) else None
 
 
-def evaluate_world(cfg: EvalConfig, dynamics, act_fn, hidden_dim: int, n_episodes: int, seed: int,
+def evaluate_world(cfg: EvalConfig, dynamics, actor, n_episodes: int, seed: int,
                    n_particles: int | None = None, progress: str | None = None) -> tuple[dict, np.ndarray]:
     """(metrics with wall_s, positions [S, N, V, 3]) of `n_episodes` episodes in one world (with a
     progress bar labelled `progress`, see `rollout`)."""
     env, params = make_env(cfg, dynamics, n_particles)
     t0 = time.perf_counter()
-    infos, pos, _ = rollout(env, params, act_fn, hidden_dim, n_episodes, cfg.steps, seed,
+    infos, pos, _ = rollout(env, params, actor, n_episodes, cfg.steps, seed,
                             progress=progress)
     check_finite(infos, pos)
     metrics = summarise(infos)

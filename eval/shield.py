@@ -7,7 +7,7 @@ the paper's -1 per collision step they took that trade in ~40 % of 3v3 episodes 
 of its mates, like the baseline, so it runs unchanged in both worlds; with one agent it is the
 greedy policy itself.
 
-    act_fn, hidden_dim = shielded(policy, heading_gain, speed)
+    actor = shielded(policy, heading_gain, speed, name, target_view)   # an rl.learn.actor.Actor
 
 The hidden state is the policy's followed by the planner's (zeros at the episode start).
 """
@@ -19,11 +19,12 @@ import jax
 import jax.numpy as jnp
 
 from rl import baselines
+from rl.learn.actor import Actor
 from rl.learn.policy import Policy
 
 
-def shielded(policy: Policy, heading_gain: float, speed: float):
-    """(act_fn, hidden_dim) of `policy`, greedy, behind the keep-clear planner."""
+def shielded(policy: Policy, heading_gain: float, speed: float, name: str, target_view: str) -> Actor:
+    """`policy`, greedy, behind the keep-clear planner, as the Actor `name` + shield."""
     inner = policy.hidden_dim
 
     def act(obs, hidden, key):
@@ -42,4 +43,4 @@ def shielded(policy: Policy, heading_gain: float, speed: float):
                                          hidden[..., inner:])
         return action, jnp.concatenate([policy_hidden, planner_hidden], axis=-1)
 
-    return act, inner + baselines.HIDDEN_DIM
+    return Actor(act, inner + baselines.HIDDEN_DIM, f"{name} + shield", target_view)

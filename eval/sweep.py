@@ -84,7 +84,7 @@ def with_value(vary: str, params, value, key, world: str, current: CurrentSettin
     return params  # n_agents: a static shape, one env per value
 
 
-def make_runner(env, base_params, act_fn, hidden_dim: int, vary: str, world: str, n_steps: int,
+def make_runner(env, base_params, actor, vary: str, world: str, n_steps: int,
                 seed: int, current: CurrentSettings):
     """A jitted `run(values [B], episode [B]) -> infos [S, B, ...]`: episode i of grid value v has
     the same keys whatever batch it is in, so batching and padding never change a result."""
@@ -101,24 +101,24 @@ def make_runner(env, base_params, act_fn, hidden_dim: int, vary: str, world: str
         def keys_of(s):
             return jax.random.fold_in(k_act, s), jax.vmap(jax.random.fold_in, in_axes=(0, None))(run_keys, s)
 
-        infos, _, _ = scan_episodes(env, params, act_fn, hidden_dim, fold(k_reset, episode),
+        infos, _, _ = scan_episodes(env, params, actor, fold(k_reset, episode),
                                     jnp.arange(n_steps), keys_of, params_axis=0)
         return infos
 
     return run
 
 
-def run_world(cfg, world: str, dynamics, act_fn, hidden_dim: int, vary: str, grid, episodes: int, seed: int,
+def run_world(cfg, world: str, dynamics, actor, vary: str, grid, episodes: int, seed: int,
               particles, batch_vehicles: int, current: CurrentSettings, bar, label: str) -> tuple[list, float]:
     """Metrics for every grid value in one world (named `world`, its `dynamics`) with one acting
-    function, and the wall time."""
+    actor, and the wall time."""
     t0 = time.perf_counter()
     groups = ([(cfg, list(range(len(grid))))] if vary != "n_agents" else
               [(dataclasses.replace(cfg, n_agents=int(v)), [i]) for i, v in enumerate(grid)])
     results: list = [None] * len(grid)
     for group_cfg, indices in groups:
         env, params = make_env(group_cfg, dynamics, particles)
-        run = make_runner(env, params, act_fn, hidden_dim, vary, world, group_cfg.steps, seed, current)
+        run = make_runner(env, params, actor, vary, world, group_cfg.steps, seed, current)
         items = [(i, e) for i in indices for e in range(episodes)]
         size = max(1, min(len(items), batch_vehicles // (group_cfg.n_agents + group_cfg.n_targets)))
         collected: dict[int, list] = {i: [] for i in indices}
@@ -287,11 +287,10 @@ def main(argv=None) -> dict:
             policies.check_layout(actor, policy_cfg)
     except policies.PolicyError as e:
         ap.error(str(e))
-    act_fn, hidden_dim, policy_name = actor.act, actor.hidden_dim, actor.name
-    runs = [("worlds", act_fn, hidden_dim, policy_name, policy_cfg)]
+    policy_name = actor.name
+    runs = [("worlds", actor, policy_cfg)]
     if policy_name != "circle" and not args.no_baseline:
-        circle = policies.scripted("circle")
-        runs.append(("baseline", circle.act, circle.hidden_dim, "circle", cfg))
+        runs.append(("baseline", policies.scripted("circle"), cfg))
     lo, hi, source = training_range(args.vary, args.policy, policy_name, cfg)
     if args.train_range:
         lo, hi, source = *args.train_range, "given"
@@ -307,10 +306,10 @@ def main(argv=None) -> dict:
     t0 = time.perf_counter()
     with tqdm(total=len(grid) * len(worlds) * len(runs), unit="value", dynamic_ncols=True,
               bar_format="{l_bar}{bar}| {n:.1f}/{total} [{elapsed}<{remaining}{postfix}]") as bar:
-        for group, fn, dim, name, run_cfg in runs:
+        for group, run_actor, run_cfg in runs:
             for world in worlds:
-                metrics, wall = run_world(run_cfg, world, dynamics[world], fn, dim, args.vary, grid, episodes,
-                                          args.seed, particles, batch, current, bar, name)
+                metrics, wall = run_world(run_cfg, world, dynamics[world], run_actor, args.vary, grid, episodes,
+                                          args.seed, particles, batch, current, bar, run_actor.name)
                 data["wall_s"][f"{group}/{world}"] = wall
                 for entry, m in zip(data["entries"], metrics):
                     entry[group][world] = m

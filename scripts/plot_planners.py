@@ -41,7 +41,7 @@ def main(argv=None) -> None:
     panels = {}
     for actor in actors:
         env, params = make_env(actor.on(cfg), dynamics)
-        infos, pos, _ = rollout(env, params, actor.act, actor.hidden_dim, 1, cfg.steps, args.seed)
+        infos, pos, _ = rollout(env, params, actor, 1, cfg.steps, args.seed)
         err = float(np.asarray(infos["tracking_error"]).mean())
         panels[f"{actor.name}: {err:.1f} m"] = np.asarray(pos)[:, 0]
         print(f"{actor.name}: tracking error {err:.2f} m over {cfg.steps} steps", file=sys.stderr)

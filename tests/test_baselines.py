@@ -166,10 +166,9 @@ def test_short_surrogate_run_keeps_agents_apart():
     distance), spawn encounters included."""
     cfg = get_config("3v3")
     actor = load_policy("circle", "3v3")
-    act, hidden_dim = actor.act, actor.hidden_dim
-    assert actor.name == "circle" and hidden_dim == baselines.HIDDEN_DIM and actor.target_view == "all"
+    assert actor.name == "circle" and actor.hidden_dim == baselines.HIDDEN_DIM and actor.target_view == "all"
     env, params = make_env(cfg, SurrogateDynamics(), n_particles=32)
-    infos, _, _ = rollout(env, params, act, hidden_dim, n_episodes=4, n_steps=40, seed=1)
+    infos, _, _ = rollout(env, params, actor, n_episodes=4, n_steps=40, seed=1)
     assert float(np.min(infos["min_agent_distance"])) > 10.0
 
 
@@ -186,9 +185,9 @@ class HoldCourse:
 
 def test_shield_keeps_a_head_on_policy_clear_and_defers_to_it_otherwise():
     from eval.shield import shielded
-    act, hidden_dim = shielded(HoldCourse(), GAIN, SPEED)
-    act = jax.jit(act)
-    assert hidden_dim == HoldCourse.hidden_dim + baselines.HIDDEN_DIM
+    actor = shielded(HoldCourse(), GAIN, SPEED, "hold", "all")
+    act, hidden_dim = jax.jit(actor.act), actor.hidden_dim
+    assert hidden_dim == HoldCourse.hidden_dim + baselines.HIDDEN_DIM and actor.name == "hold + shield"
     pos = np.array([[0.0, 0.0], [200.0, 0.0]])
     heading = np.array([0.0, np.pi])
     last = np.array([2, 2])
@@ -210,6 +209,7 @@ def test_shield_keeps_a_head_on_policy_clear_and_defers_to_it_otherwise():
 
 def test_shield_is_the_greedy_policy_for_one_agent():
     from eval.shield import shielded
-    act, hidden_dim = shielded(HoldCourse(), GAIN, SPEED)
+    actor = shielded(HoldCourse(), GAIN, SPEED, "hold", "all")
+    act, hidden_dim = actor.act, actor.hidden_dim
     action, hidden = act(observe(np.zeros((1, 2)), np.zeros(1), np.array([0])), jnp.zeros((1, 1, hidden_dim)), None)
     assert int(action[0, 0]) == 1  # the mask allows one notch from the last action (0): 1 is nearest to 2

@@ -16,6 +16,7 @@ from eval import gazebo_like
 from eval.configs import get_config
 from eval.runner import Diverged, check_finite, chunk_length, make_env, rollout
 from rl.baselines import BASELINES, HIDDEN_DIMS
+from rl.learn.actor import Actor
 from sim import atomic
 
 
@@ -30,9 +31,9 @@ def test_chunked_rollout_is_the_whole_scan(capsys):
     from rl.task.worlds.surrogate import SurrogateDynamics
     cfg = dataclasses.replace(get_config("1v1slow"), steps=5)  # 5: chunks of one step
     env, params = make_env(cfg, SurrogateDynamics(), n_particles=64)
-    act = BASELINES["random"](7.0, 1.0)
-    whole = rollout(env, params, act, HIDDEN_DIMS["random"], 3, cfg.steps, seed=4)
-    chunked = rollout(env, params, act, HIDDEN_DIMS["random"], 3, cfg.steps, seed=4, progress="test",
+    actor = Actor(BASELINES["random"](7.0, 1.0), HIDDEN_DIMS["random"], "random", "all")
+    whole = rollout(env, params, actor, 3, cfg.steps, seed=4)
+    chunked = rollout(env, params, actor, 3, cfg.steps, seed=4, progress="test",
                       show_progress=True)
     assert "test:" in capsys.readouterr().err  # the bar was drawn
     for a, b in zip(whole[1:], chunked[1:]):

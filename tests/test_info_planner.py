@@ -76,7 +76,7 @@ def test_info_runs_whole_episodes_and_keeps_closer_than_the_circle():
     for name in ("info", "circle"):
         actor = load_policy(name, "3v3")
         env, params = make_env(actor.on(cfg), SurrogateDynamics(), n_particles=200)
-        infos, _, _ = rollout(env, params, actor.act, actor.hidden_dim, 4, 40, seed=3)
+        infos, _, _ = rollout(env, params, actor, 4, 40, seed=3)
         assert np.isfinite(np.asarray(infos["tracking_error"])).all() and not np.asarray(infos["collision"]).any()
         near[name] = float(np.median(np.asarray(infos["nearest_distance"])[20:]))
     assert near["info"] < 0.75 * near["circle"], near

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from rl.baselines import random_act
-from rl.learn.evaluate import evaluate, policy_act
+from rl.learn.actor import Actor, policy_actor
+from rl.learn.evaluate import evaluate
 from rl.learn.mappo import MAPPO
 from rl.learn.policy import Policy
 from rl.learn.presets import get_preset, make_env
@@ -37,12 +38,12 @@ def test_transfmappo_beats_random_on_slow_1v1():
     algo = MAPPO(config, env, params)
     states, _ = jax.jit(jax.vmap(algo.train))(jax.random.split(jax.random.PRNGKey(config.seed), SEEDS))
     key = jax.random.PRNGKey(7)
-    random = evaluate(env, params, random_act, 128, HORIZON, key)
+    random = evaluate(env, params, Actor(random_act, 1, "random", "all"), 128, HORIZON, key)
     trained = []
     for i in range(SEEDS):
         policy = Policy(config, jax.tree.map(lambda leaf: leaf[i], states.actor.params))
-        trained.append(evaluate(env, params, policy_act(policy, greedy=False), 128, HORIZON, key,
-                                policy.hidden_dim))
+        trained.append(evaluate(env, params, policy_actor(policy, "trained", "all", greedy=False), 128,
+                                HORIZON, key))
     print(f"random {random}\ntrained {trained}")
     ret = np.mean([t["return"] for t in trained])
     err = np.mean([t["tracking_error"] for t in trained])

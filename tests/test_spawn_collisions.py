@@ -8,6 +8,7 @@ from bench import spawn_collisions as sc
 from rl.baselines import HIDDEN_DIM, circle_act
 from eval.configs import get_config
 from rl.baselines import agent_speed, heading_gain
+from rl.learn.actor import Actor
 from eval.runner import make_env, rollout
 from rl.task.worlds.surrogate import SurrogateDynamics
 
@@ -19,7 +20,7 @@ def test_counts_match_the_rollouts_closest_approaches():
     within d_safe (10 m) along a step, and each is counted once, at its first contact."""
     row = sc.spawn_collisions("5v5", "surrogate", episodes=60, steps=3, seed=5, particles=32)
     env, params = make_env(get_config("5v5"), SurrogateDynamics(), n_particles=32)
-    infos, _, _ = rollout(env, params, circle_act(heading_gain(), agent_speed()), HIDDEN_DIM, 60, 3, 5)
+    infos, _, _ = rollout(env, params, Actor(circle_act(heading_gain(), agent_speed()), HIDDEN_DIM, "circle", "all"), 60, 3, 5)
     close = np.flatnonzero((np.asarray(infos["min_agent_distance"]) < 10.0).any(axis=0))
     assert row["colliding_episodes"] == close.tolist()
     assert sum(row["first_contact_steps"]) == len(close) and len(row["first_contact_steps"]) == 3

@@ -21,8 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from rl.learn.config import TrainConfig
-from rl.task.scenarios import SCENARIOS
-from rl.task.targets import SPEED_PRESETS as SPEED
+from rl.task.scenarios import SCENARIOS, make
 
 # Everything the stages share (GPU-sized).
 BASE = dict(network="transformer", num_envs=2048, num_steps=128, update_epochs=4,
@@ -34,21 +33,26 @@ BASE = dict(network="transformer", num_envs=2048, num_steps=128, update_epochs=4
 TRAIN_PARTICLES = 2000
 
 
-def _stage(n_agents, n_targets, reward, speed, horizon=128, view="all", **train):
+def _stage(scenario, horizon=128, view="all", team=None, reward=None, **train):
+    """A stage on the eval scenario `scenario` (rl.task.scenarios.SCENARIOS): its team (or `team`,
+    (agents, targets), for a curriculum step between scenarios), its reward (or `reward`) and its
+    targets' speed, at the training horizon `horizon`."""
+    row = SCENARIOS[scenario]
+    n_agents, n_targets = team or (row.n_agents, row.n_targets)
     return dict(task=dict(n_agents=n_agents, n_targets=n_targets, target_view=view,
                           n_particles=TRAIN_PARTICLES),
-                task_params=dict(reward_kind=reward, target_speed=speed, horizon=horizon), **train)
+                task_params=dict(reward_kind=reward or row.reward, target_speed=row.target_speed,
+                                 horizon=horizon), **train)
 
 
-def _team_stage(n_agents, n_targets, reward, speed, horizon, view, **train):
+def _team_stage(scenario, horizon, view, team=None, reward=None, **train):
     """A stage with teammates. More gradient steps per sample at a constant learning rate: with the
     base's 4 minibatches, annealed, the GPU 2v2 / 3v3 stages (23 / 30 updates) did not learn where a
     CPU run of 7.7x the gradient steps on half the samples did (BENCHMARKS.md, "Learned policies and
     curriculum"); a gradient step replays 128 sequential steps, ~75 ms on an H100 whatever its width. The
     reward's keep-clear distance is 25 m (the collision metric stays at d_safe = 10 m), as the
     shipped 3v3 policy was fine-tuned."""
-    stage = _stage(n_agents, n_targets, reward, speed, horizon, view, num_minibatches=8,
-                   anneal_lr=False, **train)
+    stage = _stage(scenario, horizon, view, team, reward, num_minibatches=8, anneal_lr=False, **train)
     stage["task_params"]["keep_clear"] = 25.0
     return stage
 
@@ -58,28 +62,22 @@ def _near_stage():
     term (rl/task/rewards.py: + 0.3 within 50 m of the target, none beyond 150 m). Its parent trailed the
     target at ~132 m, where one observer's range-only floor is ~21 m against ~16 m at 60 m
     (BENCHMARKS.md, "Learned policies and curriculum")."""
-    stage = _stage(1, 1, "tracking", SPEED["fast"], 1024, num_envs=512, anneal_lr=False, actor_lr=2.5e-4,
-                   critic_lr=2.5e-4)
+    stage = _stage("1v1fast", 1024, num_envs=512, anneal_lr=False, actor_lr=2.5e-4, critic_lr=2.5e-4)
     stage["task_params"].update(proximity_weight=0.3, proximity_near=50.0, proximity_far=150.0)
     return stage
 
 
-def _fine_tune_stage(n_agents, n_targets, speed, view):
+def _fine_tune_stage(scenario: str):
     """A fleet row fine-tuned by PPO from the imitation start (rl.learn.imitate: a scripted planner
     cloned, policies/warmstart_imitate.msgpack): the tracking reward whatever the row (the rows are judged on the tracking error), a
     collision within the 25 m keep-clear margin at any instant of a step costs 3 (the policy runs
     without the shield), and a small constant learning rate so that the first updates, with a
     critic fitted to another reward, do not undo the cloned behaviour."""
-    stage = _team_stage(n_agents, n_targets, "tracking", speed, 1024, view,
-                        num_envs=1024 if n_agents <= 3 else 512, actor_lr=1e-4, critic_lr=2.5e-4)
+    stage = _team_stage(scenario, 1024, "assigned", reward="tracking",
+                        num_envs=1024 if SCENARIOS[scenario].n_agents <= 3 else 512, actor_lr=1e-4,
+                        critic_lr=2.5e-4)
     stage["task_params"]["collision_penalty"] = 3.0
     return stage
-
-
-def _fleet_row(name: str) -> dict:
-    """The fine-tune stage of an eval scenario's team (its agents, targets and speed)."""
-    row = SCENARIOS[name]
-    return _fine_tune_stage(row.n_agents, row.n_targets, row.target_speed, "assigned")
 
 
 @dataclass(frozen=True)
@@ -103,32 +101,29 @@ IMITATION = "imitate"
 # these rates. 1v1_near: the shipped 1v1fast fine-tune (126 updates in 254 s on one H200,
 # 2026-12-16). The table's order is the curriculum's: every stage after its parent.
 STAGES: dict[str, Stage] = {
-    "1v1": Stage(_stage(1, 1, "tracking", SPEED["fast"]), curriculum_steps=12_058_624),
-    "1v1slow": Stage(_stage(1, 1, "tracking", SPEED["slow"], total_steps=30_000_000)),
-    "1v1_h256": Stage(_stage(1, 1, "tracking", SPEED["fast"], 256, num_envs=1024), "1v1",
-                      curriculum_steps=3_932_160),
-    "1v1_h512": Stage(_stage(1, 1, "tracking", SPEED["fast"], 512, num_envs=512), "1v1_h256",
-                      curriculum_steps=3_932_160),
-    "1v1_h1024": Stage(_stage(1, 1, "tracking", SPEED["fast"], 1024, num_envs=512), "1v1_h512",
-                       curriculum_steps=3_670_016),
+    "1v1": Stage(_stage("1v1fast"), curriculum_steps=12_058_624),
+    "1v1slow": Stage(_stage("1v1slow", total_steps=30_000_000)),
+    "1v1_h256": Stage(_stage("1v1fast", 256, num_envs=1024), "1v1", curriculum_steps=3_932_160),
+    "1v1_h512": Stage(_stage("1v1fast", 512, num_envs=512), "1v1_h256", curriculum_steps=3_932_160),
+    "1v1_h1024": Stage(_stage("1v1fast", 1024, num_envs=512), "1v1_h512", curriculum_steps=3_670_016),
     "1v1_near": Stage(_near_stage(), "1v1_h1024", curriculum_steps=8_257_536, ships="1v1fast"),
     # at the speed of the 3v3 / 5v5 eval scenarios; each agent is shown only its assigned target
     # (rl.task.TaskConfig.target_view; BENCHMARKS.md, "Learned policies and curriculum": with every target
     # shown, 2v2-4v4 learned to flee, while the 1v1 policy tracks one assigned target)
-    "2v2": Stage(_team_stage(2, 2, "follow", SPEED["moderate"], 1024, "assigned", num_envs=1024), "1v1_h1024",
+    "2v2": Stage(_team_stage("3v3", 1024, "assigned", (2, 2), num_envs=1024), "1v1_h1024",
                  reset_critic=True, curriculum_steps=3_014_656),
-    "3v3": Stage(_team_stage(3, 3, "follow", SPEED["moderate"], 1024, "assigned", num_envs=640), "2v2",
+    "3v3": Stage(_team_stage("3v3", 1024, "assigned", num_envs=640), "2v2",
                  curriculum_steps=2_457_600, ships="3v3"),
-    "4v4": Stage(_team_stage(4, 4, "follow", SPEED["moderate"], 1024, "assigned", num_envs=512), "3v3",
+    "4v4": Stage(_team_stage("5v5", 1024, "assigned", (4, 4), num_envs=512), "3v3",
                  curriculum_steps=1_310_720),
-    "5v5": Stage(_team_stage(5, 5, "follow", SPEED["moderate"], 1024, "assigned", num_envs=384), "4v4",
+    "5v5": Stage(_team_stage("5v5", 1024, "assigned", num_envs=384), "4v4",
                  curriculum_steps=1_572_864, ships="5v5"),
-    "2v1": Stage(_team_stage(2, 1, "tracking", SPEED["very_fast"], 1024, "all", num_envs=1024), "1v1_h1024",
+    "2v1": Stage(_team_stage("3v1", 1024, "all", (2, 1), num_envs=1024), "1v1_h1024",
                  reset_critic=True, curriculum_steps=3_014_656),
-    "3v1": Stage(_team_stage(3, 1, "tracking", SPEED["very_fast"], 1024, "all", num_envs=1024), "2v1",
+    "3v1": Stage(_team_stage("3v1", 1024, "all", num_envs=1024), "2v1",
                  curriculum_steps=3_014_656, ships="3v1"),
     # the shipped fleet rows: PPO from `python -m rl.learn.imitate`
-    **{f"{name}_ft": Stage(_fleet_row(name), IMITATION) for name in ("3v1", "3v3", "5v5")},
+    **{f"{name}_ft": Stage(_fine_tune_stage(name), IMITATION) for name in ("3v1", "3v3", "5v5")},
 }
 
 
@@ -153,10 +148,9 @@ def _tuples(value):
 
 
 def make_env(config: TrainConfig):
-    """(env, env_params) of `config`: the UTracking task on the fitted surrogate."""
-    from rl.task import TaskConfig, UTracking
+    """(env, env_params) of `config`: the UTracking task on the fitted surrogate, built by
+    rl.task.scenarios.make from the stage's task fields (its scenario's team, reward and speed)."""
     from rl.task.worlds.surrogate import SurrogateDynamics
 
-    env = UTracking(TaskConfig(**{k: _tuples(v) for k, v in config.task.items()}),
-                    dynamics=SurrogateDynamics())
-    return env, env.default_params(**config.task_params)
+    return make(None, SurrogateDynamics(), config.task_params,
+                **{k: _tuples(v) for k, v in config.task.items()})

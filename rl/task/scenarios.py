@@ -3,8 +3,10 @@ reward its policy is trained for and judged by, the follow radius, the policy sh
 paper's Table II row where the paper has one. Adding a scenario (a 6v6, say) is one entry of
 `SCENARIOS`; the eval, the sweeps, the benches and the PettingZoo adapter all read this table.
 
-`make(name, world)` builds a scenario's environment and parameters in either world, the way
-`gymnax.make` and MuJoCo Playground's registry do.
+`make(scenario, world)` builds a scenario's environment and parameters in either world, the way
+`gymnax.make` and MuJoCo Playground's registry do. It is the project's one env builder: the
+training stages (rl.learn.presets, which name the scenario whose team, reward and speed they train
+on), the eval and its sweeps, imitation and the benches all build their envs here.
 """
 from __future__ import annotations
 
@@ -67,17 +69,18 @@ def make_dynamics(world: str):
     return MjxDynamics()
 
 
-def build(scenario: Scenario, dynamics, **task):
-    """(env, params) of `scenario` in the world of `dynamics`; `task` sets TaskConfig fields beyond
-    the team (the target view, the filter's settings, the particles)."""
-    env = UTracking(TaskConfig(n_agents=scenario.n_agents, n_targets=scenario.n_targets, **task),
-                    dynamics=dynamics)
-    params = env.default_params(dyn_params=dynamics.default_params(), target_speed=scenario.target_speed,
-                                horizon=scenario.steps, reward_kind=scenario.reward,
-                                follow_radius=scenario.follow_radius)
-    return env, params
+def make(scenario: str | Scenario | None, world="surrogate", params: dict | None = None, **task):
+    """(env, params): the task of `scenario` in `world`.
 
-
-def make(name: str, world: str = "surrogate", **task):
-    """(env, params) of the scenario `name` in `world` ('surrogate' | 'mjx')."""
-    return build(get(name), make_dynamics(world), **task)
+    `scenario`: a name of SCENARIOS, a `Scenario` (an eval config, its team or length changed by a
+    sweep), or None for a task set wholly by `task` and `params` (a training stage's config, which
+    holds its scenario's team, reward and speed already; a benchmark's bare team). `world`: a name of
+    WORLDS or a `Dynamics`. `task`: TaskConfig fields beyond the team (the target view, the filter,
+    the particles); `params`: TaskParams values over the scenario's (horizon, keep-clear, ...)."""
+    row = get(scenario) if isinstance(scenario, str) else scenario
+    dynamics = make_dynamics(world) if isinstance(world, str) else world
+    own = {} if row is None else dict(target_speed=row.target_speed, horizon=row.steps,
+                                      reward_kind=row.reward, follow_radius=row.follow_radius)
+    team = {} if row is None else dict(n_agents=row.n_agents, n_targets=row.n_targets)
+    env = UTracking(TaskConfig(**team, **task), dynamics=dynamics)
+    return env, env.default_params(dyn_params=dynamics.default_params(), **{**own, **(params or {})})
