@@ -18,8 +18,10 @@ import platform
 import time
 
 import jax
-import jax.numpy as jnp
 
+from rl.baselines import HIDDEN_DIMS, random_act
+from rl.learn.actor import Actor
+from rl.learn.episodes import start_episodes, step_episodes
 from rl.learn.presets import TRAIN_PARTICLES
 from rl.task import TaskConfig, UTracking, acoustics
 from rl.task.scenarios import make
@@ -35,23 +37,19 @@ PAPER = {1: {1: 1289, 128: 68508, 1024: 81686}, 2: {1: 1068, 128: 19712, 1024: 2
 GAZEBO = {1: 2.7, 2: 1.0, 3: 0.4, 4: 0.3, 5: 0.2}
 
 
+RANDOM = Actor(random_act, HIDDEN_DIMS["random"], "random", "all")  # the uniform valid-action baseline
+
+
 def make_rollout(env: UTracking, params, n_envs: int, n_steps: int):
-    def random_valid(key, action_mask):
-        # Uniform over the allowed actions of each agent.
-        logits = jnp.where(action_mask, 0.0, -jnp.inf)
-        return jax.random.categorical(key, logits).astype(jnp.int32)
-
-    def one_step(carry, key):
-        obs, state = carry
+    """A jitted `rollout(key, carry) -> (carry, mean reward, mean tracking error)`: `n_steps` steps of
+    `n_envs` envs under the random valid policy, on the one episode loop (rl.learn.episodes)."""
+    def keys_of(key):
         k_act, k_env = jax.random.split(key)
-        actions = random_valid(k_act, obs.action_mask)
-        obs, state, reward, done, info = env.step(k_env, state, actions, params)
-        return (obs, state), (reward.mean(), info["tracking_error"].mean())
+        return k_act, jax.random.split(k_env, n_envs)
 
-    def rollout(key, obs, state):
-        keys = jax.random.split(key, (n_steps, n_envs))
-        (obs, state), (r, e) = jax.lax.scan(jax.vmap(one_step), (obs, state), keys)
-        return obs, state, r.mean(), e.mean()
+    def rollout(key, carry):
+        carry, (info, _, reward) = step_episodes(env, params, RANDOM, carry, jax.random.split(key, n_steps), keys_of)
+        return carry, reward.mean(), info["tracking_error"].mean()
 
     return jax.jit(rollout)
 
@@ -124,10 +122,9 @@ def bench_one(n: int, n_envs: int, particles: int, args) -> dict:
     env, params = make(None, args.world, {"horizon": 256}, n_agents=n, n_targets=n, n_particles=particles,
                        tracker=args.tracker, **filter_settings(args))
     key = jax.random.PRNGKey(0)
-    obs, state = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(jax.random.split(key, n_envs), params)
+    carry = jax.jit(lambda k: start_episodes(env, params, RANDOM, jax.random.split(k, n_envs)))(key)
     rollout = make_rollout(env, params, n_envs, args.steps)
-    first, best = timed(rollout, (key, obs, state),
-                        lambda i, out: (jax.random.PRNGKey(i + 1), out[0], out[1]), args.repeats)
+    first, best = timed(rollout, (key, carry), lambda i, out: (jax.random.PRNGKey(i + 1), out[0]), args.repeats)
     sps = n_envs * args.steps / best
     per_step = n * n * particles if args.tracker == "pf" else 0
     return dict(config=f"{n}A{n}T", particles=particles, n_agents=n, n_targets=n, n_envs=n_envs,

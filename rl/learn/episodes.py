@@ -1,8 +1,9 @@
 """The one episode loop: an actor (`rl.learn.actor.Actor`: `act(obs, hidden, key) -> (action,
-hidden)` and the width of its hidden state) steps a batch of envs of the task for a sequence of steps, in one `lax.scan`, and returns every step's infos,
-the vehicles' start positions and the rewards. The eval, the sweeps, the training-time evaluation
-and the benches that roll out policies all run it; the learner's rollout keeps its own only because
-it records transitions for the update. Call these inside jit.
+hidden)` and the width of its hidden state) steps a batch of envs of the task for a sequence of
+steps, in one `lax.scan`, and returns every step's infos, the vehicles' start positions and the
+rewards. The eval, the sweeps, the training-time evaluation and the benches (bench_task's random
+policy included) all run it; the learners' rollout (rl.learn.rollout: PPO and imitation) keeps its
+own because it steps the critic too and records what the update needs. Call these inside jit.
 """
 from __future__ import annotations
 

@@ -44,7 +44,7 @@ from rl.learn.curves import plot_curves
 from rl.learn.mappo import gae, log_prob
 from rl.learn.networks import hidden_dim, make_networks
 from rl.learn.presets import BASE, STAGES, get_preset, make_env
-from rl.learn.rollout import flat_obs, flatten_agents, per_agent, replay, unflatten_agents
+from rl.learn.rollout import flat_obs, flatten_agents, replay, rollout
 from rl.learn.train import NETWORK_FIELDS, parse_set
 from rl.task import heading_models, observations, spaces
 from sim import atomic, cli
@@ -157,6 +157,37 @@ class Batch:
     critic_h0: jax.Array
 
 
+@dataclass(frozen=True)
+class DAgger:
+    """The collection's behaviour (rl.learn.rollout's hook): each row executes the teacher's action
+    with probability `beta`, else a sample of the student; the teacher's label is recorded."""
+
+    teacher: Callable  # act_fn(obs, hidden, key) -> (action, hidden), greedy
+    beta: Any  # the teacher's share of the executed actions
+
+    def split(self, key):
+        k_mix, k_act, k_env = jax.random.split(key, 3)
+        return (k_mix, k_act), k_env
+
+    def act(self, keys, carry: Carry, logits):
+        k_mix, k_act = keys
+        label, teacher_h = self.teacher(carry.obs, carry.teacher_h, None)
+        label = flatten_agents(label)
+        student = jax.random.categorical(k_act, logits).astype(jnp.int32)
+        return jnp.where(jax.random.uniform(k_mix, student.shape) < self.beta, label, student), (label, teacher_h)
+
+    def finish(self, before: Carry, after: Carry, step):
+        label, teacher_h = step.aux
+        teacher_h = jnp.where(step.done[:, None, None], 0.0, teacher_h)  # a fresh episode: no memory
+        batch = Batch(step.obs, before.reset, label, step.value, flatten_agents(step.reward), step.done_rows,
+                      before.actor_h, before.critic_h)
+        metrics = {"tracking_error": step.info["tracking_error"].mean(),
+                   "collision": step.info["collision"].astype(jnp.float32).mean(),
+                   "agree": (jnp.argmax(step.logits, -1) == label).mean(),
+                   "reward": step.reward.mean()}
+        return after.replace(teacher_h=teacher_h), batch, metrics
+
+
 class Imitation:
     """The scenarios' envs, the networks and the jitted collect / gradient functions."""
 
@@ -205,34 +236,10 @@ class Imitation:
     def _collect(self, env, params, stage: TrainConfig, actor_params, critic_params, carry: Carry, key, beta):
         """`num_steps` steps of the DAgger mixture: (carry, Batch, metrics of the steps); the value
         targets use the stage's reward scale, discount and lambda, as its PPO stage will."""
-        n_agents = env.config.n_agents
-        step_env = jax.vmap(env.step, in_axes=(0, 0, 0, None))
-
-        def step(c: Carry, key):
-            k_mix, k_act, k_env = jax.random.split(key, 3)
-            obs = flat_obs(c.obs)
-            actor_h, logits = self.actor.apply(actor_params, c.actor_h, obs.tokens, obs.token_mask,
-                                               obs.action_mask, c.reset)
-            critic_h, value = self.critic.apply(critic_params, c.critic_h, obs.world_tokens, c.reset)
-            label, teacher_h = self.teacher(c.obs, c.teacher_h, None)
-            label = flatten_agents(label)
-            student = jax.random.categorical(k_act, logits).astype(jnp.int32)
-            action = jnp.where(jax.random.uniform(k_mix, student.shape) < beta, label, student)
-            next_obs, state, reward, done, info = step_env(
-                jax.random.split(k_env, c.teacher_h.shape[0]), c.env_state, unflatten_agents(action, n_agents), params)
-            teacher_h = jnp.where(done[:, None, None], 0.0, teacher_h)  # a fresh episode: no memory
-            done_rows = per_agent(done, n_agents)
-            out = (Batch(obs, c.reset, label, value, flatten_agents(reward), done_rows, c.actor_h, c.critic_h),
-                   {"tracking_error": info["tracking_error"].mean(),
-                    "collision": info["collision"].astype(jnp.float32).mean(),
-                    "agree": (jnp.argmax(logits, -1) == label).mean(),
-                    "reward": reward.mean()})
-            return Carry(state, next_obs, done_rows, actor_h, critic_h, teacher_h), out
-
         h0 = (carry.actor_h, carry.critic_h)
-        carry, (batch, metrics) = jax.lax.scan(step, carry, jax.random.split(key, self.config.num_steps))
-        _, last_value = self.critic.apply(critic_params, carry.critic_h, flat_obs(carry.obs).world_tokens,
-                                          carry.reset)
+        carry, batch, last_value, metrics = rollout(
+            env, params, partial(self.actor.apply, actor_params), partial(self.critic.apply, critic_params),
+            carry, key, self.config.num_steps, DAgger(self.teacher, beta))
         _, targets = gae(batch.reward * stage.reward_scale, batch.value, batch.done, last_value,
                          stage.gamma, stage.gae_lambda)
         batch = batch.replace(value=targets, actor_h0=h0[0], critic_h0=h0[1])
