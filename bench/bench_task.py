@@ -20,10 +20,10 @@ import time
 import jax
 
 from rl.baselines import HIDDEN_DIMS, random_act
-from rl.learn.actor import Actor
 from rl.learn.episodes import start_episodes, step_episodes
 from rl.learn.presets import TRAIN_PARTICLES
 from rl.task import TaskConfig, UTracking, acoustics
+from rl.task.actor import Actor
 from rl.task.scenarios import make
 from rl.task.trackers.particle_filter import FILTERS
 from rl.task.worlds.surrogate import SurrogateDynamics

@@ -28,7 +28,7 @@ import numpy as np
 from eval.configs import get_config, get_team_config
 from eval.runner import make_env, rollout, summarise
 from rl.baselines import CIRCLE, HIDDEN_DIM, agent_speed, circle_act, heading_gain
-from rl.learn.actor import Actor
+from rl.task.actor import Actor
 from rl.task.scenarios import WORLDS, make_dynamics
 from sim import atomic
 

@@ -2,7 +2,7 @@
 scenario's shipped one by default), a checkpoint behind the keep-clear shield, or a scripted
 baseline. Every evaluating command (the eval, the sweeps, the benches) loads its policy here.
 
-    actor = policies.load(spec, scenario, shield=False)   # rl.learn.actor.Actor(act, hidden_dim, name, target_view)
+    actor = policies.load(spec, scenario, shield=False)   # rl.task.actor.Actor(act, hidden_dim, name, target_view)
     policies.check_layout(actor, cfg)                       # fails clearly on another token layout
 """
 from __future__ import annotations
@@ -14,8 +14,8 @@ import sys
 import jax
 import numpy as np
 
-from rl.baselines import BASELINES, HIDDEN_DIMS, agent_speed, heading_gain
-from rl.learn.actor import Actor, policy_actor
+from rl.baselines import BASELINES, agent_speed, heading_gain, scripted
+from rl.task.actor import Actor
 from rl.task.scenarios import get as get_scenario
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -32,11 +32,6 @@ def checkpoint_path(spec: str | None, scenario: str) -> str | None:
         return None
     path = spec or str(ROOT / get_scenario(scenario).policy)
     return None if spec is None and not os.path.exists(path) else path
-
-
-def scripted(name: str) -> Actor:
-    """A baseline of rl.baselines by name."""
-    return Actor(BASELINES[name](heading_gain(), agent_speed()), HIDDEN_DIMS[name], name, "all")
 
 
 def target_view_of(path: str) -> str:
@@ -76,7 +71,7 @@ def load(spec: str | None, scenario: str, shield: bool = False) -> Actor:
     if shield:
         from eval.shield import shielded
         return shielded(policy, heading_gain(), agent_speed(), name, view)
-    return policy_actor(policy, name, view)
+    return policy.as_actor(name, view)
 
 
 def check_layout(actor: Actor, cfg) -> None:

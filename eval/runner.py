@@ -1,4 +1,4 @@
-"""Run one actor (rl.learn.actor.Actor) for whole episodes of the UTracking task in a given world, batched over
+"""Run one actor (rl.task.actor.Actor) for whole episodes of the UTracking task in a given world, batched over
 episodes, and reduce the per-step metrics to the Table II numbers.
 
 The same seed gives the same spawns, target manoeuvres and sensor noise in every world (the task

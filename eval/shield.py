@@ -7,7 +7,7 @@ the paper's -1 per collision step they took that trade in ~40 % of 3v3 episodes 
 of its mates, like the baseline, so it runs unchanged in both worlds; with one agent it is the
 greedy policy itself.
 
-    actor = shielded(policy, heading_gain, speed, name, target_view)   # an rl.learn.actor.Actor
+    actor = shielded(policy, heading_gain, speed, name, target_view)   # an rl.task.actor.Actor
 
 The hidden state is the policy's followed by the planner's (zeros at the episode start).
 """
@@ -19,8 +19,8 @@ import jax
 import jax.numpy as jnp
 
 from rl import baselines
-from rl.learn.actor import Actor
 from rl.learn.policy import Policy
+from rl.task.actor import Actor
 
 
 def shielded(policy: Policy, heading_gain: float, speed: float, name: str, target_view: str) -> Actor:

@@ -47,6 +47,7 @@ import jax
 import jax.numpy as jnp
 
 from rl.task import TaskConfig, clearance, heading_models, observations, spaces
+from rl.task.actor import Actor
 from rl.task.clearance import MATE_FIELDS, arc, wrap as _wrap
 
 # m. The tightest turn is ~18 m (0.24 rad held at 1 m/s, surrogate), but the rudder moves one notch
@@ -222,3 +223,8 @@ def _info_act(heading_gain: float, speed: float):
 
 BASELINES = {"circle": circle_act, "info": _info_act, "random": lambda heading_gain, speed: random_act}
 HIDDEN_DIMS = {"circle": HIDDEN_DIM, "info": HIDDEN_DIM, "random": 1}  # info keeps the circle's memory
+
+
+def scripted(name: str) -> Actor:
+    """The baseline `name` as an Actor, with the fitted heading model's gain and the agents' speed."""
+    return Actor(BASELINES[name](heading_gain(), agent_speed()), HIDDEN_DIMS[name], name, "all")

@@ -16,7 +16,7 @@ from eval import gazebo_like
 from eval.configs import get_config
 from eval.runner import Diverged, check_finite, chunk_length, make_env, rollout
 from rl.baselines import BASELINES, HIDDEN_DIMS
-from rl.learn.actor import Actor
+from rl.task.actor import Actor
 from sim import atomic
 
 

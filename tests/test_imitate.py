@@ -8,8 +8,9 @@ import jax
 import numpy as np
 import pytest
 
+from rl.baselines import scripted
 from rl.learn import checkpoint
-from rl.learn.imitate import ImitateConfig, Imitation, _apply, main, make_teacher
+from rl.learn.imitate import ImitateConfig, Imitation, _apply, main
 from rl.learn.mappo import MAPPO
 from rl.learn.policy import Policy
 from rl.learn.presets import get_preset, make_env
@@ -23,8 +24,7 @@ SMALL = dict(num_envs=2, num_steps=6, n_particles=16, iterations=2, epochs=2, da
 def run2v1():
     # 40 iterations of one gradient step: the learning rate's schedule spans the fitting test's 40 steps
     config = ImitateConfig(scenarios=("2v1",), **{**SMALL, "iterations": 40, "epochs": 1})
-    teacher, hidden = make_teacher("circle")
-    run = Imitation(config, teacher, hidden)
+    run = Imitation(config, scripted("circle"))
     actor, critic, carries = run.init(jax.random.PRNGKey(0))
     return run, actor, critic, carries
 

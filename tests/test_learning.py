@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from rl.baselines import random_act
-from rl.learn.actor import Actor, policy_actor
 from rl.learn.evaluate import evaluate
 from rl.learn.mappo import MAPPO
 from rl.learn.policy import Policy
 from rl.learn.presets import get_preset, make_env
+from rl.task.actor import Actor
 
 pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out
 
@@ -42,7 +42,7 @@ def test_transfmappo_beats_random_on_slow_1v1():
     trained = []
     for i in range(SEEDS):
         policy = Policy(config, jax.tree.map(lambda leaf: leaf[i], states.actor.params))
-        trained.append(evaluate(env, params, policy_actor(policy, "trained", "all", greedy=False), 128,
+        trained.append(evaluate(env, params, policy.as_actor("trained", "all", greedy=False), 128,
                                 HORIZON, key))
     print(f"random {random}\ntrained {trained}")
     ret = np.mean([t["return"] for t in trained])

@@ -48,7 +48,7 @@ COMMON = textwrap.dedent("""
         from eval.configs import get_config
         from eval.runner import evaluate_world
         from rl.baselines import random_act
-        from rl.learn.actor import Actor
+        from rl.task.actor import Actor
         from rl.task.worlds.surrogate import SurrogateDynamics
         cfg = dataclasses.replace(get_config("1v1slow"), steps=STEPS)
         metrics, pos = evaluate_world(cfg, SurrogateDynamics(), Actor(random_act, 1, "random", "all"), EPISODES, seed=3,

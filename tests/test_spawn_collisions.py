@@ -5,11 +5,10 @@ import numpy as np
 import pytest
 
 from bench import spawn_collisions as sc
-from rl.baselines import HIDDEN_DIM, circle_act
 from eval.configs import get_config
-from rl.baselines import agent_speed, heading_gain
-from rl.learn.actor import Actor
 from eval.runner import make_env, rollout
+from rl.baselines import HIDDEN_DIM, agent_speed, circle_act, heading_gain
+from rl.task.actor import Actor
 from rl.task.worlds.surrogate import SurrogateDynamics
 
 pytestmark = pytest.mark.slow  # the fast tier (-m 'not slow') leaves this file out

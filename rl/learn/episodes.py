@@ -1,4 +1,4 @@
-"""The one episode loop: an actor (`rl.learn.actor.Actor`: `act(obs, hidden, key) -> (action,
+"""The one episode loop: an actor (`rl.task.actor.Actor`: `act(obs, hidden, key) -> (action,
 hidden)` and the width of its hidden state) steps a batch of envs of the task for a sequence of
 steps, in one `lax.scan`, and returns every step's infos, the vehicles' start positions and the
 rewards. The eval, the sweeps, the training-time evaluation and the benches (bench_task's random

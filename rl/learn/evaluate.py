@@ -1,4 +1,4 @@
-"""Evaluate an actor (rl.learn.actor.Actor) on the task for one episode of every env: mean return,
+"""Evaluate an actor (rl.task.actor.Actor) on the task for one episode of every env: mean return,
 tracking error (system error, every step and target), collision and lost rates.
 """
 from __future__ import annotations

@@ -30,7 +30,7 @@ import time
 import types
 from dataclasses import dataclass
 from functools import partial
-from typing import Any, Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -38,6 +38,7 @@ import optax
 from flax import struct
 from flax.training.train_state import TrainState
 
+from rl.baselines import scripted
 from rl.learn import checkpoint
 from rl.learn.config import TrainConfig
 from rl.learn.curves import plot_curves
@@ -47,6 +48,7 @@ from rl.learn.presets import BASE, STAGES, get_preset, make_env
 from rl.learn.rollout import flat_obs, flatten_agents, replay, rollout
 from rl.learn.train import NETWORK_FIELDS, parse_set
 from rl.task import heading_models, observations, spaces
+from rl.task.actor import Actor
 from sim import atomic, cli
 
 CHECKPOINT = "checkpoint.msgpack"
@@ -162,7 +164,7 @@ class DAgger:
     """The collection's behaviour (rl.learn.rollout's hook): each row executes the teacher's action
     with probability `beta`, else a sample of the student; the teacher's label is recorded."""
 
-    teacher: Callable  # act_fn(obs, hidden, key) -> (action, hidden), greedy
+    teacher: Actor  # a scripted planner (rl.baselines.scripted)
     beta: Any  # the teacher's share of the executed actions
 
     def split(self, key):
@@ -171,7 +173,7 @@ class DAgger:
 
     def act(self, keys, carry: Carry, logits):
         k_mix, k_act = keys
-        label, teacher_h = self.teacher(carry.obs, carry.teacher_h, None)
+        label, teacher_h = self.teacher.act(carry.obs, carry.teacher_h, None)
         label = flatten_agents(label)
         student = jax.random.categorical(k_act, logits).astype(jnp.int32)
         return jnp.where(jax.random.uniform(k_mix, student.shape) < self.beta, label, student), (label, teacher_h)
@@ -191,12 +193,12 @@ class DAgger:
 class Imitation:
     """The scenarios' envs, the networks and the jitted collect / gradient functions."""
 
-    def __init__(self, config: ImitateConfig, teacher: Callable, teacher_hidden: int):
+    def __init__(self, config: ImitateConfig, teacher: Actor):
         self.config = config
         self.net_config = network_config(config)
         self.actor, self.critic = make_networks(self.net_config)
         self.hidden = hidden_dim(self.net_config)
-        self.teacher, self.teacher_hidden = teacher, teacher_hidden
+        self.teacher = teacher
         self.stages = [get_preset(s).replace(
             task={**get_preset(s).task, "n_particles": config.n_particles, "target_view": "assigned"})
             for s in config.scenarios]
@@ -215,7 +217,7 @@ class Imitation:
         obs, state = jax.vmap(env.stagger, in_axes=(0, 0, None))(jax.random.split(k_stagger, n), state, params)
         a = env.config.n_agents
         h = jnp.zeros((n * a, self.hidden))
-        return Carry(state, obs, jnp.ones(n * a, bool), h, h, jnp.zeros((n, a, self.teacher_hidden)))
+        return Carry(state, obs, jnp.ones(n * a, bool), h, h, jnp.zeros((n, a, self.teacher.hidden_dim)))
 
     def init(self, key):
         """(actor, critic, carries) for every scenario."""
@@ -284,14 +286,14 @@ def save(path: str, actor, critic, key, iteration: int, net_config: TrainConfig,
     checkpoint.save(path, state, net_config, meta)
 
 
-def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: int,
+def imitate(config: ImitateConfig, out: str, teacher: Actor,
             minutes: float | None = None, plot: str | None = None, quiet: bool = False,
             init: str | None = None):
     """Run (or resume) the imitation in folder `out`, a fresh one from the weights of the
     checkpoint `init` if given; returns (actor params, history)."""
     start = time.time()
     say = (lambda s: None) if quiet else (lambda s: print(s, flush=True))
-    run = Imitation(config, teacher, teacher_hidden)
+    run = Imitation(config, teacher)
     key = jax.random.PRNGKey(config.seed)
     key, k_init = jax.random.split(key)
     actor, critic, carries = run.init(k_init)
@@ -377,13 +379,6 @@ def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: 
     return actor.params, history
 
 
-def make_teacher(name: str):
-    """(act_fn, hidden size) of the scripted planner `name` of rl.baselines, with the fitted heading
-    model's gain and the agents' speed (the teachers live with the other baselines)."""
-    from rl.baselines import BASELINES, HIDDEN_DIMS, agent_speed, heading_gain
-    return BASELINES[name](heading_gain(), agent_speed()), HIDDEN_DIMS[name]
-
-
 def main(argv=None):
     p = cli.ArgumentParser(prog="python -m rl.learn.imitate", description=__doc__.split("\n")[0])
     p.add_argument("--out", default="runs/imitate", type=cli.folder, help="run folder (resumed if it holds a checkpoint)")
@@ -398,8 +393,7 @@ def main(argv=None):
     except (ValueError, TypeError) as e:
         p.error(str(e))
     try:
-        teacher, teacher_hidden = make_teacher(config.teacher)
-        imitate(config, args.out, teacher, teacher_hidden, args.minutes, args.plot or None, init=args.init)
+        imitate(config, args.out, scripted(config.teacher), args.minutes, args.plot or None, init=args.init)
     except (checkpoint.CheckpointError, heading_models.HeadingModelsError) as e:
         # a corrupt checkpoint, one of other settings, a coefficients file that cannot be used
         p.error(str(e))

@@ -17,6 +17,7 @@ import jax.numpy as jnp
 from rl.learn import checkpoint
 from rl.learn.config import TrainConfig
 from rl.learn.networks import hidden_dim, make_networks
+from rl.task.actor import Actor
 from rl.task.spaces import SELF, Observation
 
 
@@ -75,3 +76,9 @@ class Policy:
     def act(self, obs: Observation, hidden, key=None):
         """Greedy (`key` None) or sampled actions for every agent, and the next hidden state."""
         return self._act(obs, hidden, key)
+
+    def as_actor(self, name: str, target_view: str, greedy: bool = True) -> Actor:
+        """This policy as an `rl.task.actor.Actor`, acting greedily (argmax) or, with `greedy` off,
+        sampling with the key it is given."""
+        return Actor(lambda obs, hidden, key: self.act(obs, hidden, None if greedy else key), self.hidden_dim,
+                     name, target_view)

@@ -32,7 +32,6 @@ import numpy as np
 from rl.learn import checkpoint, sharding, sizes
 from rl.learn.config import TrainConfig
 from rl.learn.curves import plot_curves
-from rl.learn.actor import policy_actor
 from rl.learn.evaluate import evaluate
 from rl.learn.mappo import MAPPO
 from rl.learn.networks import NETWORKS
@@ -98,8 +97,8 @@ def greedy_eval(config: TrainConfig, state, env, env_params, n_envs: int) -> dic
     policy = Policy(config, jax.tree.map(jax.numpy.asarray, sharding.to_host(state.actor.params)))
     horizon = int(env_params.horizon)
     key = jax.random.PRNGKey(config.seed + 1_000_003)
-    actor = policy_actor(policy, config.preset, config.task.get("target_view", "all"))
-    return evaluate(env, env_params, actor, n_envs, horizon, key)
+    return evaluate(env, env_params, policy.as_actor(config.preset, config.task.get("target_view", "all")), n_envs,
+                    horizon, key)
 
 
 def read_history(path: str, before_update: int) -> list[dict]:
