@@ -19,11 +19,10 @@ import time
 
 import jax
 
-from rl.baselines import HIDDEN_DIMS, random_act
+from rl.baselines import scripted
 from rl.learn.episodes import start_episodes, step_episodes
 from rl.learn.presets import TRAIN_PARTICLES
 from rl.task import TaskConfig, UTracking, acoustics
-from rl.task.actor import Actor
 from rl.task.scenarios import make
 from rl.task.trackers.particle_filter import FILTERS
 from rl.task.worlds.surrogate import SurrogateDynamics
@@ -37,18 +36,15 @@ PAPER = {1: {1: 1289, 128: 68508, 1024: 81686}, 2: {1: 1068, 128: 19712, 1024: 2
 GAZEBO = {1: 2.7, 2: 1.0, 3: 0.4, 4: 0.3, 5: 0.2}
 
 
-RANDOM = Actor(random_act, HIDDEN_DIMS["random"], "random", "all")  # the uniform valid-action baseline
-
-
-def make_rollout(env: UTracking, params, n_envs: int, n_steps: int):
+def make_rollout(env: UTracking, params, actor, n_envs: int, n_steps: int):
     """A jitted `rollout(key, carry) -> (carry, mean reward, mean tracking error)`: `n_steps` steps of
-    `n_envs` envs under the random valid policy, on the one episode loop (rl.learn.episodes)."""
+    `n_envs` envs under `actor` (the random valid policy), on the one episode loop (rl.learn.episodes)."""
     def keys_of(key):
         k_act, k_env = jax.random.split(key)
         return k_act, jax.random.split(k_env, n_envs)
 
     def rollout(key, carry):
-        carry, (info, _, reward) = step_episodes(env, params, RANDOM, carry, jax.random.split(key, n_steps), keys_of)
+        carry, (info, _, reward) = step_episodes(env, params, actor, carry, jax.random.split(key, n_steps), keys_of)
         return carry, reward.mean(), info["tracking_error"].mean()
 
     return jax.jit(rollout)
@@ -122,8 +118,9 @@ def bench_one(n: int, n_envs: int, particles: int, args) -> dict:
     env, params = make(None, args.world, {"horizon": 256}, n_agents=n, n_targets=n, n_particles=particles,
                        tracker=args.tracker, **filter_settings(args))
     key = jax.random.PRNGKey(0)
-    carry = jax.jit(lambda k: start_episodes(env, params, RANDOM, jax.random.split(k, n_envs)))(key)
-    rollout = make_rollout(env, params, n_envs, args.steps)
+    actor = scripted("random")
+    carry = jax.jit(lambda k: start_episodes(env, params, actor, jax.random.split(k, n_envs)))(key)
+    rollout = make_rollout(env, params, actor, n_envs, args.steps)
     first, best = timed(rollout, (key, carry), lambda i, out: (jax.random.PRNGKey(i + 1), out[0]), args.repeats)
     sps = n_envs * args.steps / best
     per_step = n * n * particles if args.tracker == "pf" else 0
