@@ -96,7 +96,7 @@ def _product_lines(word: str) -> list[str]:
 
 def test_a_6v6_scenario_is_one_entry_of_the_table(monkeypatch):
     """docs/architecture.md, worked example 1: one `Scenario` line, and the env builder, the eval's
-    config and the policy loader all have the 6v6."""
+    config and the policy loader all have the 6v6; one `Stage` line trains on it."""
     from eval import policies
     from eval.configs import get_config
     from rl.task import scenarios
@@ -119,6 +119,12 @@ def test_a_6v6_scenario_is_one_entry_of_the_table(monkeypatch):
 
     obs, reward = one_step(jax.random.PRNGKey(0))
     assert obs.action_mask.shape[0] == 6 and int(params.horizon) == 300 and reward.shape == (6,)
+
+    from rl.learn import presets
+    monkeypatch.setitem(presets.STAGES, "6v6_ft", presets.Stage(presets._fine_tune_stage("6v6"), presets.IMITATION))
+    train_env, train_params = presets.make_env(presets.get_preset("6v6_ft", cpu=True))
+    assert (train_env.config.n_agents, train_env.config.n_targets) == (6, 6)
+    assert float(train_params.target_speed) == float(params.target_speed)
 
 
 STRAIGHT = '''"""Target motion "straight": the rudder stays at 0, so every target keeps its heading."""
