@@ -18,8 +18,7 @@ import time
 
 from lxml import etree
 
-from rl import cli
-from sim import scene
+from sim import cli, scene
 
 # Gazebo's vehicle (osrf/lrauv tethys model and its generator): the base link, battery and drop weight
 # make 147.5671 kg balanced about the model origin; the fins (0.2 kg each at 1.05 m aft), propeller
