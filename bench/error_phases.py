@@ -20,7 +20,7 @@ from bench.tracking_floor import SCORED_FROM
 from eval import policies
 from eval.configs import get_config
 from eval.runner import load_worlds, make_env, rollout
-from rl import atomic, cli
+from sim import atomic, cli
 
 BINS = (0.0, 40.0, 60.0, 80.0, 100.0, 140.0, np.inf)  # m: the nearest agent's distance
 
@@ -61,7 +61,7 @@ def main(argv=None) -> list:
     for actor in actors:
         env, params = make_env(actor.on(cfg), dynamics)
         t0 = time.perf_counter()
-        infos, _, _ = rollout(env, params, actor.act, actor.hidden_dim, args.episodes, cfg.steps, args.seed)
+        infos, _, _ = rollout(env, params, actor, args.episodes, cfg.steps, args.seed)
         records.append({"config": args.config, "policy": actor.name, "world": args.world, "episodes": args.episodes,
                         "seed": args.seed, "wall_s": round(time.perf_counter() - t0, 1), **phases(infos)})
     print(f"\n{args.config}, {args.world}, {args.episodes} episodes, seed {args.seed} (steady: steps {SCORED_FROM}+)")

@@ -25,8 +25,9 @@ from eval import policies
 from eval.configs import add_filter_args, filter_settings, get_config, with_filter_args
 from eval.plot import trajectories_png
 from eval.runner import WORLD_ERRORS, Diverged, evaluate_world, load_worlds, probability_mark
-from rl import atomic, cli, sharding
+from rl.learn import sharding
 from rl.task.scenarios import SCENARIOS, WORLDS
+from sim import atomic, cli
 
 CPU_EPISODES, GPU_EPISODES = 2, 50  # CPU: the default run fits in 3 minutes on 2 cores
 def print_table(config_name: str, results: dict, episodes: int) -> None:
@@ -92,7 +93,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--video-fps", type=cli.positive_float, default=20.0, help="frames per second (default 20)")
     ap.add_argument("--distributed", action="store_true",
                     help="join a multi-host run through jax.distributed.initialize() (also: "
-                         "LRAUV_DISTRIBUTED=1; see rl.sharding); process 0 writes the outputs (default: one process)")
+                         "LRAUV_DISTRIBUTED=1; see rl.learn.sharding); process 0 writes the outputs (default: one process)")
     ap.add_argument("--compile-cache", metavar="DIR", default=cli.default_compile_cache(),
                     help="keep compiled programs in DIR, so the next run skips compiling them "
                          "(default %(default)s)")
@@ -129,7 +130,7 @@ def main(argv=None) -> dict:
         policies.check_layout(actor, cfg)
     except policies.PolicyError as e:
         ap.error(str(e))
-    act_fn, hidden_dim, policy_name = actor.act, actor.hidden_dim, actor.name
+    policy_name = actor.name
     print(f"{args.config}: policy {policy_name} (target view {cfg.target_view}), {cli.count(episodes, 'episode')} "
           f"x {cli.count(cfg.steps, 'step')} per world on {jax.default_backend()} (seed {args.seed})", flush=True)
     results = {"config": args.config, "episodes": episodes, "steps": cfg.steps, "seed": args.seed,
@@ -139,7 +140,7 @@ def main(argv=None) -> dict:
     t0 = time.perf_counter()
     for world in worlds:
         try:
-            metrics, pos = evaluate_world(cfg, dynamics[world], act_fn, hidden_dim, episodes,
+            metrics, pos = evaluate_world(cfg, dynamics[world], actor, episodes,
                                           args.seed, args.particles, progress=world)
         except Diverged as e:  # the other world's results still count, and are written
             failed[world] = f"the {world} world diverged: {e}"

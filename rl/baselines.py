@@ -1,4 +1,4 @@
-"""Non-learned policies with the `act_fn(obs, hidden, key) -> (action, hidden)` form of rl.evaluate.
+"""Non-learned policies with the `act_fn(obs, hidden, key) -> (action, hidden)` form of rl.learn.evaluate.
 
 `circle`: each agent circles its current estimate of its target (target i mod n_targets, else the
 nearest one it has a track of) counter-clockwise at a fixed radius, and keeps clear of teammates.
@@ -36,7 +36,7 @@ unchanged in both worlds. Every step:
 same keep-clear rule. The other baseline, `random`, takes a uniformly random allowed action. `BASELINES[name]` builds the
 act function from the heading gain and the agents' speed (`heading_gain()`, `agent_speed()`: the
 fitted coefficients file's); `HIDDEN_DIMS[name]` is the hidden size it needs (zeros at the start of
-an episode). The circle is also the teacher that rl.imitate clones and the planner of eval's shield.
+an episode). The circle is also the teacher that rl.learn.imitate clones and the planner of eval's shield.
 """
 from __future__ import annotations
 
@@ -46,8 +46,8 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from rl.evaluate import random_act
 from rl.task import TaskConfig, clearance, heading_models, observations, spaces
+from rl.task.actor import Actor
 from rl.task.clearance import MATE_FIELDS, arc, wrap as _wrap
 
 # m. The tightest turn is ~18 m (0.24 rad held at 1 m/s, surrogate), but the rudder moves one notch
@@ -209,6 +209,12 @@ def agent_speed() -> float:
     return float(law["coef"] * TaskConfig.agent_prop + law["intercept"])
 
 
+def random_act(obs, hidden, key):
+    """The random baseline: a uniformly random allowed action for every agent."""
+    logits = jnp.where(obs.action_mask, 0.0, -jnp.inf)
+    return jax.random.categorical(key, logits).astype(jnp.int32), hidden
+
+
 def _info_act(heading_gain: float, speed: float):
     """rl.info_planner's planner (imported here on use: it builds on this module)."""
     from rl.info_planner import info_act
@@ -217,3 +223,8 @@ def _info_act(heading_gain: float, speed: float):
 
 BASELINES = {"circle": circle_act, "info": _info_act, "random": lambda heading_gain, speed: random_act}
 HIDDEN_DIMS = {"circle": HIDDEN_DIM, "info": HIDDEN_DIM, "random": 1}  # info keeps the circle's memory
+
+
+def scripted(name: str) -> Actor:
+    """The baseline `name` as an Actor, with the fitted heading model's gain and the agents' speed."""
+    return Actor(BASELINES[name](heading_gain(), agent_speed()), HIDDEN_DIMS[name], name, "all")

@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 from eval import gazebo_like
-from rl.baselines import BASELINES, HIDDEN_DIMS
 from eval.configs import get_config
 from eval.runner import Diverged, check_finite, chunk_length, make_env, rollout
-from rl import atomic
+from rl.baselines import BASELINES, HIDDEN_DIMS
+from rl.task.actor import Actor
+from sim import atomic
 
 
 @pytest.mark.parametrize("steps, length", [(300, 15), (1000, 50), (997, 50), (23, 2), (7, 1), (1, 1)])
@@ -30,9 +31,9 @@ def test_chunked_rollout_is_the_whole_scan(capsys):
     from rl.task.worlds.surrogate import SurrogateDynamics
     cfg = dataclasses.replace(get_config("1v1slow"), steps=5)  # 5: chunks of one step
     env, params = make_env(cfg, SurrogateDynamics(), n_particles=64)
-    act = BASELINES["random"](7.0, 1.0)
-    whole = rollout(env, params, act, HIDDEN_DIMS["random"], 3, cfg.steps, seed=4)
-    chunked = rollout(env, params, act, HIDDEN_DIMS["random"], 3, cfg.steps, seed=4, progress="test",
+    actor = Actor(BASELINES["random"](7.0, 1.0), HIDDEN_DIMS["random"], "random", "all")
+    whole = rollout(env, params, actor, 3, cfg.steps, seed=4)
+    chunked = rollout(env, params, actor, 3, cfg.steps, seed=4, progress="test",
                       show_progress=True)
     assert "test:" in capsys.readouterr().err  # the bar was drawn
     for a, b in zip(whole[1:], chunked[1:]):
@@ -153,7 +154,7 @@ def test_results_files_never_hold_a_bare_nan(tmp_path):
 @pytest.mark.parametrize("flags, expected", [([], "default"), (["--no-cache"], None),
                                              (["--compile-cache", "elsewhere"], "elsewhere")])
 def test_the_eval_keeps_compiled_programs_by_default(flags, expected, monkeypatch, capsys):
-    from rl import cli
+    from sim import cli
     calls = []
     monkeypatch.setattr(cli, "enable_compile_cache", calls.append)
     with pytest.raises(SystemExit):  # an unknown config: refused after the cache is set up
@@ -164,7 +165,7 @@ def test_the_eval_keeps_compiled_programs_by_default(flags, expected, monkeypatc
 
 
 def test_the_default_cache_is_under_the_users_cache_folder(monkeypatch, tmp_path):
-    from rl import cli
+    from sim import cli
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     assert cli.default_compile_cache() == str(tmp_path / "lrauv-mjx" / "jax")
     monkeypatch.delenv("XDG_CACHE_HOME")

@@ -1,22 +1,22 @@
 """Behaviour cloning with DAgger: a warm start for the fleet policies that needs no GPU.
 
-    python -m rl.imitate --out runs/imitate --minutes 40          # the 2-core CPU preset
-    python -m rl.imitate --out runs/imitate --set iterations=400   # any ImitateConfig field
+    python -m rl.learn.imitate --out runs/imitate --minutes 40          # the 2-core CPU preset
+    python -m rl.learn.imitate --out runs/imitate --set iterations=400   # any ImitateConfig field
 
 One TransfMAPPO actor (one weight set for every team size) imitates a teacher, a scripted planner
 of rl.baselines (`teacher`: the information-seeking `info` by default, or the keep-clear `circle`),
 on the fitted surrogate over a mix of scenarios (1v1 to 5v5 and 3v1: the curriculum
-presets' tasks and rewards, `rl.presets.STAGES`), on the states the learner itself visits: each
+presets' tasks and rewards, `rl.learn.presets.STAGES`), on the states the learner itself visits: each
 iteration every scenario's envs run `num_steps` steps under the mixture that takes the teacher's
 action with probability beta and the student's sampled action otherwise (beta falls linearly from 1
 to 0 over `dagger_iterations`, DAgger's schedule, then the student drives alone); the teacher labels
 every visited state with its own action (its memory of the mates carried along the student's
 trajectory). The actor minimises the cross-entropy to those labels over whole recurrent sequences;
 the critic is fitted on the same rollouts to the GAE(lambda) value targets of the scenario's reward,
-so that a PPO stage started from the checkpoint (`rl.train --init`) has a value function from its
+so that a PPO stage started from the checkpoint (`rl.learn.train --init`) has a value function from its
 first update. The gradient of each step is the sum over scenarios (each the mean over its rows).
 
-The run folder holds `checkpoint.msgpack` (an `rl.checkpoint` file: actor and critic with their
+The run folder holds `checkpoint.msgpack` (an `rl.learn.checkpoint` file: actor and critic with their
 Adam states; written every `checkpoint_every_s`, at the end and on SIGTERM / SIGINT; the same
 command resumes it, with fresh episodes), `history.jsonl` (one line per iteration and scenario) and, at the end, the learning
 curves as a PNG (`--plot`, default docs/learning_imitate.png).
@@ -30,7 +30,7 @@ import time
 import types
 from dataclasses import dataclass
 from functools import partial
-from typing import Any, Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -38,15 +38,18 @@ import optax
 from flax import struct
 from flax.training.train_state import TrainState
 
-from rl import atomic, checkpoint, cli
-from rl.config import TrainConfig
-from rl.curves import plot_curves
-from rl.mappo import gae, log_prob
-from rl.networks import hidden_dim, make_networks
-from rl.presets import BASE, STAGES, get_preset, make_env
-from rl.rollout import flat_obs, flatten_agents, per_agent, replay, unflatten_agents
+from rl.baselines import scripted
+from rl.learn import checkpoint
+from rl.learn.config import TrainConfig
+from rl.learn.curves import plot_curves
+from rl.learn.mappo import gae, log_prob
+from rl.learn.networks import hidden_dim, make_networks
+from rl.learn.presets import BASE, STAGES, get_preset, make_env
+from rl.learn.rollout import flat_obs, flatten_agents, replay, rollout
+from rl.learn.train import NETWORK_FIELDS, parse_set
 from rl.task import heading_models, observations, spaces
-from rl.train import NETWORK_FIELDS, parse_set
+from rl.task.actor import Actor
+from sim import atomic, cli
 
 CHECKPOINT = "checkpoint.msgpack"
 HISTORY = "history.jsonl"
@@ -60,7 +63,7 @@ class ImitateConfig:
     """Everything that defines an imitation run (sized for the 2-core CPU)."""
 
     scenarios: tuple = ("1v1slow", "1v1_h1024", "2v2", "3v3", "4v4", "5v5", "2v1", "3v1")
-    """Curriculum presets (rl.presets.STAGES) whose task and reward each scenario takes."""
+    """Curriculum presets (rl.learn.presets.STAGES) whose task and reward each scenario takes."""
     num_envs: int = 16
     """Environments per scenario, stepped in parallel."""
     num_steps: int = 32
@@ -144,7 +147,7 @@ class Carry:
 
 @struct.dataclass
 class Batch:
-    """One scenario's iteration, time-major [T, B, ...] (rows env-major, rl.rollout)."""
+    """One scenario's iteration, time-major [T, B, ...] (rows env-major, rl.learn.rollout)."""
 
     obs: Any
     reset: jax.Array
@@ -156,15 +159,46 @@ class Batch:
     critic_h0: jax.Array
 
 
+@dataclass(frozen=True)
+class DAgger:
+    """The collection's behaviour (rl.learn.rollout's hook): each row executes the teacher's action
+    with probability `beta`, else a sample of the student; the teacher's label is recorded."""
+
+    teacher: Actor  # a scripted planner (rl.baselines.scripted)
+    beta: Any  # the teacher's share of the executed actions
+
+    def split(self, key):
+        k_mix, k_act, k_env = jax.random.split(key, 3)
+        return (k_mix, k_act), k_env
+
+    def act(self, keys, carry: Carry, logits):
+        k_mix, k_act = keys
+        label, teacher_h = self.teacher.act(carry.obs, carry.teacher_h, None)
+        label = flatten_agents(label)
+        student = jax.random.categorical(k_act, logits).astype(jnp.int32)
+        return jnp.where(jax.random.uniform(k_mix, student.shape) < self.beta, label, student), (label, teacher_h)
+
+    def finish(self, before: Carry, after: Carry, step):
+        label, teacher_h = step.aux
+        teacher_h = jnp.where(step.done[:, None, None], 0.0, teacher_h)  # a fresh episode: no memory
+        batch = Batch(step.obs, before.reset, label, step.value, flatten_agents(step.reward), step.done_rows,
+                      before.actor_h, before.critic_h)
+        metrics = {"tracking_error": step.info["tracking_error"].mean(),
+                   "collision": step.info["collision"].astype(jnp.float32).mean(),
+                   "agree": (jnp.argmax(step.logits, -1) == label).mean(),
+                   "reward": step.reward.mean()}
+        return after.replace(teacher_h=teacher_h), batch, metrics
+
+
 class Imitation:
     """The scenarios' envs, the networks and the jitted collect / gradient functions."""
 
-    def __init__(self, config: ImitateConfig, teacher: Callable, teacher_hidden: int):
+    def __init__(self, config: ImitateConfig, teacher: Actor):
         self.config = config
         self.net_config = network_config(config)
         self.actor, self.critic = make_networks(self.net_config)
         self.hidden = hidden_dim(self.net_config)
-        self.teacher, self.teacher_hidden = teacher, teacher_hidden
+        self.teacher = teacher
         self.stages = [get_preset(s).replace(
             task={**get_preset(s).task, "n_particles": config.n_particles, "target_view": "assigned"})
             for s in config.scenarios]
@@ -183,7 +217,7 @@ class Imitation:
         obs, state = jax.vmap(env.stagger, in_axes=(0, 0, None))(jax.random.split(k_stagger, n), state, params)
         a = env.config.n_agents
         h = jnp.zeros((n * a, self.hidden))
-        return Carry(state, obs, jnp.ones(n * a, bool), h, h, jnp.zeros((n, a, self.teacher_hidden)))
+        return Carry(state, obs, jnp.ones(n * a, bool), h, h, jnp.zeros((n, a, self.teacher.hidden_dim)))
 
     def init(self, key):
         """(actor, critic, carries) for every scenario."""
@@ -204,34 +238,10 @@ class Imitation:
     def _collect(self, env, params, stage: TrainConfig, actor_params, critic_params, carry: Carry, key, beta):
         """`num_steps` steps of the DAgger mixture: (carry, Batch, metrics of the steps); the value
         targets use the stage's reward scale, discount and lambda, as its PPO stage will."""
-        n_agents = env.config.n_agents
-        step_env = jax.vmap(env.step, in_axes=(0, 0, 0, None))
-
-        def step(c: Carry, key):
-            k_mix, k_act, k_env = jax.random.split(key, 3)
-            obs = flat_obs(c.obs)
-            actor_h, logits = self.actor.apply(actor_params, c.actor_h, obs.tokens, obs.token_mask,
-                                               obs.action_mask, c.reset)
-            critic_h, value = self.critic.apply(critic_params, c.critic_h, obs.world_tokens, c.reset)
-            label, teacher_h = self.teacher(c.obs, c.teacher_h, None)
-            label = flatten_agents(label)
-            student = jax.random.categorical(k_act, logits).astype(jnp.int32)
-            action = jnp.where(jax.random.uniform(k_mix, student.shape) < beta, label, student)
-            next_obs, state, reward, done, info = step_env(
-                jax.random.split(k_env, c.teacher_h.shape[0]), c.env_state, unflatten_agents(action, n_agents), params)
-            teacher_h = jnp.where(done[:, None, None], 0.0, teacher_h)  # a fresh episode: no memory
-            done_rows = per_agent(done, n_agents)
-            out = (Batch(obs, c.reset, label, value, flatten_agents(reward), done_rows, c.actor_h, c.critic_h),
-                   {"tracking_error": info["tracking_error"].mean(),
-                    "collision": info["collision"].astype(jnp.float32).mean(),
-                    "agree": (jnp.argmax(logits, -1) == label).mean(),
-                    "reward": reward.mean()})
-            return Carry(state, next_obs, done_rows, actor_h, critic_h, teacher_h), out
-
         h0 = (carry.actor_h, carry.critic_h)
-        carry, (batch, metrics) = jax.lax.scan(step, carry, jax.random.split(key, self.config.num_steps))
-        _, last_value = self.critic.apply(critic_params, carry.critic_h, flat_obs(carry.obs).world_tokens,
-                                          carry.reset)
+        carry, batch, last_value, metrics = rollout(
+            env, params, partial(self.actor.apply, actor_params), partial(self.critic.apply, critic_params),
+            carry, key, self.config.num_steps, DAgger(self.teacher, beta))
         _, targets = gae(batch.reward * stage.reward_scale, batch.value, batch.done, last_value,
                          stage.gamma, stage.gae_lambda)
         batch = batch.replace(value=targets, actor_h0=h0[0], critic_h0=h0[1])
@@ -271,19 +281,19 @@ def _apply(actor: TrainState, critic: TrainState, g_actor, g_critic):
 
 
 def save(path: str, actor, critic, key, iteration: int, net_config: TrainConfig, meta: dict) -> None:
-    """An rl.checkpoint file (no env state) that rl.train --init and rl.policy.Policy read."""
+    """An rl.learn.checkpoint file (no env state) that rl.learn.train --init and rl.learn.policy.Policy read."""
     state = types.SimpleNamespace(actor=actor, critic=critic, key=key, update=jnp.asarray(iteration, jnp.int32))
     checkpoint.save(path, state, net_config, meta)
 
 
-def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: int,
+def imitate(config: ImitateConfig, out: str, teacher: Actor,
             minutes: float | None = None, plot: str | None = None, quiet: bool = False,
             init: str | None = None):
     """Run (or resume) the imitation in folder `out`, a fresh one from the weights of the
     checkpoint `init` if given; returns (actor params, history)."""
     start = time.time()
     say = (lambda s: None) if quiet else (lambda s: print(s, flush=True))
-    run = Imitation(config, teacher, teacher_hidden)
+    run = Imitation(config, teacher)
     key = jax.random.PRNGKey(config.seed)
     key, k_init = jax.random.split(key)
     actor, critic, carries = run.init(k_init)
@@ -361,7 +371,7 @@ def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: 
                 last_save = time.time()
     checkpoint_now()
     if plot and history:
-        plot_curves(plot, history, PANELS, f"rl.imitate: DAgger from the {config.teacher} planner, {iteration} iterations "
+        plot_curves(plot, history, PANELS, f"rl.learn.imitate: DAgger from the {config.teacher} planner, {iteration} iterations "
                     f"of {config.num_envs} envs x {config.num_steps} steps per scenario", group="scenario")
     say(f"imitate: iteration {iteration}, checkpoint {ckpt_path}" + (f", curves {plot}" if plot and history else ""))
     if stop.signal is not None:
@@ -369,15 +379,8 @@ def imitate(config: ImitateConfig, out: str, teacher: Callable, teacher_hidden: 
     return actor.params, history
 
 
-def make_teacher(name: str):
-    """(act_fn, hidden size) of the scripted planner `name` of rl.baselines, with the fitted heading
-    model's gain and the agents' speed (the teachers live with the other baselines)."""
-    from rl.baselines import BASELINES, HIDDEN_DIMS, agent_speed, heading_gain
-    return BASELINES[name](heading_gain(), agent_speed()), HIDDEN_DIMS[name]
-
-
 def main(argv=None):
-    p = cli.ArgumentParser(prog="python -m rl.imitate", description=__doc__.split("\n")[0])
+    p = cli.ArgumentParser(prog="python -m rl.learn.imitate", description=__doc__.split("\n")[0])
     p.add_argument("--out", default="runs/imitate", type=cli.folder, help="run folder (resumed if it holds a checkpoint)")
     p.add_argument("--minutes", type=cli.positive_float, help="stop (with a checkpoint) after this wall time")
     p.add_argument("--init", help="start from this checkpoint's actor and critic (e.g. an earlier imitation)")
@@ -390,8 +393,7 @@ def main(argv=None):
     except (ValueError, TypeError) as e:
         p.error(str(e))
     try:
-        teacher, teacher_hidden = make_teacher(config.teacher)
-        imitate(config, args.out, teacher, teacher_hidden, args.minutes, args.plot or None, init=args.init)
+        imitate(config, args.out, scripted(config.teacher), args.minutes, args.plot or None, init=args.init)
     except (checkpoint.CheckpointError, heading_models.HeadingModelsError) as e:
         # a corrupt checkpoint, one of other settings, a coefficients file that cannot be used
         p.error(str(e))
