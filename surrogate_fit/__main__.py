@@ -30,7 +30,7 @@ from surrogate_fit import presets
 PROTOCOLS = ("pylrauv", "mask")
 MEASURES = ("course", "yaw")
 EPISODE_STEPS = 20
-READ_LAG = 1.4
+READ_LAG = 2.4
 
 
 def default_out(preset: str) -> str:
@@ -62,8 +62,9 @@ def make_parser() -> cli.ArgumentParser:
                         f"turn comes at its step 3, 4 or 5; default {EPISODE_STEPS})")
     p.add_argument("--read-lag", type=cli.nonnegative_float, default=None,
                    help=f"pylrauv: seconds before each step's end that its state is read, so that a sample "
-                        f"runs from one read to the next (PyLrauv's reads come 1.36 s before; 0: the step's "
-                        f"exact ends; a whole number of physics steps, shorter than the step). Default {READ_LAG:g}")
+                        f"runs from one read to the next (PyLrauv's code reads it 2 s + 9 x 0.04 s = 2.36 s before, "
+                        f"docs/fidelity.md; 0: the step's exact ends; a whole number of physics steps, shorter "
+                        f"than the step). Default {READ_LAG:g} (2.36 in whole 0.1 s steps)")
     p.add_argument("--batch", type=cli.positive_int,
                    help="samples (mask) or episodes (pylrauv) per vmapped batch (default 1024 on CPU, the "
                         "most it allows; 8192 on GPU)")

@@ -31,6 +31,7 @@ GZ_FIN_ARM = 1.05 - 0.00397  # m, fin hinge aft of the whole vehicle's centre of
 GZ_FIN_INERTIA = 0.000263  # kg m^2, vertical fin link about its hinge (izz)
 GZ_SERVO = {"kp": 0.1, "kd": 0.01}  # JointPositionController p_gain (SDF) and d_gain (its default)
 GZ_PHYSICS_STEP = 0.04  # s, PyLrauv's world
+READ_LAG = 2.4  # s, surrogate_fit.collect.READ_LAG (a test checks they agree; no JAX import for --help)
 
 TERMS = ("baseline", "baseline_step", "mass", "fin_arm", "servo")
 
@@ -74,7 +75,9 @@ def make_parser() -> cli.ArgumentParser:
     p.add_argument("--n", type=cli.int_at_least(20), default=512, help="samples per (dt, prop) model (default 512)")
     p.add_argument("--props", type=float, nargs="+", default=[5.0, 10.0, 15.0, 30.0])
     p.add_argument("--dts", type=cli.positive_float, nargs="+", default=[20.0, 30.0, 60.0])
-    p.add_argument("--read-lag", type=cli.nonnegative_float, default=1.4)
+    p.add_argument("--read-lag", type=cli.nonnegative_float, default=READ_LAG,
+                   help=f"seconds before each step's end that its state is read (default {READ_LAG:g}: "
+                        f"PyLrauv's 2.36 s in whole 0.1 s steps, surrogate_fit.collect.READ_LAG)")
     p.add_argument("--model", default=str(scene.MODEL_PATH))
     p.add_argument("--seed", type=int, default=0)
     return p

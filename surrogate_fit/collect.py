@@ -9,8 +9,8 @@ the step and which rudder it holds:
   `LinearController`): episodes of `episode_steps` steps, the rudder 0 but for one step every 2-4
   steps at a random +-U(0.10, 0.26) rad; every step of every episode is a sample. A sample runs
   from one state read to the next, and PyLrauv reads the state `read_lag` seconds before each step
-  ends (READ_LAG), so a sample holds that much of the previous step's rudder and misses as much of
-  its own;
+  ends (READ_LAG, 2.36 s derived from its code), so a sample holds that much of the previous step's
+  rudder and misses as much of its own;
 - "mask" (the task's own actions): the vehicle holds a *previous* rudder for one step, then the
   *commanded* one for the measured step. The command is one of the five discrete actions or
   uniform in [-0.24, 0.24]; the previous rudder is a discrete action within one action-mask move
@@ -48,13 +48,23 @@ CPU_MAX_BATCH = 1024  # vmapped MJX hung on a 2-core CPU at batch >= 2048
 TURN_RANGE = (0.10, 0.26)  # rad
 TURN_GAP = (2, 5)  # steps, [low, high) as numpy's integers()
 EPISODE_STEPS = 20  # default steps per pylrauv episode (the start, cruising straight, is steady)
-# When PyLrauv reads the state (env.py `step`): it runs the world for step_time - comm_time (28 s of
-# 30), then 1 s of range requests (comm_time / 2), pauses, and takes the oldest of the state
-# messages its subscription keeps (KEEP_LAST, depth 10; one message per Gazebo physics step of
-# 0.04 s in its world), 9 x 0.04 s before the pause. So each read comes 1.36 s before its step ends
-# (1.4 s at our 0.1 s physics step), and a sample, read to read, starts that long before its own
-# rudder command.
-READ_LAG = 1.4  # s
+# When PyLrauv reads the state (docs/fidelity.md, "PyLrauv's timing, from its code"). Its env.py
+# `step` sends the commands with the world paused (they reach the fin and the thruster before the
+# first physics step), runs the world for step_time - comm_time (28 s of 30; gz-sim pauses it after
+# exactly that many steps), then one comm_time / 2 run for range requests, the state read, and
+# another for the acoustic messages. The state topic carries one message per Gazebo physics step
+# (max_step_size 0.04 s in its world), and the subscription keeps the newest 10 (KEEP_LAST, depth 10),
+# of which a spin takes the oldest: 9 steps before the run's end. Up to its 2024-10 code (the code
+# that runs its scripts/get_data.py as committed, and of the 2023 file that holds the paper's prop 30
+# models) `get_state` returns the message that the spin in `send_range_requests` took right after
+# the long run: the read comes comm_time + 9 x 0.04 s = 2.36 s before its step ends. (From 2025-02
+# `get_state` spins for a fresh message after the first 1 s run: 1.36 s.) A sample, read to read,
+# starts that long before its own rudder command.
+PYLRAUV_COMM_TIME = 2.0  # s, env.py step(comm_time=2)
+PYLRAUV_STATE_DEPTH = 10  # messages the state subscription keeps (QoS KEEP_LAST depth)
+GAZEBO_STEP = 0.04  # s, max_step_size of PyLrauv's world: one state message per step
+PYLRAUV_READ_LAG = PYLRAUV_COMM_TIME + (PYLRAUV_STATE_DEPTH - 1) * GAZEBO_STEP  # 2.36 s
+READ_LAG = 2.4  # s: PYLRAUV_READ_LAG in whole physics steps of our 0.1 s (2.36 itself at a 0.04 s step)
 
 # Fields of a sample record (all float32 arrays of one length). `episode` and `step` say where a
 # sample sat (mask: every sample its own episode, at step 1 after the previous rudder's step 0);

@@ -166,17 +166,21 @@ def test_shipped_file_comes_from_the_shipped_model():
 @pytest.mark.slow
 def test_small_cpu_collection_reproduces_the_shipped_coefficient(tmp_path):
     # One compile (dt 30, batch 8 episodes), 64 samples per prop: the CLI end to end on the small
-    # preset, with the defaults the shipped file was fitted with (PyLrauv's episodes, the course).
+    # preset, with the defaults the shipped file was fitted with (PyLrauv's episodes, the course) and
+    # the shipped file's read lag (1.4 s: it predates the 2.36 s derived from PyLrauv's code, the
+    # default now; a regenerated file records the default).
     from surrogate_fit.__main__ import main
     out, samples_path = tmp_path / "hm.json", tmp_path / "samples.npz"
-    obj = main(["--preset", "small", "--out", str(out), "--samples", str(samples_path), "--no-progress"])
+    shipped = hm.load()
+    lag = f"{shipped['source']['read_lag']:g}"
+    obj = main(["--preset", "small", "--read-lag", lag, "--out", str(out), "--samples", str(samples_path),
+                "--no-progress"])
     loaded = hm.load(str(out))
     assert loaded == json.loads(json.dumps(obj))
     assert loaded["source"]["model_sha256"] == write.sha256_of(MODEL_XML)
     assert loaded["source"]["physics_dt"] == pytest.approx(0.1)
-    assert loaded["source"]["command"] == (f"python -m surrogate_fit --preset small "
+    assert loaded["source"]["command"] == (f"python -m surrogate_fit --preset small --read-lag {lag} "
                                            f"--out {out} --samples {samples_path} --no-progress")
-    shipped = hm.load()
     for key in ("protocol", "measure", "read_lag"):
         assert loaded["source"][key] == shipped["source"][key]
     ours, theirs = loaded["heading"]["dt_30"]["prop_30"], shipped["heading"]["dt_30"]["prop_30"]
@@ -302,11 +306,21 @@ def test_a_read_lag_measures_each_step_from_that_long_before_its_command():
             collect.lag_substeps(world, 10.0, lag)
 
 
+def test_the_default_read_lag_is_the_one_derived_from_pylrauvs_code():
+    # docs/fidelity.md: the commands go out with the world paused; the world runs step - 2 s, and the
+    # state read is the oldest of the newest 10 messages of that run (one per 0.04 s Gazebo step),
+    # 2 s + 9 x 0.04 s before the step's end; in whole physics steps of ours (0.1 s), 2.4 s.
+    assert collect.PYLRAUV_READ_LAG == pytest.approx(2.0 + 9 * 0.04)
+    assert collect.READ_LAG == pytest.approx(round(collect.PYLRAUV_READ_LAG / 0.1) * 0.1)
+
+
 def test_cli_takes_a_protocol_and_refuses_another_in_one_line(capsys):
     from rl.task import heading_models as hm_
     from surrogate_fit import __main__ as cli_main
     assert (cli_main.PROTOCOLS, cli_main.MEASURES) == (hm_.PROTOCOLS, hm_.MEASURES)
     assert (cli_main.EPISODE_STEPS, cli_main.READ_LAG) == (collect.EPISODE_STEPS, collect.READ_LAG)
+    from surrogate_fit import ablation
+    assert ablation.READ_LAG == collect.READ_LAG == ablation.make_parser().parse_args([]).read_lag
     args = cli_main.parse_args([])
     assert (args.protocol, args.measure, args.episode_steps) == ("pylrauv", "course", collect.EPISODE_STEPS)
     assert args.read_lag == collect.READ_LAG and cli_main.parse_args(["--read-lag", "0"]).read_lag == 0.0
@@ -334,7 +348,7 @@ def test_the_file_records_the_protocol_and_measure(tmp_path):
           "--samples", str(samples_path), "--no-progress"])
     loaded = hm.load(str(out))
     src = loaded["source"]
-    assert (src["protocol"], src["measure"], src["episode_steps"], src["read_lag"]) == ("pylrauv", "course", 5, 1.4)
+    assert (src["protocol"], src["measure"], src["episode_steps"], src["read_lag"]) == ("pylrauv", "course", 5, collect.READ_LAG)
     assert (hm.protocol_of(loaded), hm.measure_of(loaded)) == ("pylrauv", "course")
     s = dict(np.load(samples_path))
     assert loaded["heading"]["dt_10"]["prop_30"]["coef"] == pytest.approx(
