@@ -80,6 +80,13 @@ def _fine_tune_stage(scenario: str):
     return stage
 
 
+# The fine-tunes sized for the 2-core CPU: 200 particles per filter (at 2000 the filters are most of
+# a step), one minibatch of every (env, agent) sequence and two epochs (a gradient step replays its
+# sequences step by step, so fewer, wider steps cost less per sample); 6x the env steps/s of the
+# plain CPU sizing in 3v3 (BENCHMARKS.md, "Training throughput").
+FINE_TUNE_CPU = dict(num_envs=32, num_minibatches=1, update_epochs=2, task=dict(n_particles=200))
+
+
 @dataclass(frozen=True)
 class Stage:
     config: dict  # TrainConfig fields over BASE
@@ -87,6 +94,7 @@ class Stage:
     reset_critic: bool = False  # the critic starts afresh (where the paper resets it)
     curriculum_steps: int | None = None  # env steps in `python -m rl.learn.curriculum`; None: not a stage of it
     ships: str | None = None  # the eval scenario whose policy `rl.learn.curriculum --export` makes of it
+    cpu: dict | None = None  # its CPU sizing over CPU_OVERRIDES (TrainConfig fields; `task` fields merged)
 
 
 # The pseudo-parent of the fine-tune stages: the checkpoint of an rl.learn.imitate run (rl/learn/imitate.py).
@@ -123,7 +131,7 @@ STAGES: dict[str, Stage] = {
     "3v1": Stage(_team_stage("3v1", 1024, "all", num_envs=1024), "2v1",
                  curriculum_steps=3_014_656, ships="3v1"),
     # the shipped fleet rows: PPO from `python -m rl.learn.imitate`
-    **{f"{name}_ft": Stage(_fine_tune_stage(name), IMITATION) for name in ("3v1", "3v3", "5v5")},
+    **{f"{name}_ft": Stage(_fine_tune_stage(name), IMITATION, cpu=FINE_TUNE_CPU) for name in ("3v1", "3v3", "5v5")},
 }
 
 
@@ -139,8 +147,12 @@ CPU_EVAL_ENVS = 16  # the greedy evaluation at the end of a CPU-sized run (256 o
 
 def get_preset(name: str, cpu: bool = False, **overrides) -> TrainConfig:
     """The TrainConfig of stage `name`, optionally CPU-sized, with `overrides` on top."""
-    values = {**BASE, **get_stage(name).config, "preset": name, **(CPU_OVERRIDES if cpu else {}), **overrides}
-    return TrainConfig.from_dict(values)
+    stage = get_stage(name)
+    values = {**BASE, **stage.config, "preset": name}
+    if cpu:
+        sizing = {**CPU_OVERRIDES, **(stage.cpu or {})}
+        values.update(sizing, task={**values.get("task", {}), **sizing.get("task", {})})
+    return TrainConfig.from_dict({**values, **overrides})
 
 
 def _tuples(value):
