@@ -100,7 +100,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--no-cache", action="store_true",
                     help="compile everything afresh, keep nothing (default: use --compile-cache)")
     args = ap.parse_args(argv)
-    sharding.initialize_distributed(args.distributed or None)  # before any JAX computation
+    sharding.join_distributed(ap, args.distributed)  # before any JAX computation
     cli.enable_compile_cache(None if args.no_cache else args.compile_cache)
     if args.video:
         from eval import video

@@ -79,7 +79,10 @@ class World:
         self.mj_model = scene.build_scene(self.names if layout == "scene" else ["v"], model_path, timestep)
         prefix = f"{self.names[0]}/" if layout == "scene" else "v/"
         self.params = vehicle_params(self.mj_model, prefix, source=str(model_path))
-        self.model = mjx.put_model(self.mj_model)
+        # this process's device: MJX's default, jax.devices()[0], is process 0's in a multi-process
+        # run (rl.sharding), which no other process can read
+        self.device = jax.local_devices()[0]
+        self.model = mjx.put_model(self.mj_model, device=self.device)
         self.dt = float(self.mj_model.opt.timestep)
         # Jitted: called eagerly, mjx.forward dispatches its few hundred operations one by one, each
         # compiled on first use (about 40 s on 2 CPU cores, per process); as one program it compiles
@@ -98,9 +101,9 @@ class World:
         if water is not None:
             qvel = qvel.at[:, :3].add(jnp.broadcast_to(water, pos.shape))
         if self.layout == "fast":
-            base = mjx.make_data(self.model)
+            base = mjx.make_data(self.model, device=self.device)
             return jax.vmap(lambda qp, qv: mjx.forward(self.model, base.replace(qpos=qp, qvel=qv)))(qpos, qvel)
-        data = mjx.make_data(self.model)
+        data = mjx.make_data(self.model, device=self.device)
         return mjx.forward(self.model, data.replace(qpos=qpos.reshape(-1), qvel=qvel.reshape(-1)))
 
     def vehicle_qpos_qvel(self, data: mjx.Data):

@@ -130,6 +130,11 @@ def train(config: TrainConfig, out: str, minutes: float | None = None, init: str
     algo = MAPPO(config, env, env_params, mesh=mesh)
     ckpt_path = os.path.join(out, CHECKPOINT)
     state, meta = initial_state(algo, config, ckpt_path, init, reset_critic)
+    starts = sharding.each_process(int(state.update))
+    if len(set(starts)) > 1:  # a checkpoint one process sees and another does not
+        raise checkpoint.CheckpointError(
+            f"the processes would start at updates {starts}: --out {out} must be one folder that "
+            f"every process sees (a shared file system)")
     shardings = sharding.runner_shardings(state, mesh)
     state = sharding.put(state, shardings)
     run = jax.jit(algo.run, static_argnums=1, donate_argnums=0,
@@ -285,7 +290,7 @@ def main(argv=None):
                    help="keep compiled programs in DIR, so resuming the run skips compiling (default: none)")
     p.add_argument("--plot", metavar="PNG", help="learning curves (default <out>/learning.png)")
     args = p.parse_args(argv)
-    sharding.initialize_distributed(args.distributed or None)
+    sharding.join_distributed(p, args.distributed)  # before any JAX computation
     cli.enable_compile_cache(args.compile_cache)
     cpu, eval_envs = run_size(args)
     overrides = {"seed": args.seed, **dict(args.set)}
