@@ -80,11 +80,12 @@ def _fine_tune_stage(scenario: str):
     return stage
 
 
-# The fine-tunes sized for the 2-core CPU: 200 particles per filter (at 2000 the filters are most of
-# a step), one minibatch of every (env, agent) sequence and two epochs (a gradient step replays its
-# sequences step by step, so fewer, wider steps cost less per sample); 6x the env steps/s of the
-# plain CPU sizing in 3v3 (BENCHMARKS.md, "Training throughput").
-FINE_TUNE_CPU = dict(num_envs=32, num_minibatches=1, update_epochs=2, task=dict(n_particles=200))
+# The fine-tunes sized for the 2-core CPU: 500 particles per filter (at 2000 the filters are most of
+# a step; at 200 the fleet actor loses its 3v3 targets: 25.3 m and 8.3 % of steps lost against 17.05 m
+# and 2.4 % at 500, 8 surrogate episodes of 300 steps), one minibatch of every (env, agent) sequence
+# and two epochs (a gradient step replays its sequences step by step, so fewer, wider steps cost
+# less per sample; BENCHMARKS.md, "Training throughput").
+FINE_TUNE_CPU = dict(num_envs=32, num_minibatches=1, update_epochs=2, task=dict(n_particles=500))
 
 
 @dataclass(frozen=True)
