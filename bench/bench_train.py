@@ -2,9 +2,10 @@
 network families at 1v1 and 5v5, compile time reported apart.
 
     python bench/bench_train.py --out bench_train.json [--networks transformer,rnn]
-        [--presets 1v1,5v5] [--num-envs 1024,4096] [--updates 5] [--repeats 3] [--set KEY=JSON ...]
+        [--presets 1v1,5v5] [--num-envs 1024,4096] [--cpu] [--updates 5] [--repeats 3] [--set KEY=JSON ...]
 
-Each case builds the preset's config (overridden by --num-envs and --set), compiles `MAPPO.run`
+Each case builds the preset's config (CPU-sized with --cpu, as `rl.learn.train --cpu`; overridden by
+--num-envs and --set), compiles `MAPPO.run`
 for `--updates` updates ahead of time (timed apart), runs it once to warm up and then `--repeats`
 times; env steps/s = repeats * updates * num_envs * num_steps / time. Writes a JSON list of
 records (with the device name) to --out and prints a markdown table.
@@ -23,8 +24,10 @@ from rl.learn.train import device_name, parse_set
 from sim import atomic
 
 
-def bench_case(network: str, preset: str, num_envs: int, updates: int, repeats: int, extra: dict):
-    config = get_preset(preset, network=network, num_envs=num_envs, **extra)
+def bench_case(network: str, preset: str, num_envs: int | None, updates: int, repeats: int, extra: dict,
+               cpu: bool = False):
+    sized = {} if num_envs is None else {"num_envs": num_envs}
+    config = get_preset(preset, cpu=cpu, network=network, **sized, **extra)
     env, env_params = make_env(config)
     algo = MAPPO(config, env, env_params)
     state = jax.block_until_ready(jax.jit(algo.init)(jax.random.PRNGKey(0)))
@@ -38,7 +41,8 @@ def bench_case(network: str, preset: str, num_envs: int, updates: int, repeats: 
     jax.block_until_ready(metrics)
     elapsed = time.perf_counter() - t0
     steps = repeats * updates * config.steps_per_update
-    return {"network": network, "preset": preset, "num_envs": num_envs,
+    return {"network": network, "preset": preset, "cpu_sized": cpu, "num_envs": config.num_envs,
+            "num_minibatches": config.num_minibatches, "update_epochs": config.update_epochs,
             "num_steps": config.num_steps, "n_agents": config.n_agents,
             "n_particles": env.config.n_particles, "tracker": env.config.tracker,
             "updates_per_call": updates, "compile_s": round(compile_s, 2),
@@ -51,7 +55,11 @@ def main(argv=None):
     p.add_argument("--out", required=True)
     p.add_argument("--networks", default="transformer,rnn")
     p.add_argument("--presets", default="1v1,5v5")
-    p.add_argument("--num-envs", default="1024,4096")
+    p.add_argument("--num-envs", default=None,
+                   help="comma-separated env counts (default 1024,4096; with --cpu the sizing's)")
+    p.add_argument("--cpu", action="store_true",
+                   help="the presets' CPU sizing (rl.learn.presets: CPU_OVERRIDES and a stage's own, as "
+                        "rl.learn.train --cpu); --num-envs still overrides (default: the preset's sizes)")
     p.add_argument("--updates", type=int, default=5)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
@@ -61,16 +69,18 @@ def main(argv=None):
     records = []
     for network in args.networks.split(","):
         for preset in args.presets.split(","):
-            for num_envs in map(int, args.num_envs.split(",")):
-                r = bench_case(network, preset, num_envs, args.updates, args.repeats, extra)
+            counts = args.num_envs or ("" if args.cpu else "1024,4096")
+            for num_envs in [int(n) if n else None for n in counts.split(",")]:
+                r = bench_case(network, preset, num_envs, args.updates, args.repeats, extra, args.cpu)
                 print(json.dumps(r), flush=True)
                 records.append(r)
                 atomic.write_json(args.out, records)
-    print(f"\n| network | scenario | envs | env steps/s | compile s |  ({records[0]['device']})")
-    print("| --- | --- | --- | --- | --- |")
+    print(f"\n| network | scenario | envs x steps | minibatches x epochs | particles | env steps/s | compile s "
+          f"|  ({records[0]['device']})")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for r in records:
-        print(f"| {r['network']} | {r['preset']} | {r['num_envs']} | {r['env_steps_per_s']:,.0f} "
-              f"| {r['compile_s']:.1f} |")
+        print(f"| {r['network']} | {r['preset']} | {r['num_envs']} x {r['num_steps']} | {r['num_minibatches']} x "
+              f"{r['update_epochs']} | {r['n_particles']} | {r['env_steps_per_s']:,.0f} | {r['compile_s']:.1f} |")
 
 
 if __name__ == "__main__":
