@@ -5,10 +5,10 @@ network families at 1v1 and 5v5, compile time reported apart.
         [--presets 1v1,5v5] [--num-envs 1024,4096] [--cpu] [--updates 5] [--repeats 3] [--set KEY=JSON ...]
 
 Each case builds the preset's config (CPU-sized with --cpu, as `rl.learn.train --cpu`; overridden by
---num-envs and --set), compiles `MAPPO.run`
-for `--updates` updates ahead of time (timed apart), runs it once to warm up and then `--repeats`
-times; env steps/s = repeats * updates * num_envs * num_steps / time. Writes a JSON list of
-records (with the device name) to --out and prints a markdown table.
+--num-envs and --set), compiles `MAPPO.run` for `--updates` updates ahead of time (timed apart) and
+runs it once to warm up; then every case is called `--repeats` times, the cases in turn (a drifting
+load weighs on each alike); env steps/s = repeats * updates * num_envs * num_steps / time. Writes a
+JSON list of records (with the device name) to --out and prints a markdown table.
 """
 from __future__ import annotations
 
@@ -24,8 +24,9 @@ from rl.learn.train import device_name, parse_set
 from sim import atomic
 
 
-def bench_case(network: str, preset: str, num_envs: int | None, updates: int, repeats: int, extra: dict,
-               cpu: bool = False):
+def prepare_case(network: str, preset: str, num_envs: int | None, updates: int, extra: dict,
+                 cpu: bool = False) -> dict:
+    """One case compiled (timed apart) and run once to warm up."""
     sized = {} if num_envs is None else {"num_envs": num_envs}
     config = get_preset(preset, cpu=cpu, network=network, **sized, **extra)
     env, env_params = make_env(config)
@@ -35,19 +36,30 @@ def bench_case(network: str, preset: str, num_envs: int | None, updates: int, re
     run = jax.jit(algo.run, static_argnums=1, donate_argnums=0).lower(state, updates).compile()
     compile_s = time.perf_counter() - t0
     state, metrics = jax.block_until_ready(run(state))
-    t0 = time.perf_counter()
+    record = {"network": network, "preset": preset, "cpu_sized": cpu, "num_envs": config.num_envs,
+              "num_minibatches": config.num_minibatches, "update_epochs": config.update_epochs,
+              "num_steps": config.num_steps, "n_agents": config.n_agents,
+              "n_particles": env.config.n_particles, "tracker": env.config.tracker,
+              "updates_per_call": updates, "compile_s": round(compile_s, 2), "device": device_name()}
+    return {"run": run, "state": state, "steps": updates * config.steps_per_update, "record": record}
+
+
+def time_cases(cases: list, repeats: int) -> list:
+    """Each case's env steps/s over `repeats` calls, the cases timed in turn (one call of each per
+    round), so that a load that drifts during the benchmark weighs on every case alike."""
+    seconds = [0.0] * len(cases)
     for _ in range(repeats):
-        state, metrics = run(state)
-    jax.block_until_ready(metrics)
-    elapsed = time.perf_counter() - t0
-    steps = repeats * updates * config.steps_per_update
-    return {"network": network, "preset": preset, "cpu_sized": cpu, "num_envs": config.num_envs,
-            "num_minibatches": config.num_minibatches, "update_epochs": config.update_epochs,
-            "num_steps": config.num_steps, "n_agents": config.n_agents,
-            "n_particles": env.config.n_particles, "tracker": env.config.tracker,
-            "updates_per_call": updates, "compile_s": round(compile_s, 2),
-            "seconds": round(elapsed, 3), "env_steps_per_s": steps / elapsed,
-            "agent_steps_per_s": steps * config.n_agents / elapsed, "device": device_name()}
+        for i, case in enumerate(cases):
+            t0 = time.perf_counter()
+            case["state"], metrics = case["run"](case["state"])
+            jax.block_until_ready(metrics)
+            seconds[i] += time.perf_counter() - t0
+    records = []
+    for case, elapsed in zip(cases, seconds):
+        steps = repeats * case["steps"]
+        records.append({**case["record"], "seconds": round(elapsed, 3), "env_steps_per_s": steps / elapsed,
+                        "agent_steps_per_s": steps * case["record"]["n_agents"] / elapsed})
+    return records
 
 
 def main(argv=None):
@@ -66,15 +78,16 @@ def main(argv=None):
                    help="TrainConfig overrides for every case, value as JSON")
     args = p.parse_args(argv)
     extra = parse_set(args.set)
-    records = []
+    cases = []
     for network in args.networks.split(","):
         for preset in args.presets.split(","):
             counts = args.num_envs or ("" if args.cpu else "1024,4096")
             for num_envs in [int(n) if n else None for n in counts.split(",")]:
-                r = bench_case(network, preset, num_envs, args.updates, args.repeats, extra, args.cpu)
-                print(json.dumps(r), flush=True)
-                records.append(r)
-                atomic.write_json(args.out, records)
+                cases.append(prepare_case(network, preset, num_envs, args.updates, extra, args.cpu))
+    records = time_cases(cases, args.repeats)
+    for r in records:
+        print(json.dumps(r), flush=True)
+    atomic.write_json(args.out, records)
     print(f"\n| network | scenario | envs x steps | minibatches x epochs | particles | env steps/s | compile s "
           f"|  ({records[0]['device']})")
     print("| --- | --- | --- | --- | --- | --- | --- |")
