@@ -166,20 +166,18 @@ def test_shipped_file_comes_from_the_shipped_model():
 @pytest.mark.slow
 def test_small_cpu_collection_reproduces_the_shipped_coefficient(tmp_path):
     # One compile (dt 30, batch 8 episodes), 64 samples per prop: the CLI end to end on the small
-    # preset, with the defaults the shipped file was fitted with (PyLrauv's episodes, the course) and
-    # the shipped file's read lag (1.4 s: it predates the 2.36 s derived from PyLrauv's code, the
-    # default now; a regenerated file records the default).
+    # preset, with the defaults the shipped file was fitted with (PyLrauv's episodes, the course, the
+    # state read 2.4 s before each step ends: the 2.36 s derived from PyLrauv's code).
     from surrogate_fit.__main__ import main
     out, samples_path = tmp_path / "hm.json", tmp_path / "samples.npz"
     shipped = hm.load()
-    lag = f"{shipped['source']['read_lag']:g}"
-    obj = main(["--preset", "small", "--read-lag", lag, "--out", str(out), "--samples", str(samples_path),
-                "--no-progress"])
+    assert shipped["source"]["read_lag"] == collect.READ_LAG
+    obj = main(["--preset", "small", "--out", str(out), "--samples", str(samples_path), "--no-progress"])
     loaded = hm.load(str(out))
     assert loaded == json.loads(json.dumps(obj))
     assert loaded["source"]["model_sha256"] == write.sha256_of(MODEL_XML)
     assert loaded["source"]["physics_dt"] == pytest.approx(0.1)
-    assert loaded["source"]["command"] == (f"python -m surrogate_fit --preset small --read-lag {lag} "
+    assert loaded["source"]["command"] == (f"python -m surrogate_fit --preset small "
                                            f"--out {out} --samples {samples_path} --no-progress")
     for key in ("protocol", "measure", "read_lag"):
         assert loaded["source"][key] == shipped["source"][key]
