@@ -24,7 +24,8 @@ RESULT_KEYS = {"tracking_error_mean", "tracking_error_std", "distance_nearest_me
 QUICK = ["--episodes", "1", "--steps", "3", "--particles", "64", "--policy", "circle"]
 # The eval's numbers with these settings (scripts/make_eval_golden.py): first written before the task
 # moved to rl/task/ (commit 734d292; the redesign changed no number), rewritten for the course-fitted
-# heading models and the filter's turn law read from them (2026-12-18), which move them on purpose.
+# heading models and the filter's turn law read from them (2026-12-18), which move them on purpose, and
+# again for the heading models refitted at the derived 2.4 s read lag (2026-12-24).
 GOLDEN = json.loads((pathlib.Path(__file__).parent / "data" / "eval_golden.json").read_text())
 
 
