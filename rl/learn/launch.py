@@ -25,6 +25,8 @@ import subprocess
 import sys
 import time
 
+from rl.learn.sharding import (COORDINATOR_ENV, DISTRIBUTED_ENV, LRAUV_NUM_PROCESSES_ENV,
+                                 LRAUV_PROCESS_ID_ENV)
 from sim import cli
 
 GRACE_S = 10.0  # after a failure, how long the other processes get to end before SIGKILL
@@ -39,8 +41,9 @@ def free_port() -> int:
 
 
 def child_env(rank: int, n: int, port: int) -> dict:
-    return {**os.environ, "LRAUV_DISTRIBUTED": "1", "JAX_COORDINATOR_ADDRESS": f"127.0.0.1:{port}",
-            "LRAUV_NUM_PROCESSES": str(n), "LRAUV_PROCESS_ID": str(rank)}
+    """The environment of process `rank` of `n`: the variables rl.learn.sharding reads."""
+    return {**os.environ, DISTRIBUTED_ENV: "1", COORDINATOR_ENV: f"127.0.0.1:{port}",
+            LRAUV_NUM_PROCESSES_ENV: str(n), LRAUV_PROCESS_ID_ENV: str(rank)}
 
 
 def status_of(code: int) -> int:
