@@ -24,7 +24,7 @@ from flax.training.train_state import TrainState
 
 from rl.learn.config import TrainConfig
 from rl.learn.networks import hidden_dim, make_networks
-from rl.learn.rollout import EnvCarry, flat_obs, replay, rollout
+from rl.learn.rollout import EnvCarry, flat_obs, log_prob, replay, rollout
 from rl.learn.sharding import constrain_batch
 
 # -- the maths: generalised advantage estimation and PPO's clipped losses (pure functions) --------
@@ -71,11 +71,6 @@ def entropy(logits):
     """Entropy of the categorical with these (already masked) logits, per row."""
     logp = jax.nn.log_softmax(logits)
     return -(jnp.exp(logp) * logp).sum(-1)
-
-
-def log_prob(logits, actions):
-    """log pi(action) per row."""
-    return jnp.take_along_axis(jax.nn.log_softmax(logits), actions[..., None], axis=-1)[..., 0]
 
 
 @struct.dataclass

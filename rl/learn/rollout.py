@@ -58,6 +58,11 @@ class Transition:
     done: jax.Array  # [B] bool, the episode ended with this step
 
 
+def log_prob(logits, actions):
+    """log pi(action) per row."""
+    return jnp.take_along_axis(jax.nn.log_softmax(logits), actions[..., None], axis=-1)[..., 0]
+
+
 def flat_obs(obs: Observation) -> Observation:
     return jax.tree.map(flatten_agents, obs)
 
@@ -91,7 +96,7 @@ class Sample:
     def act(self, key, carry, logits):
         """(action [B], log-probability [B]): a sample of the actor."""
         action = jax.random.categorical(key, logits).astype(jnp.int32)
-        return action, jnp.take_along_axis(jax.nn.log_softmax(logits), action[:, None], axis=1)[:, 0]
+        return action, log_prob(logits, action)
 
     def finish(self, before, after, step: Step):
         """(carry, record, metrics) of a step: `after` is `before` advanced past the step."""
