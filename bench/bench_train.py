@@ -1,11 +1,11 @@
 """Training throughput: env steps/s of whole MAPPO updates (rollout + GAE + PPO epochs), for both
 network families at 1v1 and 5v5, compile time reported apart.
 
-    python bench/bench_train.py --out bench_train.json [--networks transformer,rnn]
-        [--presets 1v1,5v5] [--num-envs 1024,4096] [--cpu] [--updates 5] [--repeats 3] [--set KEY=JSON ...]
+    python -m bench.bench_train --out bench_train.json [--networks transformer,rnn]
+        [--presets 1v1,5v5] [--num-envs 1024,4096] [--num-steps 16,64] [--cpu] [--updates 5] [--repeats 3] [--set KEY=JSON ...]
 
-Each case builds the preset's config (CPU-sized with --cpu, as `rl.learn.train --cpu`; overridden by
---num-envs and --set), compiles `MAPPO.run` for `--updates` updates ahead of time (timed apart) and
+Each case (every env count with every rollout length) builds the preset's config (CPU-sized with
+--cpu, as `rl.learn.train --cpu`; overridden by --num-envs, --num-steps and --set), compiles `MAPPO.run` for `--updates` updates ahead of time (timed apart) and
 runs it once to warm up; then every case is called `--repeats` times, the cases in turn (a drifting
 load weighs on each alike); env steps/s = repeats * updates * num_envs * num_steps / time. Writes a
 JSON list of records (with the device name) to --out and prints a markdown table.
@@ -25,9 +25,9 @@ from sim import atomic
 
 
 def prepare_case(network: str, preset: str, num_envs: int | None, updates: int, extra: dict,
-                 cpu: bool = False) -> dict:
+                 cpu: bool = False, num_steps: int | None = None) -> dict:
     """One case compiled (timed apart) and run once to warm up."""
-    sized = {} if num_envs is None else {"num_envs": num_envs}
+    sized = {k: v for k, v in (("num_envs", num_envs), ("num_steps", num_steps)) if v is not None}
     config = get_preset(preset, cpu=cpu, network=network, **sized, **extra)
     env, env_params = make_env(config)
     algo = MAPPO(config, env, env_params)
@@ -69,6 +69,8 @@ def main(argv=None):
     p.add_argument("--presets", default="1v1,5v5")
     p.add_argument("--num-envs", default=None,
                    help="comma-separated env counts (default 1024,4096; with --cpu the sizing's)")
+    p.add_argument("--num-steps", default=None,
+                   help="comma-separated rollout lengths, each with every env count (default: the preset's)")
     p.add_argument("--cpu", action="store_true",
                    help="the presets' CPU sizing (rl.learn.presets: CPU_OVERRIDES and a stage's own, as "
                         "rl.learn.train --cpu); --num-envs still overrides (default: the preset's sizes)")
@@ -83,7 +85,8 @@ def main(argv=None):
         for preset in args.presets.split(","):
             counts = args.num_envs or ("" if args.cpu else "1024,4096")
             for num_envs in [int(n) if n else None for n in counts.split(",")]:
-                cases.append(prepare_case(network, preset, num_envs, args.updates, extra, args.cpu))
+                for num_steps in [int(n) for n in args.num_steps.split(",")] if args.num_steps else [None]:
+                    cases.append(prepare_case(network, preset, num_envs, args.updates, extra, args.cpu, num_steps))
     records = time_cases(cases, args.repeats)
     for r in records:
         print(json.dumps(r), flush=True)

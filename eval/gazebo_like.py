@@ -23,6 +23,7 @@ import jax
 
 from eval import policies
 from eval.configs import add_filter_args, filter_settings, get_config, with_filter_args
+from eval.gap import closed_loop_gap, describe
 from eval.plot import trajectories_png
 from eval.runner import WORLD_ERRORS, Diverged, evaluate_world, load_worlds, probability_mark
 from rl.learn import sharding
@@ -48,6 +49,8 @@ def print_table(config_name: str, results: dict, episodes: int) -> None:
     print("(dist nearest: each target's distance to its nearest agent; dist all: the mean over every\n"
           " agent-target pair; P(lose): targets over 50 m of error at the last step; lost/step: the same\n"
           " at every step)")
+    if "gap" in results:
+        print(describe(results["gap"]))
     if note:
         print(note)
 
@@ -151,6 +154,8 @@ def main(argv=None) -> dict:
         print(f"  {world}: done in {metrics['wall_s']:.1f} s (compile included)", flush=True)
     if failed:
         results["failed"] = failed
+    if set(WORLDS) <= set(results["worlds"]):
+        results["gap"] = closed_loop_gap(*(results["worlds"][w]["tracking_error_per_episode"] for w in ("surrogate", "mjx")))
     results["wall_s_total"] = time.perf_counter() - t0
     results["paper"] = cfg.paper  # None: the paper has no such row
     if not sharding.is_main_process():

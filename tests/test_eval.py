@@ -76,6 +76,7 @@ def test_every_config_runs_headless(config, tmp_path):
     assert on_disk["config"] == config and on_disk["episodes"] == 1 and on_disk["steps"] == 3
     expected = {"mjx", "surrogate"} if WORLDS[config] == "both" else {WORLDS[config]}
     assert set(on_disk["worlds"]) == expected
+    assert ("gap" in on_disk) == (WORLDS[config] == "both")  # the worlds' gap, only where both ran
     for metrics in on_disk["worlds"].values():
         assert RESULT_KEYS <= set(metrics)
         assert all(math.isfinite(metrics[k]) for k in RESULT_KEYS)
