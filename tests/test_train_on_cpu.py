@@ -63,9 +63,9 @@ def test_the_fine_tunes_have_their_own_cpu_sizing():
     team kept, the particles lowered), and only CPU-sized: the GPU sizes stay the preset's."""
     from rl.learn.presets import FINE_TUNE_CPU, get_preset
     cpu, gpu = get_preset("3v3_ft", cpu=True), get_preset("3v3_ft")
-    assert (cpu.num_envs, cpu.num_minibatches, cpu.update_epochs) == (
-        FINE_TUNE_CPU["num_envs"], FINE_TUNE_CPU["num_minibatches"], FINE_TUNE_CPU["update_epochs"])
-    assert cpu.num_steps == CPU_OVERRIDES["num_steps"]
+    assert (cpu.num_envs, cpu.num_steps, cpu.num_minibatches, cpu.update_epochs) == (
+        FINE_TUNE_CPU["num_envs"], FINE_TUNE_CPU["num_steps"], FINE_TUNE_CPU["num_minibatches"],
+        FINE_TUNE_CPU["update_epochs"])
     assert cpu.task == {**gpu.task, "n_particles": FINE_TUNE_CPU["task"]["n_particles"]}
     assert gpu.task["n_particles"] != cpu.task["n_particles"] and gpu.num_envs != cpu.num_envs
     assert get_preset("3v3", cpu=True).num_envs == CPU_OVERRIDES["num_envs"]  # the others: the plain sizing

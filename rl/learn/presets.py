@@ -82,10 +82,12 @@ def _fine_tune_stage(scenario: str):
 
 # The fine-tunes sized for the 2-core CPU: 500 particles per filter (at 2000 the filters are most of
 # a step; at 200 the fleet actor loses its 3v3 targets: 25.3 m and 8.3 % of steps lost against 17.05 m
-# and 2.4 % at 500, 8 surrogate episodes of 300 steps), one minibatch of every (env, agent) sequence
-# and two epochs (a gradient step replays its sequences step by step, so fewer, wider steps cost
-# less per sample; BENCHMARKS.md, "Training throughput").
-FINE_TUNE_CPU = dict(num_envs=32, num_minibatches=1, update_epochs=2, task=dict(n_particles=500))
+# and 2.4 % at 500, 8 surrogate episodes of 300 steps), and one epoch over two minibatches: on the CPU
+# the networks are most of an update (an epoch of actor and critic gradients is 18 MFLOP per 3v3 env
+# step against 6 for the rollout's forward passes), so each sample is learned from once, and the
+# second minibatch still sees PPO's clip. 32-step rollouts replay a little faster than 64-step ones.
+# BENCHMARKS.md, "Training throughput".
+FINE_TUNE_CPU = dict(num_envs=64, num_steps=32, num_minibatches=2, update_epochs=1, task=dict(n_particles=500))
 
 
 @dataclass(frozen=True)
