@@ -2,13 +2,15 @@
 network families at 1v1 and 5v5, compile time reported apart.
 
     python -m bench.bench_train --out bench_train.json [--networks transformer,rnn]
-        [--presets 1v1,5v5] [--num-envs 1024,4096] [--num-steps 16,64] [--cpu] [--updates 5] [--repeats 3] [--set KEY=JSON ...]
+        [--presets 1v1,5v5] [--num-envs 1024,4096] [--num-steps 16,64] [--cpu]
+        [--updates 5] [--repeats 3] [--set KEY=JSON ...]
 
 Each case (every env count with every rollout length) builds the preset's config (CPU-sized with
---cpu, as `rl.learn.train --cpu`; overridden by --num-envs, --num-steps and --set), compiles `MAPPO.run` for `--updates` updates ahead of time (timed apart) and
-runs it once to warm up; then every case is called `--repeats` times, the cases in turn (a drifting
-load weighs on each alike); env steps/s = repeats * updates * num_envs * num_steps / time. Writes a
-JSON list of records (with the device name) to --out and prints a markdown table.
+--cpu, as `rl.learn.train --cpu`; overridden by --num-envs, --num-steps and --set), compiles
+`MAPPO.run` for `--updates` updates ahead of time (timed apart) and runs it once to warm up; then
+every case is called `--repeats` times, the cases in turn (a drifting load weighs on each alike);
+env steps/s = repeats * updates * num_envs * num_steps / time. Writes a JSON list of records (with
+the device name) to --out and prints a markdown table.
 """
 from __future__ import annotations
 

@@ -67,10 +67,10 @@ step_particles() {
 }
 
 step_bench() {
-    [ -f "$work/bench_train.json" ] || python3 bench/bench_train.py --out "$work/bench_train.json" --networks transformer --presets 5v5 \
+    [ -f "$work/bench_train.json" ] || python3 -m bench.bench_train --out "$work/bench_train.json" --networks transformer --presets 5v5 \
         --num-envs 384,2048 --updates 2 --repeats 2 2>&1 | tee -a "$log"
     for p in 1000 500; do
-        [ -f "$work/bench_train_p$p.json" ] || python3 bench/bench_train.py --out "$work/bench_train_p$p.json" --networks transformer --presets 5v5 \
+        [ -f "$work/bench_train_p$p.json" ] || python3 -m bench.bench_train --out "$work/bench_train_p$p.json" --networks transformer --presets 5v5 \
             --num-envs 2048 --updates 2 --repeats 2 \
             --set "task={\"n_agents\":5,\"n_targets\":5,\"target_view\":\"assigned\",\"n_particles\":$p}" 2>&1 | tee -a "$log"
     done
