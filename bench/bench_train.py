@@ -82,13 +82,12 @@ def main(argv=None):
                    help="TrainConfig overrides for every case, value as JSON")
     args = p.parse_args(argv)
     extra = parse_set(args.set)
-    cases = []
-    for network in args.networks.split(","):
-        for preset in args.presets.split(","):
-            counts = args.num_envs or ("" if args.cpu else "1024,4096")
-            for num_envs in [int(n) if n else None for n in counts.split(",")]:
-                for num_steps in [int(n) for n in args.num_steps.split(",")] if args.num_steps else [None]:
-                    cases.append(prepare_case(network, preset, num_envs, args.updates, extra, args.cpu, num_steps))
+    counts = args.num_envs or ("" if args.cpu else "1024,4096")
+    env_counts = [int(n) if n else None for n in counts.split(",")]  # None: the sizing's own
+    lengths = [int(n) for n in args.num_steps.split(",")] if args.num_steps else [None]
+    cases = [prepare_case(network, preset, num_envs, args.updates, extra, args.cpu, num_steps)
+             for network in args.networks.split(",") for preset in args.presets.split(",")
+             for num_envs in env_counts for num_steps in lengths]
     records = time_cases(cases, args.repeats)
     for r in records:
         print(json.dumps(r), flush=True)

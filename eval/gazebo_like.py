@@ -154,8 +154,9 @@ def main(argv=None) -> dict:
         print(f"  {world}: done in {metrics['wall_s']:.1f} s (compile included)", flush=True)
     if failed:
         results["failed"] = failed
-    if set(WORLDS) <= set(results["worlds"]):
-        results["gap"] = closed_loop_gap(*(results["worlds"][w]["tracking_error_per_episode"] for w in ("surrogate", "mjx")))
+    per_episode = {w: m["tracking_error_per_episode"] for w, m in results["worlds"].items()}
+    if set(WORLDS) <= set(per_episode):
+        results["gap"] = closed_loop_gap(per_episode["surrogate"], per_episode["mjx"])
     results["wall_s_total"] = time.perf_counter() - t0
     results["paper"] = cfg.paper  # None: the paper has no such row
     if not sharding.is_main_process():
