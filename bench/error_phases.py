@@ -7,7 +7,9 @@ error by the distance of each target's nearest agent (the floors' geometry), bes
 
 Every policy runs the same episodes (paired seeds). Prints one table per config: mean error over
 the whole episode, the approach, the steady phase, the steady phase's median episode, the mean
-nearest distance, and the steady error in bins of that distance.
+nearest distance, and the steady error in bins of that distance; then a second: the steady error by
+steps since the target's last turn began (read off its path), where a policy's geometry can help (the
+straight legs) and where the ranges' information is the limit (the steps after a turn).
 """
 from __future__ import annotations
 
@@ -23,12 +25,39 @@ from eval.runner import load_worlds, make_env, rollout
 from sim import atomic, cli
 
 BINS = (0.0, 40.0, 60.0, 80.0, 100.0, 140.0, np.inf)  # m: the nearest agent's distance
+SINCE_TURN = 6  # steps: the last bin of steps since a turn holds this many and more
+TURNING = 0.05  # rad: a heading change over a step above this is a turn (the smallest is ~0.2)
 
 
-def phases(infos) -> dict:
-    """The split of one rollout's per-step infos [S, N, T]."""
+def steps_since_turn(paths: np.ndarray) -> np.ndarray:
+    """Steps since each target's last turn began [S, N, T] from its positions at each step's start
+    [S, N, T, 2]: 0 in a step whose heading differs from the step before's by more than `TURNING`
+    and the one before did not (a one-step rudder turns the vehicle over its step and the next), and
+    a large count before the first turn; the last step, whose end is not known, continues the count."""
+    d = np.diff(paths, axis=0)  # [S-1, N, T, 2]: over each step
+    heading = np.arctan2(d[..., 1], d[..., 0])
+    change = np.abs(np.angle(np.exp(1j * np.diff(heading, axis=0))))  # [S-2]: step k+1 against step k
+    turning = np.zeros(paths.shape[:-1], bool)
+    turning[1:-1] = change > TURNING
+    since = np.empty(turning.shape, np.int64)
+    count = np.full(turning.shape[1:], 10**6)
+    for k in range(turning.shape[0]):
+        starts = turning[k] & ~(turning[k - 1] if k else np.zeros_like(turning[k]))
+        count = np.where(starts, 0, count + 1)
+        since[k] = count
+    return since
+
+
+def phases(infos, positions) -> dict:
+    """The split of one rollout's per-step infos [S, N, T], given the vehicles' positions at each
+    step's start [S, N, A + T, 3] (the targets last)."""
     err, near = np.asarray(infos["tracking_error"]), np.asarray(infos["nearest_distance"])
     steady, d = err[SCORED_FROM:].ravel(), near[SCORED_FROM:].ravel()
+    since = np.minimum(steps_since_turn(np.asarray(positions)[:, :, -err.shape[-1]:, :2]), SINCE_TURN)
+    since = since[SCORED_FROM:].ravel()
+    by_turn = [{"steps": s, "share": float((since == s).mean()),
+                "error_m": float(steady[since == s].mean()) if (since == s).any() else None}
+               for s in range(SINCE_TURN + 1)]
     by_distance = []
     for lo, hi in zip(BINS[:-1], BINS[1:]):
         inside = (d >= lo) & (d < hi)
@@ -37,7 +66,7 @@ def phases(infos) -> dict:
     return {"error_m": float(err.mean()), "approach_m": float(err[:SCORED_FROM].mean()),
             "steady_m": float(steady.mean()),
             "steady_episode_median_m": float(np.median(err[SCORED_FROM:].mean(axis=(0, 2)))),
-            "nearest_m": float(near[SCORED_FROM:].mean()), "by_distance": by_distance,
+            "nearest_m": float(near[SCORED_FROM:].mean()), "by_distance": by_distance, "by_turn": by_turn,
             "p_collision": float(100.0 * np.asarray(infos["collision"]).any(axis=0).mean()),
             "p_lose_target": float(100.0 * np.asarray(infos["lost"])[-1].mean())}
 
@@ -61,9 +90,10 @@ def main(argv=None) -> list:
     for actor in actors:
         env, params = make_env(actor.on(cfg), dynamics)
         t0 = time.perf_counter()
-        infos, _, _ = rollout(env, params, actor, args.episodes, cfg.steps, args.seed)
+        infos, positions, _ = rollout(env, params, actor, args.episodes, cfg.steps, args.seed)
         records.append({"config": args.config, "policy": actor.name, "world": args.world, "episodes": args.episodes,
-                        "seed": args.seed, "wall_s": round(time.perf_counter() - t0, 1), **phases(infos)})
+                        "seed": args.seed, "wall_s": round(time.perf_counter() - t0, 1),
+                        **phases(infos, positions)})
     print(f"\n{args.config}, {args.world}, {args.episodes} episodes, seed {args.seed} (steady: steps {SCORED_FROM}+)")
     print("| policy | error m | approach | steady | steady, median episode | nearest m | "
           + " | ".join(f"{b['from_m']:.0f}-{b['to_m']:.0f} m" if b["to_m"] else f">{b['from_m']:.0f} m"
@@ -74,6 +104,13 @@ def main(argv=None) -> list:
                  for b in r["by_distance"]]
         print(f"| {r['policy']} | {r['error_m']:.2f} | {r['approach_m']:.2f} | {r['steady_m']:.2f} | "
               f"{r['steady_episode_median_m']:.2f} | {r['nearest_m']:.1f} | " + " | ".join(cells) + " |")
+    print(f"\nsteady error m by steps since the target's last turn began (share of steps)")
+    print("| policy | " + " | ".join(f"{b['steps']}" + ("+" if b["steps"] == SINCE_TURN else "")
+                                     for b in records[0]["by_turn"]) + " |")
+    print("|" + " --- |" * (1 + SINCE_TURN + 1))
+    for r in records:
+        print(f"| {r['policy']} | " + " | ".join(f"{b['error_m']:.2f} ({100 * b['share']:.0f} %)"
+                                                 if b["error_m"] is not None else "-" for b in r["by_turn"]) + " |")
     if args.out:
         atomic.write_json(args.out, records)
     return records
