@@ -18,14 +18,13 @@ import time
 
 import numpy as np
 
-from bench.tracking_floor import SCORED_FROM
+from bench.tracking_floor import SCORED_FROM, SINCE_TURN
 from eval import policies
 from eval.configs import get_config
 from eval.runner import load_worlds, make_env, rollout
 from sim import atomic, cli
 
 BINS = (0.0, 40.0, 60.0, 80.0, 100.0, 140.0, np.inf)  # m: the nearest agent's distance
-SINCE_TURN = 6  # steps: the last bin of steps since a turn holds this many and more
 TURNING = 0.05  # rad: a heading change over a step above this is a turn (the smallest is ~0.2)
 
 

@@ -17,7 +17,8 @@ policy could gain by where it puts the observers alone, with the same tracker.
     python bench/tracking_floor.py [--seeds 64] [--steps 300] [--out floor.json]
 
 Prints, per scenario, the mean error over steps 20+ (each step's expected |error| under the
-filter's covariance, averaged over seeds), beside the paper's numbers and ours (docs/tracker.md).
+filter's covariance, averaged over seeds), beside the paper's numbers and ours (docs/tracker.md);
+then, for turning targets, the same error by steps since the target's last turn.
 """
 from __future__ import annotations
 
@@ -45,6 +46,7 @@ RUDDER_MIN, RUDDER_MAX = TURNS.rudder  # rad, the task's default targets' turns
 TURN_EVERY = TURNS.interval  # steps, inclusive
 DEPTH = 0.5 * (_task("depth_min") + _task("depth_max"))  # m, mid of the spawn's depths
 SCORED_FROM = 20  # steps: the first ones are the filter's convergence, as in docs/tracker.md
+SINCE_TURN = 6  # steps: the split by steps since the target's last turn began ends in a bin of this many and more
 
 
 @dataclass(frozen=True)
@@ -214,14 +216,31 @@ def floor_errors(scenario, steps, seed, know_sign=False, at_ping=False):
 VARIANTS = (("sign unknown", False, False), ("sign known", True, False), ("sign unknown, at ping", False, True))
 
 
+def steps_since_turn(turns: np.ndarray) -> np.ndarray:
+    """Steps since the last turn [steps] of an episode's turns [steps] (0 on a turn's step, large
+    before the first), capped at SINCE_TURN: the bins of bench/error_phases.py's split."""
+    since, count = np.empty(turns.shape, np.int64), 10**6
+    for k, turn in enumerate(turns):
+        count = 0 if turn != 0.0 else count + 1
+        since[k] = count
+    return np.minimum(since, SINCE_TURN)
+
+
 def run(seeds: int, steps: int):
+    """Per case, each variant's mean error over steps SCORED_FROM+ (averaged over seeds), and for
+    turning targets the same split by steps since the last turn (pooled over seeds' steps)."""
     rows = []
     for scenario in CASES:
-        row = {"scenario": asdict(scenario)}
+        row = {"scenario": asdict(scenario), "by_turn": {}}
+        since = [steps_since_turn(target_path(scenario, steps, np.random.default_rng(seed))[1])[SCORED_FROM:]
+                 for seed in range(seeds)]  # the episodes floor_errors draws
         for column, know_sign, at_ping in VARIANTS:
-            per_seed = [floor_errors(scenario, steps, seed, know_sign, at_ping)[SCORED_FROM:].mean()
-                        for seed in range(seeds)]
-            row[column] = float(np.mean(per_seed))
+            errors = [floor_errors(scenario, steps, seed, know_sign, at_ping)[SCORED_FROM:] for seed in range(seeds)]
+            row[column] = float(np.mean([e.mean() for e in errors]))
+            if scenario.turns and not at_ping:
+                e, s = np.concatenate(errors), np.concatenate(since)
+                row["by_turn"][column] = [float(e[s == b].mean()) if (s == b).any() else None
+                                          for b in range(SINCE_TURN + 1)]
         row["paper_jax"], row["paper_gazebo"], row["ours"] = reference(scenario.name)
         rows.append(row)
     return rows
@@ -240,6 +259,12 @@ def main():
     for r in rows:
         print(f"| {r['scenario']['name']} | " + " | ".join(f"{r[c]:.2f}" for c, _, _ in VARIANTS) +
               f" | {fmt(r['paper_jax'])} / {fmt(r['paper_gazebo'])} | {fmt(r['ours'])} |")
+    print("\nfloor m by steps since the target's last turn (steps 20+; compare bench/error_phases.py)")
+    print("| scenario | variant | " + " | ".join(str(b) for b in range(SINCE_TURN)) + f" | {SINCE_TURN}+ |")
+    print("| --- " * (SINCE_TURN + 3) + "|")
+    for r in rows:
+        for column, values in r["by_turn"].items():
+            print(f"| {r['scenario']['name']} | {column} | " + " | ".join(fmt(v) for v in values) + " |")
     if args.out:
         atomic.write_json(args.out, rows)
 

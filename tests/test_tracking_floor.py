@@ -54,3 +54,24 @@ def test_concentric_orbits_start_together_and_drift_apart():
     a, b = tf.floor_errors(together, 60, 0), tf.floor_errors(spread, 60, 0)
     assert a[0] > b[0]  # three ranges along one bearing say little across it
     assert a[20:].mean() > b[20:].mean() * 0.9  # drifted apart, close to spread (within the headroom)
+
+
+def test_steps_since_turn_by_hand():
+    turns = np.array([0.0, 0.0, 0.4, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.3, 0.0])
+    np.testing.assert_array_equal(tf.steps_since_turn(turns), [6, 6, 0, 1, 2, 3, 4, 5, 6, 6, 0, 1])
+
+
+def test_split_by_turn_pools_to_the_mean_and_peaks_after_the_turn(monkeypatch):
+    """The bins' errors weighted by their step counts give the pooled steady mean (one seed); the
+    error peaks in the steps after a turn, above the straight legs', and knowing the sign lowers it."""
+    case = tf.Case("t", 3, 0.8, 80.0)
+    monkeypatch.setattr(tf, "CASES", (case,))
+    row = tf.run(seeds=1, steps=120)[0]
+    since = tf.steps_since_turn(tf.target_path(case, 120, np.random.default_rng(0))[1])[tf.SCORED_FROM:]
+    counts = np.array([(since == b).sum() for b in range(tf.SINCE_TURN + 1)])
+    unknown = row["by_turn"]["sign unknown"]
+    pooled = sum(c * v for c, v in zip(counts, unknown) if c) / counts.sum()
+    np.testing.assert_allclose(pooled, row["sign unknown"], rtol=1e-6)
+    assert max(unknown[1:3]) > unknown[tf.SINCE_TURN]
+    assert row["by_turn"]["sign known"][1] < unknown[1]
+    assert "sign unknown, at ping" not in row["by_turn"]
