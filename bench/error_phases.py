@@ -8,8 +8,8 @@ error by the distance of each target's nearest agent (the floors' geometry), bes
 Every policy runs the same episodes (paired seeds). Prints one table per config: mean error over
 the whole episode, the approach, the steady phase, the steady phase's median episode, the mean
 nearest distance, and the steady error in bins of that distance; then a second: the steady error by
-steps since the target's last turn began (read off its path), where a policy's geometry can help (the
-straight legs) and where the ranges' information is the limit (the steps after a turn).
+steps since the target's last turn began (read off its path): the straight legs, where a policy's
+geometry helps most, against the steps after a turn (bench/tracking_floor.py splits its floors alike).
 """
 from __future__ import annotations
 
@@ -103,7 +103,7 @@ def main(argv=None) -> list:
                  for b in r["by_distance"]]
         print(f"| {r['policy']} | {r['error_m']:.2f} | {r['approach_m']:.2f} | {r['steady_m']:.2f} | "
               f"{r['steady_episode_median_m']:.2f} | {r['nearest_m']:.1f} | " + " | ".join(cells) + " |")
-    print(f"\nsteady error m by steps since the target's last turn began (share of steps)")
+    print("\nsteady error m by steps since the target's last turn began (share of steps)")
     print("| policy | " + " | ".join(f"{b['steps']}" + ("+" if b["steps"] == SINCE_TURN else "")
                                      for b in records[0]["by_turn"]) + " |")
     print("|" + " --- |" * (1 + SINCE_TURN + 1))
