@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from bench.tracking_floor import SCORED_FROM, SINCE_TURN
+from bench.tracking_floor import SCORED_FROM, SINCE_TURN, count_since
 from eval import policies
 from eval.configs import get_config
 from eval.runner import load_worlds, make_env, rollout
@@ -38,13 +38,7 @@ def steps_since_turn(paths: np.ndarray) -> np.ndarray:
     change = np.abs(np.angle(np.exp(1j * np.diff(heading, axis=0))))  # [S-2]: step k+1 against step k
     turning = np.zeros(paths.shape[:-1], bool)
     turning[1:-1] = change > TURNING
-    since = np.empty(turning.shape, np.int64)
-    count = np.full(turning.shape[1:], 10**6)
-    for k in range(turning.shape[0]):
-        starts = turning[k] & ~(turning[k - 1] if k else np.zeros_like(turning[k]))
-        count = np.where(starts, 0, count + 1)
-        since[k] = count
-    return since
+    return count_since(turning)
 
 
 def phases(infos, positions) -> dict:

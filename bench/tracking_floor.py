@@ -216,14 +216,22 @@ def floor_errors(scenario, steps, seed, know_sign=False, at_ping=False):
 VARIANTS = (("sign unknown", False, False), ("sign known", True, False), ("sign unknown, at ping", False, True))
 
 
-def steps_since_turn(turns: np.ndarray) -> np.ndarray:
-    """Steps since the last turn [steps] of an episode's turns [steps] (0 on a turn's step, large
-    before the first), capped at SINCE_TURN: the bins of bench/error_phases.py's split."""
-    since, count = np.empty(turns.shape, np.int64), 10**6
-    for k, turn in enumerate(turns):
-        count = 0 if turn != 0.0 else count + 1
+def count_since(turning: np.ndarray) -> np.ndarray:
+    """Steps since the last turn began [S, ...] from per-step turn flags [S, ...] (a run of turning
+    steps is one turn, counted from its first step; large before the first turn)."""
+    since = np.empty(turning.shape, np.int64)
+    count = np.full(turning.shape[1:], 10**6)
+    for k in range(turning.shape[0]):
+        starts = turning[k] & ~(turning[k - 1] if k else np.zeros_like(turning[k]))
+        count = np.where(starts, 0, count + 1)
         since[k] = count
-    return np.minimum(since, SINCE_TURN)
+    return since
+
+
+def steps_since_turn(turns: np.ndarray) -> np.ndarray:
+    """Steps since the last turn [steps] of an episode's turns [steps] (0 on a turn's step), capped
+    at SINCE_TURN: the bins of bench/error_phases.py's split."""
+    return np.minimum(count_since(turns != 0.0), SINCE_TURN)
 
 
 def run(seeds: int, steps: int):
